@@ -1,0 +1,7 @@
+# N herders, M targets, horizon t_h = 150 s (paper, section "Multiple Herders - Multiple Targets")
+name: selection
+n_herders: 2
+n_targets: 5
+horizon: 150.0
+containment_time: 10.0
+chi_star: 0.99

@@ -1,0 +1,157 @@
+"""Structured config schemas (registered with Hydra's ConfigStore) and their validation.
+
+Hydra checks types and unknown keys against these dataclasses when it composes a config;
+:func:`validate_scenario` then checks ranges and raises :class:`ConfigError` naming the key,
+the value and the allowed range, before anything is built.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, OmegaConf
+
+from shepherd.physics.dynamics import PhysicsParams
+from shepherd.physics.goal import GOAL_TRAJECTORIES, LinearGoal, SigmoidGoal, StaticGoal
+from shepherd.physics.simulator import ScenarioParams
+
+
+class ConfigError(ValueError):
+    """A configuration value is out of range; the message names the key and the allowed range."""
+
+
+@dataclass
+class PhysicsConfig:
+    """Model constants (paper Table A1). Units: m, s. See :class:`shepherd.physics.PhysicsParams`."""
+
+    sigma: float = 3.0
+    beta: float = 40.0
+    alpha: float = 40.0
+    zeta: float = 4.0
+    r_c: float = 0.1
+    v_h: float = 12.0
+    dt: float = 0.01
+    force_cap: float = 1000.0
+    min_distance: float = 1e-6
+
+
+@dataclass
+class GoalConfig:
+    """Goal disk: radius rho_G (m) and the trajectory of its centre."""
+
+    radius: float = 5.0
+    trajectory: str = "static"  # static | linear | sigmoid
+    center: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    velocity: list[float] = field(default_factory=lambda: [0.0, 0.0])  # linear (m/s)
+    start: list[float] = field(default_factory=lambda: [-15.0, -15.0])  # sigmoid (m)
+    end: list[float] = field(default_factory=lambda: [15.0, 15.0])  # sigmoid (m)
+    duration: float = 150.0  # sigmoid (s)
+    steepness: float = 10.0  # sigmoid
+
+
+@dataclass
+class EnvConfig:
+    """Physics, goal and start geometry shared by all levels."""
+
+    start_radius: float = 25.0
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    goal: GoalConfig = field(default_factory=GoalConfig)
+    compile: bool = False
+
+
+@dataclass
+class LevelConfig:
+    """Which task: number of agents and episode rules."""
+
+    name: str = "selection"
+    n_herders: int = 2
+    n_targets: int = 5
+    horizon: float = 150.0
+    containment_time: float = 10.0
+    chi_star: float = 0.99
+
+
+@dataclass
+class EvaluateConfig:
+    """Top-level schema of ``evaluate.py``."""
+
+    level: LevelConfig = field(default_factory=LevelConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
+    controller: Any = None
+    episodes: int = 1000
+    seed: int = 0
+    batch_size: Optional[int] = None  # environments per batch; None = all episodes at once
+    compare: Optional[list[str]] = None
+    save_trajectories: bool = False
+    video: bool = True
+    plots: bool = True
+    progress: bool = True
+    device: str = "cpu"
+
+
+def register_configs() -> None:
+    cs = ConfigStore.instance()
+    cs.store(name="evaluate_schema", node=EvaluateConfig)
+
+
+def _check(ok: bool, key: str, value: Any, allowed: str) -> None:
+    if not ok:
+        raise ConfigError(f"{key}={value!r} is out of range: allowed {allowed}")
+
+
+def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConfig) -> None:
+    """Raise :class:`ConfigError` for any out-of-range value in ``level`` and ``env``."""
+    p, g = env.physics, env.goal
+    _check(level.n_herders >= 1, "level.n_herders", level.n_herders, "an integer >= 1")
+    _check(level.n_targets >= 1, "level.n_targets", level.n_targets, "an integer >= 1")
+    _check(level.horizon > 0, "level.horizon", level.horizon, "> 0 (s)")
+    _check(level.containment_time >= 0, "level.containment_time", level.containment_time, ">= 0 (s)")
+    _check(0 < level.chi_star <= 1, "level.chi_star", level.chi_star, "in (0, 1]")
+    _check(p.dt > 0 and math.isfinite(p.dt), "env.physics.dt", p.dt, "a finite value > 0 (s)")
+    _check(p.dt <= level.horizon, "env.physics.dt", p.dt, f"<= level.horizon = {level.horizon} (s)")
+    for key in ("sigma", "beta", "alpha"):
+        _check(getattr(p, key) >= 0, f"env.physics.{key}", getattr(p, key), ">= 0")
+    _check(p.zeta >= 0, "env.physics.zeta", p.zeta, ">= 0 (1/s)")
+    _check(p.zeta * p.dt < 2, "env.physics.zeta", p.zeta, f"< 2/dt = {2 / p.dt:g} (Euler stability)")
+    _check(p.r_c >= 0, "env.physics.r_c", p.r_c, ">= 0 (m)")
+    _check(p.v_h > 0, "env.physics.v_h", p.v_h, "> 0 (m/s)")
+    _check(p.force_cap > 0, "env.physics.force_cap", p.force_cap, "> 0 (use .inf to disable the cap)")
+    _check(0 < p.min_distance < 1, "env.physics.min_distance", p.min_distance, "in (0, 1) (m)")
+    _check(env.start_radius > 0, "env.start_radius", env.start_radius, "> 0 (m)")
+    _check(0 < g.radius < env.start_radius, "env.goal.radius", g.radius,
+           f"in (0, env.start_radius = {env.start_radius}) (m)")
+    _check(g.trajectory in GOAL_TRAJECTORIES, "env.goal.trajectory", g.trajectory, f"one of {sorted(GOAL_TRAJECTORIES)}")
+    for key in ("center", "velocity", "start", "end"):
+        _check(len(getattr(g, key)) == 2, f"env.goal.{key}", list(getattr(g, key)), "a list of 2 numbers (x, y)")
+    _check(g.duration > 0, "env.goal.duration", g.duration, "> 0 (s)")
+
+
+def build_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConfig) -> ScenarioParams:
+    """Validated :class:`ScenarioParams` from the ``level`` and ``env`` config nodes."""
+    validate_scenario(level, env)
+    physics = PhysicsParams(**{k: float(v) for k, v in _plain(env.physics).items()})
+    return ScenarioParams(
+        n_herders=int(level.n_herders), n_targets=int(level.n_targets), start_radius=float(env.start_radius),
+        goal_radius=float(env.goal.radius), horizon=float(level.horizon),
+        containment_time=float(level.containment_time), chi_star=float(level.chi_star), physics=physics)
+
+
+def build_goal(env: EnvConfig | DictConfig):
+    """The goal-centre trajectory ``c_G(t)`` named by ``env.goal.trajectory``."""
+    g = env.goal
+    if g.trajectory == "static":
+        return StaticGoal(tuple(g.center))
+    if g.trajectory == "linear":
+        return LinearGoal(tuple(g.center), tuple(g.velocity))
+    if g.trajectory == "sigmoid":
+        return SigmoidGoal(tuple(g.start), tuple(g.end), float(g.duration), float(g.steepness))
+    raise ConfigError(f"env.goal.trajectory={g.trajectory!r} is unknown: allowed one of {sorted(GOAL_TRAJECTORIES)}")
+
+
+def _plain(node: Any) -> dict:
+    if isinstance(node, DictConfig):
+        return OmegaConf.to_container(node, resolve=True)
+    return dict(vars(node))

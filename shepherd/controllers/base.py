@@ -1,0 +1,61 @@
+"""The controller interface shared by heuristics and trained policies.
+
+A controller reads the environment's TensorDict (raw positions ``herder_pos [B, N, 2]``,
+``target_pos [B, M, 2]``, ``goal_center [B, 2]`` and the per-herder observations) and writes
+``("herders", "action")`` ``[B, N, 2]`` (m/s) and ``("herders", "selected")`` ``[B, N]`` (target
+index each herder pursues, ``-1`` for none). Stateful controllers (periodic re-selection)
+keep per-environment state and clear it in :meth:`Controller.reset`.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torch import Tensor
+
+
+class Controller:
+    """Base class: subclasses implement :meth:`act` on batched tensors."""
+
+    name = "controller"
+
+    def reset(self, mask: Tensor | None = None) -> None:
+        """Forget per-environment state where ``mask`` ``[B]`` is true (everywhere if None)."""
+
+    def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
+        """Return ``(u [B, N, 2], selected [B, N] long)`` for goal-centred positions."""
+        raise NotImplementedError
+
+    @torch.no_grad()
+    def __call__(self, td: TensorDictBase) -> TensorDictBase:
+        center = td.get("goal_center")
+        herders = td.get("herder_pos") - center.unsqueeze(-2)
+        targets = td.get("target_pos") - center.unsqueeze(-2)
+        u, selected = self.act(herders, targets, center, td)
+        td.set(("herders", "action"), u)
+        td.set(("herders", "selected"), selected)
+        return td
+
+
+def polar(x: Tensor) -> tuple[Tensor, Tensor]:
+    """Radius (m) and angle (rad) of goal-centred points ``[..., 2]``."""
+    return x.norm(dim=-1), torch.atan2(x[..., 1], x[..., 0])
+
+
+def wrap_angle(a: Tensor) -> Tensor:
+    """Map angles to ``(-pi, pi]``."""
+    return torch.atan2(torch.sin(a), torch.cos(a))
+
+
+def unit(x: Tensor, eps: float = 1e-9) -> Tensor:
+    """``x / |x|`` along the last dim; zero vectors map to +x so that aim points stay defined."""
+    n = x.norm(dim=-1, keepdim=True)
+    fallback = torch.zeros_like(x)
+    fallback[..., 0] = 1.0
+    return torch.where(n > eps, x / n.clamp_min(eps), fallback)
+
+
+def saturate(u: Tensor, v_max: float) -> Tensor:
+    """Scale ``u`` so that no component exceeds ``v_max`` (keeps the direction, unlike clipping)."""
+    peak = u.abs().amax(dim=-1, keepdim=True)
+    return u * (v_max / peak.clamp_min(v_max))

@@ -1,0 +1,187 @@
+"""Heuristic baselines: Auletta et al. 2022 dynamic peer-to-peer (P2P) selection and the
+Lama & di Bernardo 2024 nearest-herder rule. Constants and their sources: docs/baselines.md.
+
+All positions are goal-centred (m); all maths is batched over environments and agents.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from torch import Tensor
+
+from shepherd.controllers.base import Controller, polar, saturate, unit, wrap_angle
+from shepherd.physics.simulator import ScenarioParams
+
+
+class _PeriodicSelection:
+    """Keeps each environment's selection and re-decides it every ``interval_steps`` steps."""
+
+    def __init__(self, interval_steps: int):
+        self.interval = max(1, int(interval_steps))
+        self.selected: Tensor | None = None
+        self.age: Tensor | None = None
+
+    def reset(self, mask: Tensor | None) -> None:
+        if self.age is None:
+            return
+        if mask is None:
+            self.selected, self.age = None, None
+        else:
+            self.age[mask] = self.interval  # forces a fresh decision at the next step
+
+    def due(self, batch: int, n: int, device: torch.device) -> Tensor:
+        if self.age is None or self.age.shape[0] != batch:
+            self.age = torch.full((batch,), self.interval, dtype=torch.long, device=device)
+            self.selected = torch.full((batch, n), -1, dtype=torch.long, device=device)
+        return self.age >= self.interval
+
+    def update(self, due: Tensor, fresh: Tensor) -> Tensor:
+        self.selected = torch.where(due.unsqueeze(-1), fresh, self.selected)
+        self.age = torch.where(due, torch.ones_like(self.age), self.age + 1)
+        return self.selected
+
+
+@dataclass(frozen=True)
+class P2PParams:
+    """Dynamic peer-to-peer selection with polar driving (Auletta et al. 2022).
+
+    Attributes:
+        behind_distance: the herder aims this far behind its target on the goal->target ray (m).
+        park_margin: with its target already inside the goal, the herder parks at radius
+            ``rho_G + park_margin`` on the target's ray (m), pushing it inwards without entering.
+        reselect_interval: time between target re-selections (s); Auletta et al. use 0.3 s.
+        k_radial: radial tracking gain (1/s).
+        k_angular: angular tracking gain (1/s); the tangential speed is ``k_angular * r * dtheta``.
+        align_angle: while the herder is more than this angle (rad) from its aim point it keeps
+            outside ``rho_G + park_margin``, so it goes round the goal instead of through it.
+    """
+
+    behind_distance: float = 1.5
+    park_margin: float = 2.0
+    reselect_interval: float = 0.3
+    k_radial: float = 8.0
+    k_angular: float = 8.0
+    align_angle: float = 0.5
+
+
+def polar_drive(herders: Tensor, aim: Tensor, v_max: float, min_transit_radius: float, k_r: float, k_t: float,
+                align_angle: float) -> Tensor:
+    """Velocity that tracks ``aim`` in polar coordinates around the goal, bounded by ``v_max``.
+
+    Radius and angle are controlled separately, so the herder travels around the goal rather
+    than across it; until it is within ``align_angle`` of the aim it stays at least
+    ``min_transit_radius`` from the centre.
+    """
+    r_h, th_h = polar(herders)
+    r_a, th_a = polar(aim)
+    dth = wrap_angle(th_a - th_h)
+    aligned = dth.abs() < align_angle
+    r_cmd = torch.where(aligned, r_a, torch.maximum(r_a, torch.full_like(r_a, min_transit_radius)))
+    e_r = unit(herders)
+    e_t = torch.stack([-e_r[..., 1], e_r[..., 0]], dim=-1)
+    v = (k_r * (r_cmd - r_h)).unsqueeze(-1) * e_r + (k_t * r_h.clamp_min(1.0) * dth).unsqueeze(-1) * e_t
+    return saturate(v, v_max)
+
+
+class P2PController(Controller):
+    """Each herder owns the angular sector around the goal bounded by the bisectors to its
+    angular neighbours (equivalently: the targets angularly closest to it), chases the target of
+    its sector farthest from the goal, and, with an empty sector, goes behind the herd's centre
+    of mass."""
+
+    name = "p2p"
+
+    def __init__(self, scenario: ScenarioParams, params: P2PParams | None = None):
+        self.s = scenario
+        self.p = params if params is not None else P2PParams()
+        self.selection = _PeriodicSelection(round(self.p.reselect_interval / scenario.physics.dt))
+
+    def reset(self, mask: Tensor | None = None) -> None:
+        self.selection.reset(mask)
+
+    def select(self, herders: Tensor, targets: Tensor) -> Tensor:
+        """Farthest target in each herder's sector, ``-1`` for an empty sector; ``[B, N]``."""
+        _, th_h = polar(herders)
+        r_t, th_t = polar(targets)
+        # angular distance of every target to every herder: [B, M, N]
+        gap = wrap_angle(th_t.unsqueeze(-1) - th_h.unsqueeze(-2)).abs()
+        owner = gap.argmin(dim=-1)  # [B, M]
+        n = herders.shape[-2]
+        mine = owner.unsqueeze(-2) == torch.arange(n, device=herders.device).view(1, n, 1)  # [B, N, M]
+        score = torch.where(mine, r_t.unsqueeze(-2), torch.full_like(mine, -1.0, dtype=r_t.dtype))
+        best, idx = score.max(dim=-1)
+        return torch.where(best >= 0, idx, torch.full_like(idx, -1))
+
+    def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
+        b, n, _ = herders.shape
+        due = self.selection.due(b, n, herders.device)
+        selected = self.selection.update(due, self.select(herders, targets))
+        com = targets.mean(dim=-2, keepdim=True).expand(b, n, 2)
+        chased = torch.where((selected >= 0).unsqueeze(-1),
+                             targets.gather(1, selected.clamp_min(0).unsqueeze(-1).expand(b, n, 2)), com)
+        aim = aim_points(chased, self.s.goal_radius, self.p.behind_distance, self.p.park_margin)
+        u = polar_drive(herders, aim, self.s.physics.v_h, self.s.goal_radius + self.p.park_margin,
+                        self.p.k_radial, self.p.k_angular, self.p.align_angle)
+        return u, selected
+
+
+def aim_points(chased: Tensor, goal_radius: float, behind: float, park_margin: float) -> Tensor:
+    """Where a herder goes to push ``chased`` (goal-centred, ``[..., 2]``) towards the goal.
+
+    Outside the goal: ``behind`` metres behind the point on the goal->point ray. Inside: the park
+    point at radius ``goal_radius + park_margin`` on the same ray.
+    """
+    r, _ = polar(chased)
+    direction = unit(chased)
+    behind_pt = chased + behind * direction
+    park_pt = (goal_radius + park_margin) * direction
+    return torch.where((r > goal_radius).unsqueeze(-1), behind_pt, park_pt)
+
+
+@dataclass(frozen=True)
+class LamaParams:
+    """Lama & di Bernardo 2024 rule.
+
+    Attributes:
+        gain: proportional gain k of ``u = -k (H - (T + delta * unit(T - c_G)))`` (1/s).
+        delta: offset behind the target (m).
+        sensing_radius: a herder only sees targets within this distance (m); ``inf`` = all.
+        rest_margin: with no target in view the herder returns towards the goal, stopping at
+            radius ``rho_G + rest_margin`` (m) so that it does not walk through contained targets.
+    """
+
+    gain: float = 8.0
+    delta: float = 1.5
+    sensing_radius: float = math.inf
+    rest_margin: float = 2.0
+
+
+class LamaController(Controller):
+    """Each target belongs to its nearest herder; a herder chases, among its own targets within
+    its sensing radius and outside the goal, the one farthest from the goal, in a straight line."""
+
+    name = "lama"
+
+    def __init__(self, scenario: ScenarioParams, params: LamaParams | None = None):
+        self.s = scenario
+        self.p = params if params is not None else LamaParams()
+
+    def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
+        b, n, _ = herders.shape
+        dist = (targets.unsqueeze(-2) - herders.unsqueeze(-3)).norm(dim=-1)  # [B, M, N]
+        owner = dist.argmin(dim=-1)  # [B, M]
+        r_t = targets.norm(dim=-1)
+        mine = owner.unsqueeze(-2) == torch.arange(n, device=herders.device).view(1, n, 1)  # [B, N, M]
+        visible = mine & (dist.transpose(-1, -2) <= self.p.sensing_radius) & (r_t > self.s.goal_radius).unsqueeze(-2)
+        score = torch.where(visible, r_t.unsqueeze(-2), torch.full_like(r_t.unsqueeze(-2).expand_as(dist.transpose(-1, -2)), -1.0))
+        best, idx = score.max(dim=-1)
+        selected = torch.where(best >= 0, idx, torch.full_like(idx, -1))
+        chased = targets.gather(1, selected.clamp_min(0).unsqueeze(-1).expand(b, n, 2))
+        aim = chased + self.p.delta * unit(chased)
+        rest = (self.s.goal_radius + self.p.rest_margin) * unit(herders)
+        aim = torch.where((selected >= 0).unsqueeze(-1), aim, rest)
+        return saturate(-self.p.gain * (herders - aim), self.s.physics.v_h), selected

@@ -1,0 +1,5 @@
+"""Environments over :mod:`shepherd.physics`: TorchRL ``EnvBase`` and a PettingZoo adapter."""
+
+from shepherd.envs.shepherd_env import ShepherdEnv
+
+__all__ = ["ShepherdEnv"]

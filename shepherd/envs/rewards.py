@@ -1,0 +1,47 @@
+"""Reward functions of the paper, batched.
+
+- ``driving`` (eq. reward_1H1T), one value per herder, w.r.t. the target it drives:
+  ``-k_a |T - H| - k_s (|T - c| - rho_G) 1[T outside] - k_c |u| - k_h 1[H inside]``.
+- ``selection`` (eq. reward_L2), one global value shared by all herders:
+  ``-k_t sum_i (|T_i - c| - rho_G) 1[T_i outside]``.
+
+Gains default to the paper's PPO column (Table A3); the DQN column is 0.5, 1, 0.1, 5 and k_t = 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+
+@dataclass(frozen=True)
+class RewardParams:
+    kind: str = "selection"  # "driving" | "selection"
+    k_a: float = 0.05
+    k_s: float = 0.1
+    k_c: float = 0.001
+    k_h: float = 5.0
+    k_t: float = 0.01
+
+
+REWARD_KINDS = ("driving", "selection")
+
+
+def driving_reward(herders: Tensor, driven: Tensor, u: Tensor, center: Tensor, goal_radius: float,
+                   r: RewardParams) -> Tensor:
+    """Per-herder driving reward ``[B, N]`` for herders ``[B, N, 2]`` driving targets ``driven [B, N, 2]``."""
+    c = center.unsqueeze(-2)
+    target_excess = (driven - c).norm(dim=-1) - goal_radius
+    herder_inside = ((herders - c).norm(dim=-1) <= goal_radius).float()
+    return (-r.k_a * (driven - herders).norm(dim=-1)
+            - r.k_s * target_excess.clamp_min(0.0)
+            - r.k_c * u.norm(dim=-1)
+            - r.k_h * herder_inside)
+
+
+def selection_reward(targets: Tensor, center: Tensor, goal_radius: float, r: RewardParams) -> Tensor:
+    """Global target-selection reward ``[B]``: distances outside the goal, summed over targets."""
+    excess = (targets - center.unsqueeze(-2)).norm(dim=-1) - goal_radius
+    return -r.k_t * excess.clamp_min(0.0).sum(dim=-1)

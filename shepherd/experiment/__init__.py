@@ -1,0 +1,1 @@
+"""Experiments: evaluation protocol, statistics, reports and plots."""

@@ -1,0 +1,109 @@
+"""``evaluate.py``'s job: build the scenario and controllers from config, run the protocol, write results.
+
+Outputs in the run directory: ``metrics.json``, ``episodes.csv``, ``boxplots.png``,
+``trajectory.png``, ``episode.gif`` (``video=true``), ``trajectories.npz``
+(``save_trajectories=true``) and ``run_info.json`` (config, seed, git commit, versions). With
+``compare=[a,b,...]`` each controller gets a subdirectory and the top level gets
+``comparison.json`` (summaries and Mann-Whitney p-values), ``comparison.png`` and ``comparison.txt``.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from shepherd.config import ConfigError, build_goal, build_scenario
+from shepherd.controllers import CONTROLLERS, make_controller
+from shepherd.experiment.evaluation import EvaluationResult, evaluate_controller
+from shepherd.experiment.plots import boxplots, trajectory_plot
+from shepherd.experiment.report import (format_table, metrics_json, write_episode_table, write_json,
+                                        write_trajectories)
+from shepherd.experiment.run_info import run_info
+from shepherd.experiment.statistics import mann_whitney
+
+log = logging.getLogger(__name__)
+CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+
+
+def controller_config(name: str, cfg: DictConfig) -> DictConfig:
+    """The config of controller ``name``: the composed one if it is the selected controller
+    (so command-line overrides apply), else ``conf/controller/<name>.yaml``."""
+    if cfg.controller is not None and cfg.controller.get("name") == name:
+        return cfg.controller
+    path = CONF_DIR / "controller" / f"{name}.yaml"
+    if not path.exists():
+        raise ConfigError(f"compare entry {name!r} is unknown: allowed one of {sorted(CONTROLLERS)}")
+    return OmegaConf.load(path)
+
+
+def run(cfg: DictConfig, out_dir: Path) -> list[EvaluationResult]:
+    """Evaluate the configured controller (or each of ``cfg.compare``) and write everything to ``out_dir``."""
+    scenario = build_scenario(cfg.level, cfg.env)
+    goal = build_goal(cfg.env)
+    if cfg.episodes < 1:
+        raise ConfigError(f"episodes={cfg.episodes} is out of range: allowed an integer >= 1")
+    if cfg.batch_size is not None and cfg.batch_size < 1:
+        raise ConfigError(f"batch_size={cfg.batch_size} is out of range: allowed an integer >= 1 or null")
+    names = list(cfg.compare) if cfg.compare else [cfg.controller.name]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"compare={names} lists a controller twice")
+    controllers = {n: make_controller(controller_config(n, cfg), scenario) for n in names}
+    torch.manual_seed(int(cfg.seed))  # nothing should use the global RNG; this makes sure of it
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json(out_dir / "run_info.json", run_info(cfg))
+
+    results = []
+    for name, ctrl in controllers.items():
+        res = evaluate_controller(ctrl, scenario, int(cfg.episodes), int(cfg.seed), batch_size=cfg.batch_size,
+                                  goal=goal, device=cfg.device, compile=bool(cfg.env.compile),
+                                  save_trajectories=bool(cfg.save_trajectories), progress=bool(cfg.progress),
+                                  name=name)
+        target = out_dir / name if len(names) > 1 else out_dir
+        _write_single(res, target, scenario.goal_radius, cfg)
+        results.append(res)
+
+    p_values = None
+    if len(results) > 1:
+        p_values = mann_whitney(results[0].per_episode, results[1].per_episode)
+        comparison: dict[str, Any] = {
+            "controllers": names, "episodes": int(cfg.episodes), "seed": int(cfg.seed),
+            "summaries": {r.name: metrics_json(r) for r in results},
+            "mann_whitney_p": {f"{names[0]}_vs_{names[1]}": p_values},
+        }
+        for other in results[2:]:
+            comparison["mann_whitney_p"][f"{names[0]}_vs_{other.name}"] = mann_whitney(results[0].per_episode,
+                                                                                         other.per_episode)
+        write_json(out_dir / "comparison.json", comparison)
+        if cfg.plots:
+            boxplots(results, out_dir / "comparison.png", p_values,
+                     title=f"{' vs '.join(names)}: {cfg.episodes} episodes, seed {cfg.seed} (* p < 0.001)")
+    table = format_table(results, p_values)
+    (out_dir / ("comparison.txt" if len(results) > 1 else "summary.txt")).write_text(table + "\n")
+    print(f"\n{cfg.level.name}: N={scenario.n_herders}, M={scenario.n_targets}, {cfg.episodes} episodes, "
+          f"seed {cfg.seed}, dt={scenario.physics.dt}\n{table}\nresults in {out_dir}")
+    return results
+
+
+def _write_single(res: EvaluationResult, out: Path, goal_radius: float, cfg: DictConfig) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "metrics.json", metrics_json(res))
+    write_episode_table(out / "episodes.csv", res)
+    if cfg.save_trajectories:
+        write_trajectories(out / "trajectories.npz", res)
+    if cfg.plots:
+        boxplots([res], out / "boxplots.png", title=f"{res.name}: {res.summary['episodes']} episodes")
+        trajectory_plot(res, goal_radius, out / "trajectory.png")
+    if cfg.video:
+        from shepherd.envs.render import write_animation
+
+        ex = res.example
+        # one selection per state: the last state keeps the last step's choice
+        selected = np.concatenate([ex["selected"], ex["selected"][-1:]]) if len(ex["selected"]) else None
+        path = write_animation(out / "episode.gif", ex["herders"], ex["targets"], ex["centers"], goal_radius,
+                               dt=float(ex["dt"]), selected=selected)
+        log.info("wrote %s", path)

@@ -1,0 +1,157 @@
+"""The paper's validation protocol: many seeded episodes, all batched, metrics per episode.
+
+Episode ``e`` of seed ``s`` starts from positions that depend only on ``(s, e)``
+(:func:`shepherd.physics.episode_initial_conditions`), so every controller sees the same
+episodes. The target noise comes from the env's generator, seeded with ``s`` and the batch
+index: the same ``(seed, episodes, batch_size)`` gives the same numbers.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from tqdm.auto import tqdm
+
+from shepherd.envs.shepherd_env import ShepherdEnv
+from shepherd.metrics import cooperation_series, episode_metrics, summarize
+from shepherd.physics.initial import episode_initial_conditions
+from shepherd.physics.simulator import ScenarioParams
+
+Policy = Callable[[TensorDictBase], TensorDictBase]
+
+
+@dataclass
+class EvaluationResult:
+    """Per-episode metrics (``[E]`` tensors), their summary and optional trajectories."""
+
+    name: str
+    per_episode: dict[str, torch.Tensor]
+    summary: dict[str, object]
+    wall_time_s: float
+    example: dict[str, np.ndarray] = field(default_factory=dict)  # episode 0: positions over time
+    trajectories: dict[str, np.ndarray] | None = None
+
+
+def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: int = 1000, seed: int = 0, *,
+                        batch_size: int | None = None, goal=None, device: str = "cpu", compile: bool = False,
+                        save_trajectories: bool = False, progress: bool = True, name: str = "controller") -> EvaluationResult:
+    """Run ``episodes`` seeded episodes of ``controller`` and compute the paper's metrics.
+
+    Each batch runs until every episode in it has terminated or reached the horizon; an
+    episode's records stop at its own end. ``controller`` maps the env TensorDict to one holding
+    ``("herders", "action")`` and optionally ``("herders", "selected")``; if it has a ``reset``
+    method it is called at the start of each batch.
+    """
+    if episodes < 1:
+        raise ValueError(f"episodes={episodes} is out of range: allowed >= 1")
+    batch_size = episodes if batch_size is None else min(int(batch_size), episodes)
+    if batch_size < 1:
+        raise ValueError(f"batch_size={batch_size} is out of range: allowed >= 1")
+    t_start = time.perf_counter()
+    chunks, example, trajectories = [], {}, []
+    n_batches = (episodes + batch_size - 1) // batch_size
+    for i in range(n_batches):
+        ids = torch.arange(i * batch_size, min((i + 1) * batch_size, episodes))
+        env = ShepherdEnv(scenario, len(ids), goal=goal, device=device, seed=seed * 7919 + i, compile=compile)
+        rec = _rollout(env, controller, ids, seed, save_trajectories or i == 0, progress,
+                       desc=f"{name} [{i + 1}/{n_batches}]")
+        chunks.append(episode_metrics(rec["inside"], rec["lengths"], scenario.physics.dt,
+                                      scenario.containment_steps, scenario.horizon_steps,
+                                      rec["increments"], rec["cooperation"]))
+        if i == 0:
+            n0 = int(rec["lengths"][0]) + 1
+            example = {k: rec[k][0, :n0].cpu().numpy() for k in ("herders", "targets", "centers")}
+            example["selected"] = rec["selected"][0, : n0 - 1].cpu().numpy()
+            example["dt"] = np.asarray(scenario.physics.dt)
+        if save_trajectories:
+            trajectories.append({k: rec[k].cpu().numpy() for k in ("herders", "targets", "centers", "selected", "lengths")})
+    per_episode = {k: torch.cat([c[k] for c in chunks]) for k in chunks[0]}
+    wall = time.perf_counter() - t_start
+    summary = summarize(per_episode)
+    summary["wall_time_s"] = wall
+    traj = _stack_trajectories(trajectories, scenario.physics.dt) if save_trajectories else None
+    return EvaluationResult(name, per_episode, summary, wall, example, traj)
+
+
+@torch.no_grad()
+def _rollout(env: ShepherdEnv, controller: Policy, ids: torch.Tensor, seed: int, keep_positions: bool,
+             progress: bool, desc: str) -> dict[str, torch.Tensor]:
+    s = env.scenario
+    b, n, k_max = len(ids), s.n_herders, s.horizon_steps
+    herders0, targets0 = episode_initial_conditions(seed, ids, s.n_herders, s.n_targets, s.start_radius)
+    reset_td = env.reset(env.full_done_spec.zero().update(
+        {"init_herder_pos": herders0.to(env.device), "init_target_pos": targets0.to(env.device)}))
+    if hasattr(controller, "reset"):
+        controller.reset(None)
+    dev = env.device
+    inside = torch.zeros(b, k_max + 1, dtype=torch.bool, device=dev)
+    increments = torch.zeros(b, k_max, device=dev)
+    cooperation = torch.zeros(b, k_max, device=dev)
+    selected_all = torch.full((b, k_max, n), -1, dtype=torch.long, device=dev)
+    lengths = torch.full((b,), k_max, dtype=torch.long, device=dev)
+    done = torch.zeros(b, dtype=torch.bool, device=dev)
+    pos = {"herders": [], "targets": [], "centers": []}
+    td = reset_td
+    inside[:, 0] = td["chi"].squeeze(-1) >= s.chi_star
+    if keep_positions:
+        _append_positions(pos, td)
+    bar = tqdm(total=k_max, desc=desc, disable=not progress, unit="step", leave=False, mininterval=0.5)
+    k = 0
+    for k in range(k_max):
+        td = controller(td)
+        selected = td.get(("herders", "selected"), None)
+        if selected is not None:
+            selected_all[:, k] = selected
+        h_before = td["herder_pos"]
+        nxt = env.step(td)["next"]
+        increments[:, k] = (nxt["herder_pos"] - h_before).norm(dim=-1).mean(dim=-1)
+        inside[:, k + 1] = nxt["chi"].squeeze(-1) >= s.chi_star
+        ended = nxt["done"].squeeze(-1)
+        lengths = torch.where(ended & ~done, torch.full_like(lengths, k + 1), lengths)
+        done = done | ended
+        if keep_positions:
+            _append_positions(pos, nxt)
+        td = nxt
+        if (k + 1) % 50 == 0:  # syncing on done.all() every step would cost more than the check saves
+            bar.update(50)
+            bar.set_postfix(running=int((~done).sum()), refresh=False)
+            if bool(done.all()):
+                break
+    bar.close()
+    steps = k + 1
+    cooperation[:, :steps] = cooperation_series(selected_all[:, :steps]) if n > 1 else float("nan")
+    rec = {"inside": inside[:, : steps + 1], "increments": increments[:, :steps], "lengths": lengths,
+           "cooperation": cooperation[:, :steps], "selected": selected_all[:, :steps]}
+    if keep_positions:
+        rec.update({key: torch.stack(v, dim=1) for key, v in pos.items()})
+    return rec
+
+
+def _append_positions(pos: dict[str, list], td: TensorDictBase) -> None:
+    pos["herders"].append(td["herder_pos"])
+    pos["targets"].append(td["target_pos"])
+    pos["centers"].append(td["goal_center"])
+
+
+def _stack_trajectories(parts: list[dict[str, np.ndarray]], dt: float) -> dict[str, np.ndarray]:
+    """Pad batches to one length and concatenate: ``herders [E, K+1, N, 2]`` etc."""
+    k1 = max(p["herders"].shape[1] for p in parts)
+
+    def pad(a: np.ndarray, length: int, fill) -> np.ndarray:
+        widths = [(0, 0), (0, length - a.shape[1])] + [(0, 0)] * (a.ndim - 2)
+        return np.pad(a, widths, mode="edge") if fill is None else np.pad(a, widths, constant_values=fill)
+
+    out = {
+        "herders": np.concatenate([pad(p["herders"], k1, None) for p in parts]),
+        "targets": np.concatenate([pad(p["targets"], k1, None) for p in parts]),
+        "goal_center": np.concatenate([pad(p["centers"], k1, None) for p in parts]),
+        "selected": np.concatenate([pad(p["selected"], k1 - 1, -1) for p in parts]),
+        "lengths": np.concatenate([p["lengths"] for p in parts]),
+        "dt": np.asarray(dt),
+    }
+    return out

@@ -1,0 +1,74 @@
+"""Figures of the evaluation protocol: metric box plots (with Mann-Whitney p-values) and one
+episode's trajectory. Object-oriented matplotlib on the Agg backend: no global pyplot state."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from shepherd.experiment.evaluation import EvaluationResult
+from shepherd.experiment.report import LABELS
+from shepherd.experiment.statistics import successful_values
+
+PANELS = (("settling_time", "gathering_time"), ("path_length_final", "path_length_gathering"),
+          ("cooperation_final", "cooperation_gathering"))
+COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
+
+
+def boxplots(results: list[EvaluationResult], path: Path, p_values: dict[str, float | None] | None = None,
+             title: str | None = None) -> Path:
+    """Box plots of each metric over successful episodes, controllers side by side, like the
+    paper's Figs. metrics_*; a star marks p < 0.001 when ``p_values`` are given."""
+    panels = [pair for pair in PANELS if any(successful_values(r.per_episode, m).numel() for r in results for m in pair)]
+    fig = Figure(figsize=(4.2 * max(1, len(panels)), 4.0), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, max(1, len(panels)), squeeze=False)[0]
+    width = 0.8 / len(results)
+    for ax, pair in zip(axes, panels):
+        for i, r in enumerate(results):
+            data = [successful_values(r.per_episode, m).numpy() for m in pair]
+            pos = np.arange(len(pair)) + (i - (len(results) - 1) / 2) * width
+            bp = ax.boxplot([d if len(d) else [np.nan] for d in data], positions=pos, widths=width * 0.9,
+                            patch_artist=True, showfliers=True, flierprops={"markersize": 2})
+            for box in bp["boxes"]:
+                box.set_facecolor(COLORS[i % len(COLORS)])
+                box.set_alpha(0.6)
+        ax.set_xticks(np.arange(len(pair)))
+        ax.set_xticklabels([LABELS[m] + (" *" if p_values and (p_values.get(m) or 1) < 1e-3 else "") for m in pair])
+        ax.grid(alpha=0.3)
+    handles = [axes[0].plot([], [], "s", color=COLORS[i % len(COLORS)], alpha=0.6, label=r.name)[0]
+               for i, r in enumerate(results)]
+    axes[0].legend(handles=handles, loc="best")
+    if title or p_values:
+        fig.suptitle(title or ("* Mann-Whitney U p < 0.001" if p_values else ""))
+    fig.savefig(path, dpi=120)
+    return Path(path)
+
+
+def trajectory_plot(result: EvaluationResult, goal_radius: float, path: Path) -> Path:
+    """Episode 0's trajectory (colour gradient over time) and the agents' distance from the goal."""
+    from shepherd.envs.render import plot_trajectory
+
+    ex = result.example
+    fig = Figure(figsize=(10, 4.5), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    ax_xy, ax_r = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.3]})
+    plot_trajectory(ax_xy, ex["herders"], ex["targets"], ex["centers"], goal_radius)
+    ax_xy.set_title(f"{result.name}: episode 0")
+    t = np.arange(len(ex["herders"])) * float(ex["dt"])
+    rel_t = np.linalg.norm(ex["targets"] - ex["centers"][:, None], axis=-1)
+    rel_h = np.linalg.norm(ex["herders"] - ex["centers"][:, None], axis=-1)
+    ax_r.plot(t, rel_t, color="magenta", lw=0.8)
+    ax_r.plot(t, rel_h, color="blue", lw=0.8)
+    ax_r.axhline(goal_radius, color="green", ls="--", label="rho_G")
+    ax_r.set_xlabel("t (s)")
+    ax_r.set_ylabel("distance from goal centre (m)")
+    ax_r.plot([], [], color="magenta", label="targets")
+    ax_r.plot([], [], color="blue", label="herders")
+    ax_r.legend(loc="upper right")
+    ax_r.grid(alpha=0.3)
+    fig.savefig(path, dpi=120)
+    return Path(path)

@@ -1,0 +1,87 @@
+"""Writing evaluation results: ``metrics.json``, the per-episode CSV, plots and console tables."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shepherd.experiment.evaluation import EvaluationResult
+from shepherd.metrics import METRIC_NAMES
+
+LABELS = {
+    "gathering_time": "t_g (s)",
+    "settling_time": "t* (s)",
+    "path_length_gathering": "d_g (m)",
+    "path_length_final": "d_f (m)",
+    "cooperation_gathering": "Psi_g",
+    "cooperation_final": "Psi_f",
+}
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write JSON atomically (temp file then rename); NaN is refused, never written."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    with os.fdopen(fd, "w") as f:
+        json.dump(data, f, indent=2, allow_nan=False)
+        f.write("\n")
+    os.replace(tmp, path)
+
+
+def metrics_json(result: EvaluationResult) -> dict[str, Any]:
+    """The ``metrics.json`` content: exactly ``episodes``, ``success_rate``, ``wall_time_s`` and the six metrics."""
+    s = result.summary
+    out: dict[str, Any] = {"episodes": s["episodes"], "success_rate": s["success_rate"], "wall_time_s": result.wall_time_s}
+    out.update({name: s[name] for name in METRIC_NAMES})
+    return out
+
+
+def write_episode_table(path: Path, result: EvaluationResult) -> None:
+    """One row per episode: success, length (s) and every metric (empty where undefined)."""
+    cols = ["success", "length"] + list(METRIC_NAMES)
+    data = {k: result.per_episode[k].cpu().numpy() for k in cols}
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["episode"] + cols)
+        for e in range(len(data["success"])):
+            row: list[Any] = [e, int(data["success"][e])]
+            for k in cols[1:]:
+                v = float(data[k][e])
+                row.append("" if np.isnan(v) else f"{v:.6g}")
+            w.writerow(row)
+
+
+def write_trajectories(path: Path, result: EvaluationResult) -> None:
+    """``.npz`` with every agent's positions at every step and the herders' selections."""
+    assert result.trajectories is not None
+    np.savez_compressed(path, **result.trajectories)
+
+
+def _fmt(stat: dict[str, float | None]) -> str:
+    if stat["mean"] is None:
+        return "-"
+    return f"{stat['mean']:.2f} ± {stat['std']:.2f} (med {stat['median']:.2f})"
+
+
+def format_table(results: list[EvaluationResult], p_values: dict[str, float | None] | None = None) -> str:
+    """A plain-text table: one column per controller (mean ± std, median), plus Mann-Whitney p."""
+    header = ["metric"] + [r.name for r in results] + (["p (Mann-Whitney)"] if p_values is not None else [])
+    rows = [["success rate"] + [f"{100 * r.summary['success_rate']:.1f}%" for r in results]
+            + ([""] if p_values is not None else [])]
+    for name in METRIC_NAMES:
+        row = [LABELS[name]] + [_fmt(r.summary[name]) for r in results]
+        if p_values is not None:
+            p = p_values.get(name)
+            row.append("-" if p is None else f"{p:.2e}")
+        rows.append(row)
+    rows.append(["wall time (s)"] + [f"{r.wall_time_s:.1f}" for r in results] + ([""] if p_values is not None else []))
+    widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
+    line = lambda cells: "  ".join(str(c).ljust(w) for c, w in zip(cells, widths))  # noqa: E731
+    return "\n".join([line(header), line(["-" * w for w in widths])] + [line(r) for r in rows])

@@ -1,0 +1,42 @@
+"""What a run records about itself so it can be reproduced: full config, seed, git commit, versions."""
+
+from __future__ import annotations
+
+import platform
+import subprocess
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def git_commit() -> str | None:
+    """The repository's HEAD commit, with ``-dirty`` if tracked files changed; None outside git."""
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True,
+                             timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO,
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        return sha + ("-dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def run_info(cfg: DictConfig) -> dict[str, Any]:
+    import tensordict
+    import torch
+    import torchrl
+
+    return {
+        "config": OmegaConf.to_container(cfg, resolve=True),
+        "seed": int(cfg.seed) if "seed" in cfg else None,
+        "git_commit": git_commit(),
+        "command": " ".join(sys.argv),
+        "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "versions": {"python": platform.python_version(), "torch": torch.__version__,
+                     "torchrl": torchrl.__version__, "tensordict": tensordict.__version__},
+    }

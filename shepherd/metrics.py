@@ -1,0 +1,158 @@
+"""The paper's metrics (section "Metrics"), computed for a batch of recorded episodes.
+
+Conventions. Episode ``b`` has states ``k = 0 .. L_b`` at times ``t_k = k dt`` (s), where
+``L_b = lengths[b]`` is the step at which it terminated or was truncated. Per-step series
+are padded to a common length; entries past ``L_b`` are ignored.
+
+- ``inside_all[b, k]``: chi(t_k) >= chi* (bool, ``[B, K+1]``).
+- ``path_increments[b, k]``: mean over herders of ``|H_j(t_{k+1}) - H_j(t_k)|`` (m, ``[B, K]``).
+- ``cooperation[b, k]``: ``(|S(t_k)| - 1) / (N - 1)`` for the selections applied during step k
+  (``[B, K]``); undefined for N = 1.
+
+Definitions (chi* = 0.99):
+- gathering time ``t_g``: first ``t_k`` with chi >= chi*.
+- settling time ``t*``: first ``t`` such that chi(t_k) >= chi* for every ``t_k`` in
+  ``[t, t_f]``, ``t_f = min(t + Delta t_c, t_h)``, exactly as the paper writes it (so a streak that
+  started less than Delta t_c before the horizon and lasts to it also counts). Success = finite t*.
+- ``d_g = d(t_g)``, ``d_f = d(t_end)`` with ``d(t)`` the mean herder path length up to ``t``.
+- ``Psi(t)``: time average of the cooperation series over ``[0, t)``; ``Psi(0)`` is taken as the
+  first sample. ``Psi_g = Psi(t_g)``, ``Psi_f = Psi(t_end)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor
+
+from shepherd.physics.goal import fraction_inside as chi  # noqa: F401  (chi(t), re-exported)
+
+METRIC_NAMES = (
+    "gathering_time",
+    "settling_time",
+    "path_length_gathering",
+    "path_length_final",
+    "cooperation_gathering",
+    "cooperation_final",
+)
+
+
+def path_increments(herders: Tensor) -> Tensor:
+    """Per-step mean herder displacement (m) from positions ``[B, K+1, N, 2]``; returns ``[B, K]``."""
+    return (herders[:, 1:] - herders[:, :-1]).norm(dim=-1).mean(dim=-1)
+
+
+def cooperation_series(selections: Tensor) -> Tensor:
+    """``(|S| - 1) / (N - 1)`` per step from target indices ``[..., N]`` (``-1`` = no target).
+
+    Returns ``[...]`` (float). A herder with no target adds nothing to the set ``S``; the value is
+    floored at 0. For N = 1 the index is undefined and NaN is returned.
+    """
+    n = selections.shape[-1]
+    if n < 2:
+        return torch.full(selections.shape[:-1], math.nan)
+    s, _ = selections.sort(dim=-1)
+    first = torch.ones_like(s[..., :1], dtype=torch.bool)
+    new = torch.cat([first, s[..., 1:] != s[..., :-1]], dim=-1) & (s >= 0)
+    return (new.sum(dim=-1) - 1).clamp_min(0).float() / (n - 1)
+
+
+def _first_true(mask: Tensor) -> Tensor:
+    """Index of the first True along the last dim, ``-1`` where there is none."""
+    k = mask.shape[-1]
+    idx = torch.arange(k, device=mask.device).expand_as(mask)
+    first = torch.where(mask, idx, torch.full_like(idx, k)).min(dim=-1).values
+    return torch.where(first < k, first, torch.full_like(first, -1))
+
+
+def settling_index(inside_all: Tensor, lengths: Tensor, containment_steps: int, horizon_steps: int) -> Tensor:
+    """Step index of t* per episode, ``-1`` if the episode never settled. Shapes ``[B, K+1]``, ``[B]``."""
+    b, k1 = inside_all.shape
+    idx = torch.arange(k1, device=inside_all.device).expand(b, k1)
+    valid = idx <= lengths.unsqueeze(-1)
+    ok = inside_all & valid
+    # run[k]: number of consecutive True states starting at k (reverse cumulative min of the
+    # positions of the next False).
+    false_pos = torch.where(ok, torch.full_like(idx, k1), idx)
+    next_false = false_pos.flip(-1).cummin(dim=-1).values.flip(-1)
+    run = next_false - idx
+    t_f = torch.clamp(idx + containment_steps, max=horizon_steps)
+    need = t_f - idx + 1
+    # the window [k, t_f] must also have been recorded
+    settled = ok & (run >= need) & (t_f <= lengths.unsqueeze(-1))
+    return _first_true(settled)
+
+
+def _gather(series: Tensor, index: Tensor) -> Tensor:
+    """``series[b, index[b]]`` with NaN where ``index < 0``."""
+    safe = index.clamp_min(0).unsqueeze(-1)
+    out = series.gather(-1, safe).squeeze(-1).float()
+    return torch.where(index >= 0, out, torch.full_like(out, math.nan))
+
+
+def _running_mean(x: Tensor) -> Tensor:
+    """``m[k] = mean(x[:k])`` for ``k >= 1`` and ``m[0] = x[0]``; ``x`` is ``[B, K]`` -> ``[B, K+1]``."""
+    csum = torch.cat([torch.zeros_like(x[:, :1]), x.cumsum(dim=-1)], dim=-1)
+    count = torch.arange(x.shape[-1] + 1, device=x.device, dtype=x.dtype).clamp_min(1)
+    m = csum / count
+    m[:, 0] = x[:, 0] if x.shape[-1] > 0 else math.nan
+    return m
+
+
+def episode_metrics(inside_all: Tensor, lengths: Tensor, dt: float, containment_steps: int, horizon_steps: int,
+                    path_increments: Tensor, cooperation: Tensor | None = None) -> dict[str, Tensor]:
+    """All per-episode metrics; each value is ``[B]`` float (NaN where undefined) or bool.
+
+    Keys: ``success``, ``length`` (s), and :data:`METRIC_NAMES` (times in s, lengths in m).
+    """
+    b, k1 = inside_all.shape
+    if path_increments.shape != (b, k1 - 1):
+        raise ValueError(f"path_increments must be {(b, k1 - 1)}, got {tuple(path_increments.shape)}")
+    idx = torch.arange(k1, device=inside_all.device).expand(b, k1)
+    inside_valid = inside_all & (idx <= lengths.unsqueeze(-1))
+    k_g = _first_true(inside_valid)
+    k_s = settling_index(inside_all, lengths, containment_steps, horizon_steps)
+    dist = torch.cat([torch.zeros_like(path_increments[:, :1]), path_increments.cumsum(dim=-1)], dim=-1)
+    out = {
+        "success": k_s >= 0,
+        "length": lengths.float() * dt,
+        "gathering_time": torch.where(k_g >= 0, k_g.float() * dt, torch.full((b,), math.nan)),
+        "settling_time": torch.where(k_s >= 0, k_s.float() * dt, torch.full((b,), math.nan)),
+        "path_length_gathering": _gather(dist, k_g),
+        "path_length_final": _gather(dist, lengths),
+    }
+    if cooperation is None or k1 < 2 or torch.isnan(cooperation).all():
+        nan = torch.full((b,), math.nan)
+        out["cooperation_gathering"], out["cooperation_final"] = nan, nan.clone()
+    else:
+        psi = _running_mean(cooperation.float())
+        out["cooperation_gathering"] = _gather(psi, k_g)
+        out["cooperation_final"] = _gather(psi, lengths)
+    return out
+
+
+def _stat(values: Tensor) -> dict[str, float | None]:
+    v = values[~torch.isnan(values)].double()
+    if v.numel() == 0:
+        return {"mean": None, "std": None, "median": None}
+    return {
+        "mean": float(v.mean()),
+        "std": float(v.std(unbiased=False)) if v.numel() > 1 else 0.0,
+        "median": float(v.median()) if v.numel() % 2 else float(v.quantile(0.5)),
+    }
+
+
+def summarize(per_episode: dict[str, Tensor]) -> dict[str, object]:
+    """``{"episodes", "success_rate", <metric>: {"mean", "std", "median"}}`` over successful episodes.
+
+    Values are plain floats or ``None`` (never NaN), ready for ``metrics.json``.
+    """
+    success = per_episode["success"]
+    summary: dict[str, object] = {
+        "episodes": int(success.numel()),
+        "success_rate": float(success.float().mean()) if success.numel() else 0.0,
+    }
+    for name in METRIC_NAMES:
+        summary[name] = _stat(per_episode[name][success])
+    return summary

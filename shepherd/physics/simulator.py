@@ -1,0 +1,142 @@
+"""Stateful batched simulator: the physics plus episode bookkeeping, no TorchRL.
+
+Holds the state of ``B`` environments, steps them all at once, and tracks the paper's
+episode rules: an episode *terminates* once every target (chi >= chi*) has stayed in the
+goal for ``containment_time`` (s), and is *truncated* at ``horizon`` (s). Time is counted in
+integer steps so that 10 s at dt = 0.01 is exactly 1000 steps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import torch
+from torch import Tensor
+
+from shepherd.physics.dynamics import PhysicsParams, dynamics_step
+from shepherd.physics.goal import StaticGoal, fraction_inside
+from shepherd.physics.initial import uniform_disk
+
+
+@dataclass(frozen=True)
+class ScenarioParams:
+    """Everything about an episode that is not a physical constant.
+
+    Attributes:
+        n_herders, n_targets: N and M.
+        start_radius: rho_0, radius of the disk agents start in (m).
+        goal_radius: rho_G (m).
+        horizon: t_h, episode time limit (s).
+        containment_time: Delta t_c, time all targets must stay inside to terminate (s).
+        chi_star: fraction of targets that counts as "all inside".
+    """
+
+    n_herders: int = 2
+    n_targets: int = 5
+    start_radius: float = 25.0
+    goal_radius: float = 5.0
+    horizon: float = 150.0
+    containment_time: float = 10.0
+    chi_star: float = 0.99
+    physics: PhysicsParams = field(default_factory=PhysicsParams)
+
+    @property
+    def horizon_steps(self) -> int:
+        return int(round(self.horizon / self.physics.dt))
+
+    @property
+    def containment_steps(self) -> int:
+        return int(round(self.containment_time / self.physics.dt))
+
+
+class ShepherdSim:
+    """``B`` shepherding environments advanced in lock-step.
+
+    State tensors (all batched first): ``herders [B, N, 2]``, ``targets [B, M, 2]``,
+    ``velocities [B, M, 2]``, ``step_count [B]`` (steps since reset), ``streak [B]`` (consecutive
+    states with chi >= chi*, including the current one).
+    """
+
+    def __init__(self, scenario: ScenarioParams, batch_size: int, *, goal: Callable[[Tensor], Tensor] | None = None,
+                 device: torch.device | str = "cpu", seed: int | None = None, compile: bool = False):
+        self.scenario = scenario
+        self.p = scenario.physics
+        self.batch_size = int(batch_size)
+        self.device = torch.device(device)
+        self.goal = goal if goal is not None else StaticGoal()
+        self.generator = torch.Generator(device=self.device)
+        self.seed(0 if seed is None else seed)
+        b, n, m = self.batch_size, scenario.n_herders, scenario.n_targets
+        z = lambda *s: torch.zeros(*s, device=self.device)  # noqa: E731
+        self.herders, self.targets, self.velocities = z(b, n, 2), z(b, m, 2), z(b, m, 2)
+        self.step_count = torch.zeros(b, dtype=torch.long, device=self.device)
+        self.streak = torch.zeros(b, dtype=torch.long, device=self.device)
+        self.last_u = z(b, n, 2)
+        self._step_fn = dynamics_step
+        if compile:
+            self._step_fn = torch.compile(dynamics_step, dynamic=False)
+
+    def seed(self, seed: int) -> None:
+        self.generator.manual_seed(int(seed))
+
+    # ----------------------------------------------------------------- derived quantities
+    @property
+    def time(self) -> Tensor:
+        """Episode time of each environment (s), ``[B]``."""
+        return self.step_count.to(torch.float32) * self.p.dt
+
+    def goal_center(self) -> Tensor:
+        return self.goal(self.time)
+
+    def chi(self) -> Tensor:
+        """Fraction of targets inside the goal now, ``[B]``."""
+        return fraction_inside(self.targets, self.goal_center(), self.scenario.goal_radius)
+
+    @property
+    def terminated(self) -> Tensor:
+        """All targets have been inside for ``containment_time``, ``[B]`` bool."""
+        return self.streak > self.scenario.containment_steps
+
+    @property
+    def truncated(self) -> Tensor:
+        return (self.step_count >= self.scenario.horizon_steps) & ~self.terminated
+
+    # ----------------------------------------------------------------- transitions
+    def reset(self, mask: Tensor | None = None, herders: Tensor | None = None, targets: Tensor | None = None) -> None:
+        """Reset the environments where ``mask`` ``[B]`` is true (all if None).
+
+        Start positions are drawn area-uniform in the start disk (targets at rest) unless
+        ``herders [k, N, 2]`` / ``targets [k, M, 2]`` are given for the ``k`` reset environments.
+        """
+        if mask is None:
+            mask = torch.ones(self.batch_size, dtype=torch.bool, device=self.device)
+        k = int(mask.sum())
+        if k == 0:
+            return
+        n, m = self.scenario.n_herders, self.scenario.n_targets
+        if herders is None or targets is None:
+            pts = uniform_disk((k, n + m), self.scenario.start_radius, generator=self.generator, device=self.device)
+            herders = pts[:, :n] if herders is None else herders
+            targets = pts[:, n:] if targets is None else targets
+        for name, value, count in (("herders", herders, n), ("targets", targets, m)):
+            if tuple(value.shape) != (k, count, 2):
+                raise ValueError(f"initial {name} must have shape ({k}, {count}, 2), got {tuple(value.shape)}")
+        self.herders[mask] = herders.to(self.herders)
+        self.targets[mask] = targets.to(self.targets)
+        self.velocities[mask] = 0.0
+        self.last_u[mask] = 0.0
+        self.step_count[mask] = 0
+        self.streak[mask] = self._inside_all()[mask].long()
+
+    def step(self, u: Tensor) -> None:
+        """Apply herder velocities ``u [B, N, 2]`` (m/s, clipped to v_h) for one step of ``dt``."""
+        noise = torch.randn(self.targets.shape, generator=self.generator, device=self.device)
+        self.herders, self.targets, self.velocities = self._step_fn(
+            self.herders, self.targets, self.velocities, u, noise, self.p)
+        self.last_u = u.clamp(-self.p.v_h, self.p.v_h)
+        self.step_count += 1
+        self.streak = torch.where(self._inside_all(), self.streak + 1, torch.zeros_like(self.streak))
+
+    def _inside_all(self) -> Tensor:
+        return self.chi() >= self.scenario.chi_star
