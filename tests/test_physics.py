@@ -349,6 +349,37 @@ def test_uncapped_force_is_exactly_beta_over_r2(gen: torch.Generator):
     assert torch.allclose(f, p.beta * d / r.unsqueeze(-1) ** 3, rtol=1e-4)
 
 
+def test_uncapped_step_uses_exact_inverse_square():
+    """Through dynamics_step: at r = 0.15 (beyond r_c) beta/r^2 = 1778 is cut to 1000 only by the cap."""
+    herders, targets = t((0.0, 0.0)), t((0.0, 0.15))
+    _, _, v_inf = one_step(herders, targets, p=PhysicsParams(force_cap=math.inf))
+    _, _, v_cap = one_step(herders, targets, p=PhysicsParams(force_cap=1000.0))
+    assert torch.allclose(v_inf[0, 0] / 0.01, torch.tensor([0.0, 40.0 / 0.15**2]), rtol=1e-4)
+    assert torch.allclose(v_cap[0, 0] / 0.01, torch.tensor([0.0, 1000.0]), rtol=1e-4)
+
+
+@pytest.mark.parametrize("alpha, cap", [(40.0, 1000.0), (40.0, math.inf), (0.0, 1000.0)])
+def test_step_forces_equal_eq3_plus_eq4(alpha: float, cap: float, gen: torch.Generator):
+    """The velocity / herder updates of a step are exactly eq. (3) + eq. (4) (+ u for herders)."""
+    p = PhysicsParams(alpha=alpha, force_cap=cap)
+    b, n, m = 64, 3, 6
+    # a crowded box so that many pairs are within r_c and some beyond
+    herders = torch.rand(b, n, 2, generator=gen) * 0.3
+    targets = torch.rand(b, m, 2, generator=gen) * 0.3
+    vel = torch.randn(b, m, 2, generator=gen)
+    u = torch.randn(b, n, 2, generator=gen) * 20
+    noise = torch.randn(b, m, 2, generator=gen)
+    new_h, new_t, new_v = dynamics_step(herders, targets, vel, u, noise, p)
+    short = short_range_repulsion(torch.cat([targets, herders], dim=1), p) if alpha > 0 else torch.zeros(b, n + m, 2)
+    f_t = herder_target_repulsion(targets, herders, p) + short[:, :m]
+    exp_v = vel + (-p.zeta * vel + f_t) * p.dt + p.sigma * math.sqrt(p.dt) * noise
+    exp_h = herders + (short[:, m:] + u.clamp(-p.v_h, p.v_h)) * p.dt
+    scale = 1.0 if math.isfinite(cap) else 1e3  # uncapped forces reach ~1e5; compare relatively
+    assert torch.allclose(new_v, exp_v, rtol=1e-4, atol=1e-3 * scale)
+    assert torch.allclose(new_h, exp_h, rtol=1e-4, atol=1e-5 * scale)
+    assert torch.equal(new_t, targets + vel * p.dt)
+
+
 # --------------------------------------------------------------------------- long-run stability
 def test_long_random_run_stays_finite_even_from_coincident_agents(gen: torch.Generator):
     p = PhysicsParams(dt=0.01, alpha=40.0)

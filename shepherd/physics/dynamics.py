@@ -62,7 +62,7 @@ def herder_target_repulsion(targets: Tensor, herders: Tensor, p: PhysicsParams) 
     """Eq. (3): ``beta * sum_j (T_i - H_j) / |T_i - H_j|^3``, pushing each target away from each herder.
 
     The printed equation carries a stray minus sign; the text says the force is repulsive.
-    Returns ``[B, M, 2]`` (m/s^2).
+    Returns ``[B, M, 2]`` (m/s^2). Reference form; :func:`interaction_forces` is the fused one.
     """
     diff = targets.unsqueeze(-2) - herders.unsqueeze(-3)  # [B, M, N, 2]
     force, _ = _inverse_square_push(diff, p.beta, p.force_cap, p.min_distance)
@@ -72,11 +72,36 @@ def herder_target_repulsion(targets: Tensor, herders: Tensor, p: PhysicsParams) 
 def short_range_repulsion(agents: Tensor, p: PhysicsParams) -> Tensor:
     """Eq. (4) among all agents: ``alpha * sum_{j: |X_i - X_j| <= r_c} (X_i - X_j)/|X_i - X_j|^3``.
 
-    ``agents`` is ``[B, K, 2]`` (targets and herders stacked); returns ``[B, K, 2]``.
+    ``agents`` is ``[B, K, 2]`` (targets and herders stacked); returns ``[B, K, 2]``. Reference form.
     """
     diff = agents.unsqueeze(-2) - agents.unsqueeze(-3)  # [B, K, K, 2]; the diagonal is 0 -> 0 force
     force, dist = _inverse_square_push(diff, p.alpha, p.force_cap, p.min_distance)
     return (force * (dist <= p.r_c).unsqueeze(-1)).sum(dim=-2)
+
+
+def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams) -> tuple[Tensor, Tensor]:
+    """Eqs. (3) and (4) in one pass over all pairs: ``(force on targets [B, M, 2], on herders [B, N, 2])``.
+
+    Every pair's terms are capped separately at ``force_cap``. Herders feel only the short-range
+    term. (Summing as ``X_i sum_j c_ij - sum_j c_ij X_j`` with a matmul would be cheaper but loses
+    the exact zero for coincident agents to float cancellation, so the differences are kept.)
+    """
+    m = targets.shape[-2]
+    x = torch.cat([targets, herders], dim=-2)  # [B, K, 2]
+    diff = x.unsqueeze(-2) - x.unsqueeze(-3)  # [B, K, K, 2]
+    r2 = diff.square().sum(dim=-1).clamp_min(p.min_distance**2)
+    inv_r2 = r2.reciprocal()
+    k = x.shape[-2]
+    # long range acts on target rows from herder columns only
+    rows = torch.arange(k, device=x.device) < m
+    long_mask = (rows.unsqueeze(-1) & ~rows.unsqueeze(-2)).to(x.dtype)
+    mag = (p.beta * inv_r2).clamp_max(p.force_cap) * long_mask
+    if p.alpha > 0.0:  # training physics (alpha = 0) skips the short-range term entirely
+        near = (r2 <= p.r_c**2).to(x.dtype)
+        mag = mag + (p.alpha * inv_r2).clamp_max(p.force_cap) * near
+    c = mag * inv_r2.sqrt()  # |F_ij| / |X_i - X_j|; zero on the diagonal because diff is zero there
+    force = (diff * c.unsqueeze(-1)).sum(dim=-2)
+    return force[..., :m, :], force[..., m:, :]
 
 
 def clip_control(u: Tensor, v_h: float) -> Tensor:
@@ -100,14 +125,9 @@ def dynamics_step(
     Returns:
         ``(herders, targets, velocities)`` at ``t + dt``.
     """
-    n_targets = targets.shape[-2]
-    if p.alpha > 0.0:
-        short = short_range_repulsion(torch.cat([targets, herders], dim=-2), p)
-        short_t, short_h = short[..., :n_targets, :], short[..., n_targets:, :]
-    else:  # training physics (alpha = 0): skip the K x K pair computation entirely
-        short_t, short_h = 0.0, 0.0
-    accel = -p.zeta * velocities + short_t + herder_target_repulsion(targets, herders, p)
+    force_t, force_h = interaction_forces(targets, herders, p)
+    accel = -p.zeta * velocities + force_t
     new_velocities = velocities + accel * p.dt + (p.sigma * p.dt**0.5) * noise
     new_targets = targets + velocities * p.dt
-    new_herders = herders + (short_h + clip_control(u, p.v_h)) * p.dt
+    new_herders = herders + (force_h + clip_control(u, p.v_h)) * p.dt
     return new_herders, new_targets, new_velocities

@@ -73,6 +73,7 @@ class ShepherdSim:
         self.step_count = torch.zeros(b, dtype=torch.long, device=self.device)
         self.streak = torch.zeros(b, dtype=torch.long, device=self.device)
         self.last_u = z(b, n, 2)
+        self._refresh()
         self._step_fn = dynamics_step
         if compile:
             self._step_fn = torch.compile(dynamics_step, dynamic=False)
@@ -87,11 +88,16 @@ class ShepherdSim:
         return self.step_count.to(torch.float32) * self.p.dt
 
     def goal_center(self) -> Tensor:
-        return self.goal(self.time)
+        """Goal centre ``[B, 2]`` (m) at the current time (cached per step)."""
+        return self.center
 
     def chi(self) -> Tensor:
-        """Fraction of targets inside the goal now, ``[B]``."""
-        return fraction_inside(self.targets, self.goal_center(), self.scenario.goal_radius)
+        """Fraction of targets inside the goal now, ``[B]`` (cached per step)."""
+        return self.chi_now
+
+    def _refresh(self) -> None:
+        self.center = self.goal(self.time)
+        self.chi_now = fraction_inside(self.targets, self.center, self.scenario.goal_radius)
 
     @property
     def terminated(self) -> Tensor:
@@ -127,6 +133,7 @@ class ShepherdSim:
         self.velocities[mask] = 0.0
         self.last_u[mask] = 0.0
         self.step_count[mask] = 0
+        self._refresh()
         self.streak[mask] = self._inside_all()[mask].long()
 
     def step(self, u: Tensor) -> None:
@@ -136,6 +143,7 @@ class ShepherdSim:
             self.herders, self.targets, self.velocities, u, noise, self.p)
         self.last_u = u.clamp(-self.p.v_h, self.p.v_h)
         self.step_count += 1
+        self._refresh()
         self.streak = torch.where(self._inside_all(), self.streak + 1, torch.zeros_like(self.streak))
 
     def _inside_all(self) -> Tensor:

@@ -1,0 +1,315 @@
+"""Tests of the Hydra configs of ``evaluate.py`` and of their validation.
+
+Every combination of level x env x controller composes against the structured schema and
+builds a scenario and a controller; out-of-range values fail before anything runs, with a
+:class:`shepherd.config.ConfigError` that names the key and the allowed range; type errors are
+caught by Hydra/OmegaConf at composition; and the command line turns a ``ConfigError`` into a
+one-line message and a non-zero exit status, without a traceback.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+
+import hydra
+import pytest
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import DictConfig, OmegaConf
+
+from shepherd.config import ConfigError, build_goal, build_scenario, register_configs, validate_scenario
+from shepherd.controllers import LamaController, P2PController, make_controller
+from shepherd.physics.goal import LinearGoal, SigmoidGoal, StaticGoal
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF_DIR = ROOT / "conf"
+
+
+@contextmanager
+def _hydra_context():
+    register_configs()
+    if GlobalHydra.instance().is_initialized():
+        GlobalHydra.instance().clear()
+    with hydra.initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        yield
+
+
+def compose(*overrides: str) -> DictConfig:
+    """The ``evaluate`` config with ``overrides``, composed as ``evaluate.py`` would."""
+    with _hydra_context():
+        return hydra.compose("evaluate", overrides=list(overrides))
+
+
+def _subprocess_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env.setdefault("MPLBACKEND", "Agg")
+    env.setdefault("WANDB_MODE", "disabled")
+    env.setdefault("OMP_NUM_THREADS", "1")
+    return env
+
+
+# --------------------------------------------------------------------------- composition
+
+LEVELS = {"driving": (1, 1, 60.0), "selection": (2, 5, 150.0)}
+ENVS = {"validation": (0.01, 40.0), "training": (0.05, 0.0)}
+CONTROLLER_TYPES = {"p2p": P2PController, "lama": LamaController}
+
+
+@pytest.mark.parametrize("controller", sorted(CONTROLLER_TYPES))
+@pytest.mark.parametrize("env", sorted(ENVS))
+@pytest.mark.parametrize("level", sorted(LEVELS))
+def test_every_config_composes_and_builds(level, env, controller):
+    cfg = compose(f"level={level}", f"env={env}", f"controller={controller}")
+
+    n, m, horizon = LEVELS[level]
+    assert cfg.level.name == level
+    assert cfg.level.n_herders == n
+    assert cfg.level.n_targets == m
+    assert cfg.level.horizon == pytest.approx(horizon)
+    assert cfg.level.containment_time == pytest.approx(10.0)
+    assert cfg.level.chi_star == pytest.approx(0.99)
+
+    dt, alpha = ENVS[env]
+    assert cfg.env.physics.dt == pytest.approx(dt)
+    assert cfg.env.physics.alpha == pytest.approx(alpha)
+    # the rest of Table A1 is shared by both envs (training only overrides dt and alpha)
+    assert cfg.env.physics.sigma == pytest.approx(3.0)
+    assert cfg.env.physics.beta == pytest.approx(40.0)
+    assert cfg.env.physics.zeta == pytest.approx(4.0)
+    assert cfg.env.physics.v_h == pytest.approx(12.0)
+    assert cfg.env.start_radius == pytest.approx(25.0)
+    assert cfg.env.goal.radius == pytest.approx(5.0)
+    assert cfg.env.goal.trajectory == "static"
+    assert list(cfg.env.goal.center) == [0.0, 0.0]
+
+    assert cfg.controller.name == controller
+    # top-level defaults of evaluate.yaml
+    assert cfg.episodes == 1000
+    assert cfg.seed == 0
+    assert cfg.batch_size is None
+    assert cfg.compare is None
+
+    scenario = build_scenario(cfg.level, cfg.env)
+    assert scenario.n_herders == n and scenario.n_targets == m
+    assert scenario.horizon == pytest.approx(horizon)
+    assert scenario.physics.dt == pytest.approx(dt)
+    assert scenario.physics.alpha == pytest.approx(alpha)
+    assert scenario.goal_radius == pytest.approx(5.0)
+    assert scenario.start_radius == pytest.approx(25.0)
+    assert scenario.horizon_steps == round(horizon / dt)
+    assert scenario.containment_steps == round(10.0 / dt)
+
+    ctrl = make_controller(cfg.controller, scenario)
+    assert isinstance(ctrl, CONTROLLER_TYPES[controller])
+    assert isinstance(build_goal(cfg.env), StaticGoal)
+
+
+def test_controller_parameters_from_yaml():
+    p2p = make_controller(compose("controller=p2p").controller, build_scenario(*_level_env()))
+    assert p2p.p.reselect_interval == pytest.approx(0.3)
+    assert p2p.p.behind_distance == pytest.approx(1.5)
+    assert p2p.p.park_margin == pytest.approx(2.0)
+    lama = make_controller(compose("controller=lama").controller, build_scenario(*_level_env()))
+    assert lama.p.gain == pytest.approx(8.0)
+    assert lama.p.delta == pytest.approx(1.5)
+    assert math.isinf(lama.p.sensing_radius)
+
+
+def test_command_line_overrides_reach_the_scenario_and_controller():
+    cfg = compose("level=driving", "env=training", "level.horizon=3", "env.goal.radius=7.5",
+                  "controller=lama", "controller.gain=2.0", "episodes=5", "batch_size=2")
+    scenario = build_scenario(cfg.level, cfg.env)
+    assert scenario.horizon == pytest.approx(3.0)
+    assert scenario.goal_radius == pytest.approx(7.5)
+    assert scenario.physics.dt == pytest.approx(0.05)
+    assert scenario.horizon_steps == 60
+    assert make_controller(cfg.controller, scenario).p.gain == pytest.approx(2.0)
+    assert cfg.episodes == 5 and cfg.batch_size == 2
+
+
+def test_moving_goal_configs_build():
+    cfg = compose("env.goal.trajectory=linear", "env.goal.velocity=[0.1,0.0]")
+    goal = build_goal(cfg.env)
+    assert isinstance(goal, LinearGoal)
+    build_scenario(cfg.level, cfg.env)
+    cfg = compose("env.goal.trajectory=sigmoid")
+    assert isinstance(build_goal(cfg.env), SigmoidGoal)
+    build_scenario(cfg.level, cfg.env)
+
+
+def _level_env():
+    cfg = compose()
+    return cfg.level, cfg.env
+
+
+# --------------------------------------------------------------------------- range errors
+
+# (overrides, key named in the message, fragment of the allowed range)
+SCENARIO_ERRORS = [
+    (["env.physics.dt=-1"], "env.physics.dt", "> 0"),
+    (["env.physics.dt=0"], "env.physics.dt", "> 0"),
+    (["env.physics.dt=0.0"], "env.physics.dt", "> 0"),
+    (["level.n_herders=0"], "level.n_herders", ">= 1"),
+    (["level.n_targets=0"], "level.n_targets", ">= 1"),
+    (["level.n_herders=-2"], "level.n_herders", ">= 1"),
+    (["env.goal.radius=25"], "env.goal.radius", "env.start_radius"),
+    (["env.goal.radius=30"], "env.goal.radius", "env.start_radius"),
+    (["env.goal.radius=0"], "env.goal.radius", "(0,"),
+    (["env.goal.trajectory=circle"], "env.goal.trajectory", "static"),
+    (["level.chi_star=1.5"], "level.chi_star", "(0, 1]"),
+    (["level.chi_star=0"], "level.chi_star", "(0, 1]"),
+    (["env.physics.sigma=-1"], "env.physics.sigma", ">= 0"),
+    (["env.physics.beta=-0.5"], "env.physics.beta", ">= 0"),
+    (["level.horizon=0"], "level.horizon", "> 0"),
+    (["level.containment_time=-1"], "level.containment_time", ">= 0"),
+    (["env.physics.v_h=0"], "env.physics.v_h", "> 0"),
+    (["env.start_radius=-1"], "env.start_radius", "> 0"),
+]
+
+
+@pytest.mark.parametrize("overrides, key, allowed", SCENARIO_ERRORS, ids=lambda x: str(x))
+def test_out_of_range_scenario_raises_config_error(overrides, key, allowed):
+    cfg = compose(*overrides)
+    with pytest.raises(ConfigError) as info:
+        build_scenario(cfg.level, cfg.env)
+    msg = str(info.value)
+    assert key in msg, msg
+    assert "allowed" in msg and allowed in msg, msg
+    with pytest.raises(ConfigError):
+        validate_scenario(cfg.level, cfg.env)
+
+
+def test_goal_radius_equal_to_start_radius_names_both():
+    cfg = compose("env.start_radius=10", "env.goal.radius=10")
+    with pytest.raises(ConfigError, match=r"env\.goal\.radius") as info:
+        build_scenario(cfg.level, cfg.env)
+    assert "10" in str(info.value)
+
+
+def test_unknown_goal_trajectory_lists_the_allowed_ones():
+    cfg = compose("env.goal.trajectory=circle")
+    with pytest.raises(ConfigError) as info:
+        build_scenario(cfg.level, cfg.env)
+    msg = str(info.value)
+    assert "'circle'" in msg
+    for name in ("static", "linear", "sigmoid"):
+        assert name in msg, msg
+    with pytest.raises(ConfigError, match=r"env\.goal\.trajectory"):
+        build_goal(cfg.env)
+
+
+def _scenario():
+    level, env = _level_env()
+    return build_scenario(level, env)
+
+
+def test_unknown_controller_name_raises_config_error():
+    scenario = _scenario()
+    for bad in ("foo", {"name": "foo"}):
+        with pytest.raises(ConfigError) as info:
+            make_controller(bad, scenario)
+        msg = str(info.value)
+        assert "controller.name" in msg and "'foo'" in msg, msg
+        assert "lama" in msg and "p2p" in msg, msg
+    cfg = compose("controller.name=foo")
+    with pytest.raises(ConfigError, match=r"controller\.name"):
+        make_controller(cfg.controller, scenario)
+
+
+def test_unknown_controller_group_fails_at_compose():
+    with pytest.raises(Exception, match="controller/foo"):
+        compose("controller=foo")
+
+
+@pytest.mark.parametrize("controller, param", [("p2p", "gain"), ("lama", "foo"), ("p2p", "foo")])
+def test_unknown_controller_parameter_raises_config_error(controller, param):
+    cfg = compose(f"controller={controller}", f"+controller.{param}=1.0")
+    with pytest.raises(ConfigError) as info:
+        make_controller(cfg.controller, _scenario())
+    msg = str(info.value)
+    assert f"controller.{param}" in msg, msg
+    assert "allowed" in msg, msg
+    # the allowed list names the real parameters
+    assert ("reselect_interval" if controller == "p2p" else "sensing_radius") in msg, msg
+
+
+@pytest.mark.parametrize("controller, param", [("p2p", "k_radial"), ("lama", "gain"), ("lama", "delta")])
+def test_negative_controller_parameter_raises_config_error(controller, param):
+    cfg = compose(f"controller={controller}", f"controller.{param}=-1")
+    with pytest.raises(ConfigError) as info:
+        make_controller(cfg.controller, _scenario())
+    msg = str(info.value)
+    assert f"controller.{param}" in msg and ">= 0" in msg, msg
+
+
+@pytest.mark.parametrize("overrides, key", [
+    (["env.physics.dt=-1"], "env.physics.dt"),
+    (["level.n_targets=0"], "level.n_targets"),
+    (["level.chi_star=2"], "level.chi_star"),
+    (["+controller.foo=1"], "controller.foo"),
+    (["controller.name=foo"], "controller.name"),
+    (["episodes=0"], "episodes"),
+    (["batch_size=0"], "batch_size"),
+    (["compare=[p2p,foo]"], "foo"),
+    (["compare=[p2p,p2p]"], "compare"),
+])
+def test_job_fails_at_start_before_writing_anything(tmp_path, overrides, key):
+    """``evaluate.py``'s job validates everything before it creates the run directory."""
+    from shepherd.experiment.evaluate_job import run
+
+    base = ["progress=false", "video=false", "plots=false", "level.horizon=0.05"]
+    if not any(o.startswith("episodes=") for o in overrides):
+        base.append("episodes=2")
+    cfg = compose(*overrides, *base)
+    out = tmp_path / "run"
+    with pytest.raises(ConfigError) as info:
+        run(cfg, out)
+    assert key in str(info.value), str(info.value)
+    assert not out.exists()
+
+
+# --------------------------------------------------------------------------- type errors
+
+
+@pytest.mark.parametrize("override", ["env.physics.dt=abc", "level.n_herders=two", "level.n_targets=1.5",
+                                      "episodes=many", "video=maybe", "level.nonexistent=1"])
+def test_type_errors_fail_at_compose(override):
+    with pytest.raises(Exception) as info:
+        compose(override)
+    # Hydra wraps OmegaConf's validation error; either way it names the offending override
+    assert override.split("=")[0] in str(info.value) or override in str(info.value), str(info.value)
+
+
+def test_config_error_is_a_value_error():
+    assert issubclass(ConfigError, ValueError)
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def test_cli_config_error_is_one_line_without_traceback(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "evaluate.py"), "env.physics.dt=-1", "episodes=2", "progress=false",
+         "video=false", f"hydra.run.dir={run_dir}"],
+        cwd=ROOT, env=_subprocess_env(), capture_output=True, text=True, timeout=300)
+    assert proc.returncode != 0, proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stdout, proc.stdout
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert "env.physics.dt" in lines[0], lines[0]
+    assert "> 0" in lines[0], lines[0]
+    assert not (run_dir / "metrics.json").exists()
+
+
+def test_omegaconf_schema_is_structured():
+    """Composed configs are typed by the dataclass schema (so wrong types cannot slip through)."""
+    cfg = compose()
+    assert OmegaConf.is_struct(cfg) or OmegaConf.get_type(cfg.level).__name__ == "LevelConfig"
+    assert OmegaConf.get_type(cfg.env.physics).__name__ == "PhysicsConfig"

@@ -1,0 +1,481 @@
+"""Tests of the evaluation protocol (``evaluate.py`` and :mod:`shepherd.experiment`).
+
+Short runs only: a few episodes of a few seconds each. The command line is exercised as a
+subprocess for each controller and for ``compare=``; the rest calls the job in-process with a
+config composed exactly as ``evaluate.py`` composes it. Metrics written to ``episodes.csv`` are
+recomputed independently, with plain numpy, from the positions in ``trajectories.npz``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+
+import hydra
+import numpy as np
+import pytest
+import torch
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import DictConfig
+
+from shepherd.config import build_scenario, register_configs
+from shepherd.controllers import make_controller
+from shepherd.experiment.evaluation import evaluate_controller
+from shepherd.physics.initial import episode_initial_conditions
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF_DIR = ROOT / "conf"
+
+METRICS = ("gathering_time", "settling_time", "path_length_gathering", "path_length_final",
+           "cooperation_gathering", "cooperation_final")
+METRICS_JSON_KEYS = {"episodes", "success_rate", "wall_time_s", *METRICS}
+CSV_COLUMNS = ["episode", "success", "length", *METRICS]
+
+# A driving scenario in which episodes end within a few seconds: the goal (radius 20 m) covers
+# 64 % of the start disk (radius 25 m), so the target often starts inside; a 0.5 s containment
+# time then ends the episode after 10 steps of dt = 0.05 s. The others are driven in or time out.
+QUICK_DRIVING = ["level=driving", "env=training", "env.goal.radius=20", "level.containment_time=0.5",
+                 "level.horizon=5"]
+QUIET = ["progress=false", "video=false", "plots=false"]
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+@contextmanager
+def _hydra_context():
+    register_configs()
+    if GlobalHydra.instance().is_initialized():
+        GlobalHydra.instance().clear()
+    with hydra.initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        yield
+
+
+def compose(*overrides: str) -> DictConfig:
+    with _hydra_context():
+        return hydra.compose("evaluate", overrides=list(overrides))
+
+
+def run_job(out: Path, *overrides: str) -> Path:
+    """Run ``evaluate.py``'s job in-process with a config composed from ``overrides``."""
+    from shepherd.experiment.evaluate_job import run
+
+    run(compose(*overrides), out)
+    return out
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"non-finite number {name} in JSON")
+
+
+def load_json(path: Path):
+    """Strict JSON: NaN / Infinity are rejected."""
+    return json.loads(Path(path).read_text(), parse_constant=_reject_constant)
+
+
+def read_csv(path: Path) -> tuple[list[str], dict[str, np.ndarray]]:
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+    cols = {h: np.array([float(r[i]) if r[i] != "" else math.nan for r in body]) for i, h in enumerate(header)}
+    return header, cols
+
+
+def _subprocess_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env.setdefault("MPLBACKEND", "Agg")
+    env.setdefault("WANDB_MODE", "disabled")
+    env.setdefault("OMP_NUM_THREADS", "1")
+    return env
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(ROOT / "evaluate.py"), *args], cwd=ROOT, env=_subprocess_env(),
+                          capture_output=True, text=True, timeout=300)
+
+
+def check_metrics_json(path: Path, episodes: int) -> dict:
+    data = load_json(path)
+    assert set(data) == METRICS_JSON_KEYS, sorted(data)
+    assert data["episodes"] == episodes and isinstance(data["episodes"], int)
+    assert isinstance(data["success_rate"], float) and 0.0 <= data["success_rate"] <= 1.0
+    assert isinstance(data["wall_time_s"], float) and data["wall_time_s"] >= 0.0
+    for name in METRICS:
+        stat = data[name]
+        assert isinstance(stat, dict) and set(stat) == {"mean", "std", "median"}, (name, stat)
+        for key, value in stat.items():
+            assert value is None or (isinstance(value, float) and math.isfinite(value)), (name, key, value)
+        assert (stat["mean"] is None) == (stat["std"] is None) == (stat["median"] is None), (name, stat)
+    return data
+
+
+def check_episodes_csv(path: Path, episodes: int) -> dict[str, np.ndarray]:
+    header, cols = read_csv(path)
+    assert header == CSV_COLUMNS
+    assert len(cols["episode"]) == episodes
+    np.testing.assert_array_equal(cols["episode"], np.arange(episodes))
+    assert set(np.unique(cols["success"])) <= {0.0, 1.0}
+    assert np.all(cols["length"] > 0)
+    return cols
+
+
+def check_png(path: Path) -> None:
+    assert path.is_file(), path
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", path
+
+
+def load_npz(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path) as z:
+        return {k: z[k] for k in z.files}
+
+
+# --------------------------------------------------------------------------- command line runs
+
+
+@pytest.fixture(scope="module", params=["p2p", "lama"])
+def cli_run(request, tmp_path_factory):
+    out = tmp_path_factory.mktemp(f"cli_{request.param}")
+    proc = run_cli(f"controller={request.param}", "episodes=4", "level.horizon=4", "level.containment_time=1",
+                   f"hydra.run.dir={out}", "progress=false", "video=false")
+    return request.param, out, proc
+
+
+def test_cli_run_writes_metrics_csv_and_plots(cli_run):
+    name, out, proc = cli_run
+    assert proc.returncode == 0, f"evaluate.py controller={name} failed:\n{proc.stderr[-3000:]}"
+    assert "Traceback" not in proc.stderr
+    data = check_metrics_json(out / "metrics.json", 4)
+    cols = check_episodes_csv(out / "episodes.csv", 4)
+    assert data["success_rate"] == pytest.approx(cols["success"].mean())
+    # a 4 s horizon with the validation dt: every episode is 4 s long unless it terminated
+    assert np.all(cols["length"] <= 4.0 + 1e-9)
+    check_png(out / "boxplots.png")
+    check_png(out / "trajectory.png")
+    assert not (out / "episode.gif").exists()  # video=false
+    assert not (out / "trajectories.npz").exists()  # save_trajectories defaults to false
+    info = load_json(out / "run_info.json")
+    assert info["config"]["controller"]["name"] == name
+    assert info["seed"] == 0
+
+
+def test_video_writes_gif(tmp_path):
+    from PIL import Image
+
+    out = run_job(tmp_path / "video", "controller=p2p", "env=training", "episodes=2", "level.horizon=2",
+                  "level.containment_time=1", "progress=false", "video=true", "plots=false")
+    gif = out / "episode.gif"
+    assert gif.is_file()
+    assert gif.read_bytes()[:4] == b"GIF8"
+    with Image.open(gif) as im:
+        assert im.n_frames > 1
+
+
+@pytest.fixture(scope="module")
+def compare_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("compare")
+    proc = run_cli("compare=[p2p,lama]", *QUICK_DRIVING, "episodes=6", "save_trajectories=true",
+                   f"hydra.run.dir={out}", "progress=false", "video=false")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return out
+
+
+def test_compare_writes_comparison_and_per_controller_results(compare_run):
+    out = compare_run
+    comp = load_json(out / "comparison.json")
+    assert comp["controllers"] == ["p2p", "lama"]
+    assert comp["episodes"] == 6 and comp["seed"] == 0
+    assert set(comp["mann_whitney_p"]) == {"p2p_vs_lama"}
+    p_values = comp["mann_whitney_p"]["p2p_vs_lama"]
+    assert set(p_values) == set(METRICS)
+    for metric, p in p_values.items():
+        assert p is None or (isinstance(p, float) and 0.0 <= p <= 1.0), (metric, p)
+    # N = 1: the cooperation index is undefined, so is its test
+    assert p_values["cooperation_gathering"] is None and p_values["cooperation_final"] is None
+    # both controllers succeed in this scenario, with varying final path lengths: a real test
+    assert p_values["path_length_final"] is not None
+    for name in ("p2p", "lama"):
+        sub = out / name
+        data = check_metrics_json(sub / "metrics.json", 6)
+        check_episodes_csv(sub / "episodes.csv", 6)
+        check_png(sub / "boxplots.png")
+        check_png(sub / "trajectory.png")
+        assert (sub / "trajectories.npz").is_file()
+        summary = dict(comp["summaries"][name])
+        summary.pop("wall_time_s")
+        data.pop("wall_time_s")
+        assert summary == data
+    check_png(out / "comparison.png")
+    assert not (out / "metrics.json").exists()
+
+
+def test_compare_p_values_match_scipy(compare_run):
+    from scipy.stats import mannwhitneyu
+
+    comp = load_json(compare_run / "comparison.json")["mann_whitney_p"]["p2p_vs_lama"]
+    _, a = read_csv(compare_run / "p2p" / "episodes.csv")
+    _, b = read_csv(compare_run / "lama" / "episodes.csv")
+    x = a["path_length_final"][a["success"] == 1]
+    y = b["path_length_final"][b["success"] == 1]
+    expected = mannwhitneyu(x, y, alternative="two-sided").pvalue
+    assert comp["path_length_final"] == pytest.approx(expected, abs=0.05)  # csv rounds to 6 digits
+
+
+def test_same_initial_conditions_for_every_controller(compare_run):
+    p2p = load_npz(compare_run / "p2p" / "trajectories.npz")
+    lama = load_npz(compare_run / "lama" / "trajectories.npz")
+    for key in ("herders", "targets", "goal_center"):
+        np.testing.assert_array_equal(p2p[key][:, 0], lama[key][:, 0])
+    herders0, targets0 = episode_initial_conditions(0, torch.arange(6), 1, 1, 25.0)
+    np.testing.assert_allclose(p2p["herders"][:, 0], herders0.numpy(), atol=1e-6)
+    np.testing.assert_allclose(p2p["targets"][:, 0], targets0.numpy(), atol=1e-6)
+    # the controllers really are different: after step 0 the herders move differently
+    assert not np.array_equal(p2p["herders"][:, 1:3], lama["herders"][:, 1:3])
+
+
+# --------------------------------------------------------------------------- in-process runs
+
+
+@pytest.fixture(scope="module")
+def driving_runs(tmp_path_factory):
+    """The quick driving scenario: seed 0 twice, seed 1 once, and seed 0 in batches of 2."""
+    base = tmp_path_factory.mktemp("driving")
+    common = [*QUICK_DRIVING, "controller=p2p", "episodes=8", "save_trajectories=true", *QUIET]
+    return {
+        "a": run_job(base / "a", *common, "seed=0"),
+        "b": run_job(base / "b", *common, "seed=0"),
+        "seed1": run_job(base / "seed1", *common, "seed=1"),
+        "batch2": run_job(base / "batch2", *common, "seed=0", "batch_size=2"),
+    }
+
+
+def test_same_seed_is_deterministic(driving_runs):
+    a, b = driving_runs["a"], driving_runs["b"]
+    ma, mb = load_json(a / "metrics.json"), load_json(b / "metrics.json")
+    ma.pop("wall_time_s"), mb.pop("wall_time_s")
+    assert ma == mb
+    assert (a / "episodes.csv").read_text() == (b / "episodes.csv").read_text()
+    ta, tb = load_npz(a / "trajectories.npz"), load_npz(b / "trajectories.npz")
+    assert set(ta) == set(tb)
+    for key in ta:
+        np.testing.assert_array_equal(ta[key], tb[key], err_msg=key)
+
+
+def test_different_seed_gives_different_episodes(driving_runs):
+    t0 = load_npz(driving_runs["a"] / "trajectories.npz")
+    t1 = load_npz(driving_runs["seed1"] / "trajectories.npz")
+    assert not np.allclose(t0["herders"][:, 0], t1["herders"][:, 0])
+    assert not np.allclose(t0["targets"][:, 0], t1["targets"][:, 0])
+    assert (driving_runs["a"] / "episodes.csv").read_text() != (driving_runs["seed1"] / "episodes.csv").read_text()
+
+
+def test_initial_conditions_do_not_depend_on_batch_size(driving_runs):
+    full = load_npz(driving_runs["a"] / "trajectories.npz")
+    batched = load_npz(driving_runs["batch2"] / "trajectories.npz")
+    for key in ("herders", "targets", "goal_center"):
+        assert full[key].shape[0] == batched[key].shape[0] == 8
+        np.testing.assert_array_equal(full[key][:, 0], batched[key][:, 0], err_msg=key)
+    assert batched["lengths"].shape == (8,)
+    check_metrics_json(driving_runs["batch2"] / "metrics.json", 8)
+    check_episodes_csv(driving_runs["batch2"] / "episodes.csv", 8)
+
+
+def test_initial_conditions_do_not_depend_on_batch_size_selection(tmp_path):
+    """Same check with N = 2 herders and M = 5 targets, and against the documented sampler."""
+    common = ["level=selection", "env=training", "level.horizon=1", "episodes=5", "save_trajectories=true", *QUIET]
+    full = load_npz(run_job(tmp_path / "full", *common, "seed=3") / "trajectories.npz")
+    batched = load_npz(run_job(tmp_path / "b2", *common, "seed=3", "batch_size=2") / "trajectories.npz")
+    for key in ("herders", "targets"):
+        np.testing.assert_array_equal(full[key][:, 0], batched[key][:, 0], err_msg=key)
+    herders0, targets0 = episode_initial_conditions(3, torch.arange(5), 2, 5, 25.0)
+    np.testing.assert_allclose(full["herders"][:, 0], herders0.numpy(), atol=1e-6)
+    np.testing.assert_allclose(full["targets"][:, 0], targets0.numpy(), atol=1e-6)
+    assert full["herders"].shape == (5, 21, 2, 2)
+    assert full["targets"].shape == (5, 21, 5, 2)
+    assert full["selected"].shape == (5, 20, 2)
+
+
+# --------------------------------------------------------------------------- independent recomputation
+
+
+def _recompute_episode(herders, targets, centers, length, radius, chi_star, c_steps, h_steps):
+    """Plain-numpy metrics of one episode from its positions (states 0..length)."""
+    L = int(length)
+    tg = targets[: L + 1].astype(np.float64)
+    cg = centers[: L + 1].astype(np.float64)
+    chi = (np.linalg.norm(tg - cg[:, None, :], axis=-1) <= radius).mean(axis=-1)
+    inside = chi >= chi_star
+    k_g = next((k for k in range(L + 1) if inside[k]), None)
+    k_s = None
+    for k in range(L + 1):
+        t_f = min(k + c_steps, h_steps)
+        if t_f <= L and inside[k: t_f + 1].all():
+            k_s = k
+            break
+    h = herders[: L + 1].astype(np.float64)
+    steps = np.linalg.norm(h[1:] - h[:-1], axis=-1).mean(axis=-1)  # mean over herders
+    dist = np.concatenate([[0.0], np.cumsum(steps)])
+    return {"inside": inside, "k_g": k_g, "k_s": k_s, "d_final": dist[L],
+            "d_gather": dist[k_g] if k_g is not None else math.nan}
+
+
+def _expected_length(inside_full: np.ndarray, c_steps: int, h_steps: int) -> int:
+    """Termination rule: the first step at which the last ``c_steps + 1`` states were all inside."""
+    for k in range(c_steps, min(len(inside_full), h_steps + 1)):
+        if inside_full[k - c_steps: k + 1].all():
+            return k
+    return h_steps
+
+
+def test_recompute_metrics_from_trajectories(driving_runs):
+    out = driving_runs["a"]
+    traj = load_npz(out / "trajectories.npz")
+    _, csv_cols = read_csv(out / "episodes.csv")
+    cfg = compose(*QUICK_DRIVING)
+    dt = float(traj["dt"])
+    assert dt == pytest.approx(0.05)
+    radius, chi_star = float(cfg.env.goal.radius), float(cfg.level.chi_star)
+    h_steps = round(cfg.level.horizon / dt)
+    c_steps = round(cfg.level.containment_time / dt)
+    e, k1 = traj["herders"].shape[:2]
+    assert traj["herders"].shape == (e, k1, 1, 2)
+    assert traj["targets"].shape == (e, k1, 1, 2)
+    assert traj["goal_center"].shape == (e, k1, 2)
+    assert traj["selected"].shape == (e, k1 - 1, 1)
+    assert traj["lengths"].shape == (e,) and e == 8
+    assert k1 - 1 <= h_steps
+
+    success, lengths = [], []
+    for i in range(e):
+        L = int(traj["lengths"][i])
+        assert 1 <= L <= h_steps
+        lengths.append(L)
+        r = _recompute_episode(traj["herders"][i], traj["targets"][i], traj["goal_center"][i], L,
+                               radius, chi_star, c_steps, h_steps)
+        # the recorded length follows the termination rule applied to chi
+        chi_all = (np.linalg.norm(traj["targets"][i, : L + 1].astype(np.float64)
+                                  - traj["goal_center"][i, : L + 1, None].astype(np.float64), axis=-1)
+                   <= radius).mean(axis=-1) >= chi_star
+        assert L == _expected_length(chi_all, c_steps, h_steps), i
+        assert csv_cols["length"][i] == pytest.approx(L * dt, abs=1e-4)
+        ok = r["k_s"] is not None
+        success.append(ok)
+        assert csv_cols["success"][i] == float(ok), i
+        if r["k_g"] is None:
+            assert math.isnan(csv_cols["gathering_time"][i]), i
+            assert math.isnan(csv_cols["path_length_gathering"][i]), i
+        else:
+            assert csv_cols["gathering_time"][i] == pytest.approx(r["k_g"] * dt, abs=1e-4), i
+            assert csv_cols["path_length_gathering"][i] == pytest.approx(r["d_gather"], rel=1e-4, abs=1e-4), i
+        if ok:
+            assert csv_cols["settling_time"][i] == pytest.approx(r["k_s"] * dt, abs=1e-4), i
+            # a terminated episode settled containment_time before it ended
+            if L < h_steps:
+                assert r["k_s"] == L - c_steps, i
+        else:
+            assert math.isnan(csv_cols["settling_time"][i]), i
+        assert csv_cols["path_length_final"][i] == pytest.approx(r["d_final"], rel=1e-4, abs=1e-4), i
+        assert math.isnan(csv_cols["cooperation_gathering"][i]) and math.isnan(csv_cols["cooperation_final"][i])
+
+    success = np.array(success)
+    # the scenario is meant to exercise both outcomes and early termination
+    assert success.any(), "no episode succeeded: the recomputation would check nothing"
+    assert min(lengths) < h_steps, "no episode terminated early"
+
+    # metrics.json summarises the successful episodes of episodes.csv
+    m = load_json(out / "metrics.json")
+    assert m["success_rate"] == pytest.approx(success.mean())
+    for name in METRICS:
+        v = csv_cols[name][success]
+        v = v[~np.isnan(v)]
+        if len(v) == 0:
+            assert m[name] == {"mean": None, "std": None, "median": None}, name
+            continue
+        assert m[name]["mean"] == pytest.approx(v.mean(), rel=1e-4, abs=1e-4), name
+        assert m[name]["median"] == pytest.approx(np.median(v), rel=1e-4, abs=1e-4), name
+        assert m[name]["std"] == pytest.approx(v.std(), rel=1e-4, abs=1e-4), name
+
+
+def test_recompute_cooperation_and_path_length_with_two_herders(tmp_path):
+    out = run_job(tmp_path / "coop", "level=selection", "env=training", "level.horizon=2", "controller=p2p",
+                  "episodes=4", "save_trajectories=true", *QUIET)
+    traj = load_npz(out / "trajectories.npz")
+    _, cols = read_csv(out / "episodes.csv")
+    n = traj["herders"].shape[2]
+    assert n == 2
+    for i in range(4):
+        L = int(traj["lengths"][i])
+        sel = traj["selected"][i, :L]
+        assert sel.min() >= -1 and sel.max() < 5
+        coop = np.array([max(len({int(s) for s in row if s >= 0}) - 1, 0) / (n - 1) for row in sel])
+        assert cols["cooperation_final"][i] == pytest.approx(coop.mean(), abs=1e-4), i
+        h = traj["herders"][i, : L + 1].astype(np.float64)
+        d = np.linalg.norm(h[1:] - h[:-1], axis=-1).mean(axis=-1).sum()
+        assert cols["path_length_final"][i] == pytest.approx(d, rel=1e-4, abs=1e-4), i
+
+
+# --------------------------------------------------------------------------- Python API
+
+
+def test_evaluate_controller_api():
+    cfg = compose("level.horizon=1", "env=training", "level.containment_time=0.5")
+    scenario = build_scenario(cfg.level, cfg.env)
+    res = evaluate_controller(make_controller("p2p", scenario), scenario, episodes=6, seed=0, batch_size=4,
+                              progress=False)
+    for key in ("success", "length", *METRICS):
+        assert key in res.per_episode, key
+        assert isinstance(res.per_episode[key], torch.Tensor)
+        assert res.per_episode[key].shape == (6,), key
+    assert res.per_episode["success"].dtype == torch.bool
+    assert 0.0 <= res.summary["success_rate"] <= 1.0
+    assert res.summary["episodes"] == 6
+    assert res.wall_time_s >= 0
+    assert torch.all(res.per_episode["length"] <= 1.0 + 1e-6)
+    for name in METRICS:
+        stat = res.summary[name]
+        assert set(stat) == {"mean", "std", "median"}
+        assert all(v is None or math.isfinite(v) for v in stat.values())
+    assert res.trajectories is None  # not asked for
+    assert set(res.example) >= {"herders", "targets", "centers", "selected", "dt"}
+
+
+def test_evaluate_controller_initial_conditions_across_batch_sizes():
+    cfg = compose("level.horizon=0.5", "env=training")
+    scenario = build_scenario(cfg.level, cfg.env)
+    kw = dict(episodes=5, seed=2, progress=False, save_trajectories=True)
+    a = evaluate_controller(make_controller("lama", scenario), scenario, batch_size=None, **kw)
+    b = evaluate_controller(make_controller("lama", scenario), scenario, batch_size=3, **kw)
+    np.testing.assert_array_equal(a.trajectories["herders"][:, 0], b.trajectories["herders"][:, 0])
+    np.testing.assert_array_equal(a.trajectories["targets"][:, 0], b.trajectories["targets"][:, 0])
+
+
+def test_evaluate_controller_rejects_bad_counts():
+    scenario = build_scenario(*(lambda c: (c.level, c.env))(compose("level.horizon=0.5", "env=training")))
+    ctrl = make_controller("p2p", scenario)
+    with pytest.raises(ValueError):
+        evaluate_controller(ctrl, scenario, episodes=0, progress=False)
+    with pytest.raises(ValueError):
+        evaluate_controller(ctrl, scenario, episodes=2, batch_size=0, progress=False)
+
+
+# --------------------------------------------------------------------------- infinite config values
+
+
+@pytest.mark.parametrize("overrides", [
+    ["controller=lama"],  # conf/controller/lama.yaml: sensing_radius: .inf
+    ["controller=p2p", "env.physics.force_cap=inf"],  # ".inf" in yaml, documented in conf/env/validation.yaml
+], ids=["lama_sensing_radius_inf", "force_cap_inf"])
+def test_infinite_config_values_do_not_break_the_run(tmp_path, overrides):
+    """``.inf`` is a documented value; the run must still write its results (and a strict-JSON run_info)."""
+    out = tmp_path / "run"
+    run_job(out, *overrides, "env=training", "episodes=2", "level.horizon=0.5", *QUIET)
+    check_metrics_json(out / "metrics.json", 2)
+    check_episodes_csv(out / "episodes.csv", 2)
+    info = load_json(out / "run_info.json")
+    assert info["config"]["controller"]["name"] == overrides[0].split("=")[1]
