@@ -116,9 +116,9 @@ def episode_metrics(inside_all: Tensor, lengths: Tensor, dt: float, containment_
     dist = torch.cat([torch.zeros_like(path_increments[:, :1]), path_increments.cumsum(dim=-1)], dim=-1)
     out = {
         "success": k_s >= 0,
-        "length": lengths.float() * dt,
-        "gathering_time": torch.where(k_g >= 0, k_g.float() * dt, torch.full((b,), math.nan)),
-        "settling_time": torch.where(k_s >= 0, k_s.float() * dt, torch.full((b,), math.nan)),
+        "length": lengths.double() * dt,
+        "gathering_time": torch.where(k_g >= 0, k_g.double() * dt, torch.full((b,), math.nan, dtype=torch.float64)),
+        "settling_time": torch.where(k_s >= 0, k_s.double() * dt, torch.full((b,), math.nan, dtype=torch.float64)),
         "path_length_gathering": _gather(dist, k_g),
         "path_length_final": _gather(dist, lengths),
     }

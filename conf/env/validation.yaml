@@ -9,7 +9,7 @@ physics:
   r_c: 0.1
   v_h: 12.0
   dt: 0.01
-  force_cap: 1000.0       # cap on every pairwise force magnitude, as the authors' simulator; .inf disables
+  force_cap: 1000.0       # cap on every pairwise force magnitude, as the authors' simulator; inf disables (.inf in yaml)
   min_distance: 1.0e-06
 goal:
   radius: 5.0             # rho_G (m)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import platform
 import subprocess
 import sys
@@ -26,13 +27,24 @@ def git_commit() -> str | None:
         return None
 
 
+def json_safe(value: Any) -> Any:
+    """Replace non-finite floats (``inf`` is a valid config value) by strings JSON accepts."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value
+
+
 def run_info(cfg: DictConfig) -> dict[str, Any]:
     import tensordict
     import torch
     import torchrl
 
     return {
-        "config": OmegaConf.to_container(cfg, resolve=True),
+        "config": json_safe(OmegaConf.to_container(cfg, resolve=True)),
         "seed": int(cfg.seed) if "seed" in cfg else None,
         "git_commit": git_commit(),
         "command": " ".join(sys.argv),
