@@ -71,7 +71,7 @@ def bench(batch: int, seconds: float) -> dict[str, float]:
     compiled = torch.compile(dynamics_step, dynamic=False)
     out["raw compiled"] = _rate(raw(compiled), batch, seconds)
     for compile_ in (False, True):
-        env = ShepherdEnv(ScenarioParams(), batch, seed=0, compile=compile_)
+        env = ShepherdEnv(ScenarioParams(), batch, seed=0, compile_physics=compile_)
         td = env.reset()
         td.set(("herders", "action"), u.clone())
         out[f"EnvBase.step{' (compiled physics)' if compile_ else ''}"] = _rate(lambda: env.step(td), batch, seconds)

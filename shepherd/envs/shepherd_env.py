@@ -50,11 +50,11 @@ class ShepherdEnv(EnvBase):
 
     def __init__(self, scenario: ScenarioParams | None = None, batch_size: int = 1, *,
                  reward: RewardParams | None = None, goal: Callable[[Tensor], Tensor] | None = None,
-                 device: torch.device | str = "cpu", seed: int | None = None, compile: bool = False):
+                 device: torch.device | str = "cpu", seed: int | None = None, compile_physics: bool = False):
         super().__init__(device=device, batch_size=torch.Size([batch_size]))
         self.scenario = scenario if scenario is not None else ScenarioParams()
         self.reward_params = reward if reward is not None else RewardParams()
-        self.sim = ShepherdSim(self.scenario, batch_size, goal=goal, device=self.device, seed=seed, compile=compile)
+        self.sim = ShepherdSim(self.scenario, batch_size, goal=goal, device=self.device, seed=seed, compile_physics=compile_physics)
         n, m = self.scenario.n_herders, self.scenario.n_targets
         self._perm = observation_permutation(n, self.device)
         self._make_specs(batch_size, n, m)

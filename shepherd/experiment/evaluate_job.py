@@ -60,7 +60,7 @@ def run(cfg: DictConfig, out_dir: Path) -> list[EvaluationResult]:
     results = []
     for name, ctrl in controllers.items():
         res = evaluate_controller(ctrl, scenario, int(cfg.episodes), int(cfg.seed), batch_size=cfg.batch_size,
-                                  goal=goal, device=cfg.device, compile=bool(cfg.env.compile),
+                                  goal=goal, device=cfg.device, compile_physics=bool(cfg.env.compile),
                                   save_trajectories=bool(cfg.save_trajectories), progress=bool(cfg.progress),
                                   name=name)
         target = out_dir / name if len(names) > 1 else out_dir

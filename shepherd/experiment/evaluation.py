@@ -38,7 +38,7 @@ class EvaluationResult:
 
 
 def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: int = 1000, seed: int = 0, *,
-                        batch_size: int | None = None, goal=None, device: str = "cpu", compile: bool = False,
+                        batch_size: int | None = None, goal=None, device: str = "cpu", compile_physics: bool = False,
                         save_trajectories: bool = False, progress: bool = True, name: str = "controller") -> EvaluationResult:
     """Run ``episodes`` seeded episodes of ``controller`` and compute the paper's metrics.
 
@@ -57,7 +57,8 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
     n_batches = (episodes + batch_size - 1) // batch_size
     for i in range(n_batches):
         ids = torch.arange(i * batch_size, min((i + 1) * batch_size, episodes))
-        env = ShepherdEnv(scenario, len(ids), goal=goal, device=device, seed=seed * 7919 + i, compile=compile)
+        env = ShepherdEnv(scenario, len(ids), goal=goal, device=device, seed=seed * 7919 + i,
+                          compile_physics=compile_physics)
         rec = _rollout(env, controller, ids, seed, save_trajectories or i == 0, progress,
                        desc=f"{name} [{i + 1}/{n_batches}]")
         chunks.append(episode_metrics(rec["inside"], rec["lengths"], scenario.physics.dt,

@@ -59,7 +59,7 @@ class ShepherdSim:
     """
 
     def __init__(self, scenario: ScenarioParams, batch_size: int, *, goal: Callable[[Tensor], Tensor] | None = None,
-                 device: torch.device | str = "cpu", seed: int | None = None, compile: bool = False):
+                 device: torch.device | str = "cpu", seed: int | None = None, compile_physics: bool = False):
         self.scenario = scenario
         self.p = scenario.physics
         self.batch_size = int(batch_size)
@@ -75,7 +75,7 @@ class ShepherdSim:
         self.last_u = z(b, n, 2)
         self._refresh()
         self._step_fn = dynamics_step
-        if compile:
+        if compile_physics:
             self._step_fn = torch.compile(dynamics_step, dynamic=False)
 
     def seed(self, seed: int) -> None:
