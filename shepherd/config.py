@@ -92,9 +92,40 @@ class EvaluateConfig:
     device: str = "cpu"
 
 
+@dataclass
+class ValidationConfig:
+    """Validation during training on the paper's protocol (validation physics)."""
+
+    episodes: int = 200
+    final_episodes: int = 1000
+    every_frames: int = 1_000_000
+    target_success: float = 0.99
+    stop_on_target: bool = True
+    seed: int = 0
+    batch_size: Optional[int] = None
+
+
+@dataclass
+class TrainConfig:
+    """Top-level schema of ``train.py``; ``algo`` and ``logger`` are checked by their builders."""
+
+    level: LevelConfig = field(default_factory=LevelConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
+    eval_env: EnvConfig = field(default_factory=EnvConfig)
+    algo: Any = None
+    logger: Any = None
+    validation: ValidationConfig = field(default_factory=ValidationConfig)
+    seed: int = 0
+    device: str = "cpu"
+    resume: Optional[str] = None
+    progress: bool = True
+    checkpoint_every: int = 10
+
+
 def register_configs() -> None:
     cs = ConfigStore.instance()
     cs.store(name="evaluate_schema", node=EvaluateConfig)
+    cs.store(name="train_schema", node=TrainConfig)
 
 
 def _check(ok: bool, key: str, value: Any, allowed: str) -> None:

@@ -72,3 +72,44 @@ def trajectory_plot(result: EvaluationResult, goal_radius: float, path: Path) ->
     ax_r.grid(alpha=0.3)
     fig.savefig(path, dpi=120)
     return Path(path)
+
+
+def learning_curves(run_dirs: list[Path], path: Path, labels: list[str] | None = None, window: int = 20) -> Path:
+    """Training episode return and success against env frames from each run's ``progress.csv``
+    (moving average over ``window`` iterations), with validation success where recorded."""
+    import csv
+
+    fig = Figure(figsize=(11, 4), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    ax_r, ax_s = fig.subplots(1, 2)
+    for i, run_dir in enumerate(run_dirs):
+        label = labels[i] if labels else Path(run_dir).name
+        color = COLORS[i % len(COLORS)]
+        with open(Path(run_dir) / "progress.csv") as f:
+            rows = [r for r in csv.DictReader(f) if r.get("episode_return")]
+        if rows:
+            frames = np.array([float(r["frames"]) for r in rows])
+            ret = np.array([float(r["episode_return"]) for r in rows])
+            k = max(1, min(window, len(ret)))
+            smooth = np.convolve(ret, np.ones(k) / k, mode="valid")
+            ax_r.plot(frames[k - 1:], smooth, color=color, label=label)
+            succ = np.array([float(r["train_success"]) for r in rows])
+            ax_s.plot(frames[k - 1:], np.convolve(succ, np.ones(k) / k, mode="valid"), color=color, alpha=0.5,
+                      label=f"{label} (training episodes)")
+        val = Path(run_dir) / "validation.csv"
+        if val.exists():
+            with open(val) as f:
+                vrows = list(csv.DictReader(f))
+            if vrows:
+                ax_s.plot([float(r["frames"]) for r in vrows], [float(r["success_rate"]) for r in vrows], "o-",
+                          color=color, label=f"{label} (validation)")
+    ax_r.set_xlabel("env frames")
+    ax_r.set_ylabel("episode return (moving average)")
+    ax_s.set_xlabel("env frames")
+    ax_s.set_ylabel("success rate")
+    ax_s.set_ylim(-0.02, 1.02)
+    for ax in (ax_r, ax_s):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    fig.savefig(path, dpi=120)
+    return Path(path)

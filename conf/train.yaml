@@ -1,0 +1,37 @@
+# python train.py level=driving algo=ppo|ppo_paper|dqn|dqn_paper [seed=0] [logger=wandb]
+# python train.py resume=<run dir>
+# python train.py -m level=driving algo=ppo,dqn seed=0,1,2      (parallel local jobs via joblib)
+defaults:
+  - train_schema
+  - level: driving
+  - env: training              # paper training protocol: dt = 0.05, alpha = 0
+  - env@eval_env: validation   # validation physics: dt = 0.01, alpha = 40
+  - algo: ppo
+  - logger: csv
+  - override hydra/launcher: joblib
+  - _self_
+
+seed: 0
+device: cpu
+resume: null
+progress: true
+checkpoint_every: 10           # iterations between checkpoints (also written at the end)
+validation:
+  episodes: 200                # quick check every `every_frames`
+  final_episodes: 1000         # the paper's protocol, run when the quick check passes
+  every_frames: 1000000
+  target_success: 0.99
+  stop_on_target: true         # stop once final_episodes reach target_success
+  seed: 0
+  batch_size: null
+
+hydra:
+  run:
+    dir: outputs/train/${level.name}_${algo.name}_${algo.preset}/${now:%Y-%m-%d_%H-%M-%S}_s${seed}
+  sweep:
+    dir: multirun/train/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${level.name}_${algo.name}_${algo.preset}_s${seed}
+  launcher:
+    n_jobs: 2
+  job:
+    chdir: false

@@ -1,0 +1,145 @@
+"""DQN for the driving level: Q-network over the 5x5 velocity grid, epsilon-greedy exploration,
+a replay buffer on ``LazyTensorStorage``, TorchRL's ``DQNLoss`` and a periodically copied
+target network (``HardUpdate``).
+
+Paper preset (Table A2): lr 5e-5, gamma 0.99, epsilon 1 -> 0.05 with decay 1e-3, target update
+every 1e4 steps, minibatch 64, hidden 256-128, raw absolute positions as input.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.data import LazyTensorStorage, OneHot, ReplayBuffer
+from torchrl.data.replay_buffers.samplers import RandomSampler
+from torchrl.modules import EGreedyModule, QValueModule
+from torchrl.objectives import DQNLoss, HardUpdate
+
+from shepherd.algorithms.ppo import GROUP, _expand_done
+from shepherd.models.driving import DrivingFeatures, DrivingPolicy, QDrivingNet
+
+
+@dataclass
+class DQNConfig:
+    name: str = "dqn"
+    preset: str = "fast"
+    num_envs: int = 256
+    rollout_steps: int = 16
+    total_frames: int = 20_000_000
+    buffer_size: int = 1_000_000
+    minibatch_size: int = 1024
+    updates_per_batch: int = 8
+    warmup_frames: int = 50_000
+    lr: float = 5e-4
+    gamma: float = 0.99
+    eps_init: float = 1.0
+    eps_end: float = 0.05
+    eps_anneal_frames: int = 2_000_000
+    target_update_interval: int = 500  # gradient steps between target-network copies
+    loss_function: str = "smooth_l1"
+    double_dqn: bool = True
+    max_grad_norm: float | None = 10.0
+    hidden: list[int] = field(default_factory=lambda: [256, 128])
+    features: str = "absolute"
+    feature_scale: float = 25.0
+    bins: int = 5
+    reward: dict = field(default_factory=lambda: {"k_a": 0.5, "k_s": 1.0, "k_c": 0.1, "k_h": 5.0})
+
+
+class _IndexToVelocity(nn.Module):
+    """One-hot action over the grid -> the velocity it stands for (m/s)."""
+
+    def __init__(self, grid: torch.Tensor):
+        super().__init__()
+        self.register_buffer("grid", grid)
+
+    def forward(self, one_hot: torch.Tensor) -> torch.Tensor:
+        return self.grid[one_hot.argmax(dim=-1)]
+
+
+class DQN:
+    """DQN with one Q-network; :meth:`update` adds a collected batch to the buffer and trains."""
+
+    name = "dqn"
+
+    def __init__(self, cfg: DQNConfig, v_h: float, start_radius: float, n_agents: int = 1,
+                 device: torch.device | str = "cpu", generator: torch.Generator | None = None):
+        self.cfg = cfg
+        self.device = torch.device(device)
+        scale = cfg.feature_scale if cfg.features == "absolute" else start_radius
+        self.q_net = QDrivingNet(cfg.hidden, v_h, DrivingFeatures(cfg.features, scale), cfg.bins).to(self.device)
+        n_actions = cfg.bins * cfg.bins
+        self.action_spec = OneHot(n_actions, shape=(n_agents, n_actions), device=self.device)
+        obs = (GROUP, "observation")
+        keys = {"action": (GROUP, "action_index"), "action_value": (GROUP, "action_value"),
+                "chosen": (GROUP, "chosen_action_value")}
+        self.value_module = TensorDictSequential(
+            TensorDictModule(self.q_net, in_keys=[obs], out_keys=[keys["action_value"]]),
+            QValueModule(action_space=self.action_spec, action_value_key=keys["action_value"],
+                         out_keys=[keys["action"], keys["action_value"], keys["chosen"]]),
+        )
+        self.egreedy = EGreedyModule(self.action_spec, eps_init=cfg.eps_init, eps_end=cfg.eps_end,
+                                     annealing_num_steps=max(1, cfg.eps_anneal_frames // cfg.num_envs),
+                                     action_key=keys["action"])
+        to_velocity = TensorDictModule(_IndexToVelocity(self.q_net.grid), in_keys=[keys["action"]],
+                                       out_keys=[(GROUP, "action")])
+        self.explore_policy = TensorDictSequential(self.value_module, self.egreedy, to_velocity)
+        self.loss = DQNLoss(self.value_module, loss_function=cfg.loss_function, delay_value=True,
+                            double_dqn=cfg.double_dqn, action_space=self.action_spec)
+        self.loss.set_keys(action=keys["action"], action_value=keys["action_value"], value=keys["chosen"],
+                           reward=(GROUP, "reward"), done=(GROUP, "done"), terminated=(GROUP, "terminated"))
+        self.loss.make_value_estimator(gamma=cfg.gamma)
+        self.target_updater = HardUpdate(self.loss, value_network_update_interval=cfg.target_update_interval)
+        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
+        self.buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size, device=self.device),
+                                   sampler=RandomSampler(), batch_size=cfg.minibatch_size)
+        self.store_keys = [obs, keys["action"], ("next", obs), ("next", GROUP, "reward"),
+                           ("next", GROUP, "done"), ("next", GROUP, "terminated")]
+        self.frames_seen = 0
+
+    @property
+    def policy(self) -> TensorDictSequential:
+        """Epsilon-greedy policy the collector runs."""
+        return self.explore_policy
+
+    def update(self, batch: TensorDictBase) -> dict[str, float]:
+        cfg = self.cfg
+        _expand_done(batch)
+        self.buffer.extend(batch.select(*self.store_keys).reshape(-1))
+        self.frames_seen += batch.numel()
+        for _ in range(batch.shape[-1]):  # one annealing step per env step of the batch
+            self.egreedy.step()
+        stats = {"epsilon": float(self.egreedy.eps)}
+        if self.frames_seen < cfg.warmup_frames:
+            return stats
+        total = 0.0
+        for _ in range(cfg.updates_per_batch):
+            sample = self.buffer.sample().to(self.device)
+            loss = self.loss(sample)["loss"]
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.max_grad_norm:
+                torch.nn.utils.clip_grad_norm_(self.loss.parameters(), cfg.max_grad_norm)
+            self.optimizer.step()
+            self.target_updater.step()
+            total += float(loss.detach())
+        stats["loss"] = total / cfg.updates_per_batch
+        return stats
+
+    def state_dict(self) -> dict:
+        return {"loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "eps": self.egreedy.eps.clone(), "frames_seen": self.frames_seen}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.loss.load_state_dict(state["loss"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.egreedy.eps.copy_(state["eps"])
+        self.frames_seen = int(state["frames_seen"])
+
+    def deployment_policy(self) -> DrivingPolicy:
+        """Greedy policy for evaluation and export."""
+        return DrivingPolicy("dqn", self.q_net)

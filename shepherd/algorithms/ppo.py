@@ -1,0 +1,146 @@
+"""PPO for the driving level: Gaussian actor with tanh-bounded mean, separate critic,
+TorchRL's ``GAE`` and ``ClipPPOLoss`` over the ``herders`` group (N = 1 here; the keys are the
+multi-agent ones so the same code path serves MAPPO later).
+
+Paper preset (Table A2): lr 5e-4, gamma 0.98, GAE 0.95, clip 0.2, value coeff 0.5, entropy
+coeff 0.1, 10 epochs, horizon 4096, minibatch 128, 8 actors. The ``fast`` preset is in
+``conf/algo/ppo.yaml`` with what differs and why in ``docs/driving.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.modules import IndependentNormal, ProbabilisticActor
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from shepherd.models.driving import DrivingFeatures, DrivingPolicy, GaussianDrivingActor
+from shepherd.models.mlp import mlp
+
+GROUP = "herders"
+
+
+@dataclass
+class PPOConfig:
+    name: str = "ppo"
+    preset: str = "fast"
+    num_envs: int = 1024
+    rollout_steps: int = 64
+    total_frames: int = 8_000_000
+    epochs: int = 4
+    minibatch_size: int = 4096
+    lr: float = 5e-4
+    gamma: float = 0.98
+    gae_lambda: float = 0.95
+    clip_epsilon: float = 0.2
+    critic_coeff: float = 0.5
+    entropy_coeff: float = 0.02
+    log_std_init: float = 1.0
+    normalize_advantage: bool = True
+    max_grad_norm: float | None = None
+    hidden: list[int] = field(default_factory=lambda: [64] * 5)
+    features: str = "relative"
+    reward: dict = field(default_factory=lambda: {"k_a": 0.05, "k_s": 0.1, "k_c": 0.001, "k_h": 5.0})
+
+
+class _Critic(nn.Module):
+    def __init__(self, hidden, features: DrivingFeatures):
+        super().__init__()
+        self.features, self.net = features, mlp(4, 1, hidden)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(self.features(obs))
+
+
+class PPO:
+    """One PPO learner; :meth:`update` consumes one collected batch ``[B, T]``."""
+
+    name = "ppo"
+
+    def __init__(self, cfg: PPOConfig, v_h: float, start_radius: float, device: torch.device | str = "cpu",
+                 generator: torch.Generator | None = None):
+        self.cfg = cfg
+        self.device = torch.device(device)
+        self.generator = generator
+        features = DrivingFeatures(cfg.features, start_radius)
+        self.actor_net = GaussianDrivingActor(cfg.hidden, v_h, features, cfg.log_std_init).to(self.device)
+        self.critic_net = _Critic(cfg.hidden, DrivingFeatures(cfg.features, start_radius)).to(self.device)
+        obs, loc, scale = (GROUP, "observation"), (GROUP, "loc"), (GROUP, "scale")
+        self.actor = ProbabilisticActor(
+            TensorDictModule(self.actor_net, in_keys=[obs], out_keys=[loc, scale]),
+            in_keys={"loc": loc, "scale": scale}, out_keys=[(GROUP, "action")],
+            distribution_class=IndependentNormal, return_log_prob=True, log_prob_key=(GROUP, "action_log_prob"))
+        self.critic = TensorDictModule(self.critic_net, in_keys=[obs], out_keys=[(GROUP, "state_value")])
+        self.loss = ClipPPOLoss(self.actor, self.critic, clip_epsilon=cfg.clip_epsilon,
+                                entropy_coeff=cfg.entropy_coeff, critic_coeff=cfg.critic_coeff,
+                                normalize_advantage=cfg.normalize_advantage, loss_critic_type="l2")
+        keys = dict(reward=(GROUP, "reward"), value=(GROUP, "state_value"),
+                    done=(GROUP, "done"), terminated=(GROUP, "terminated"))
+        self.loss.set_keys(sample_log_prob=(GROUP, "action_log_prob"), action=(GROUP, "action"), **keys)
+        self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=self.critic, average_gae=False)
+        self.gae.set_keys(**keys)
+        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
+        self.loss_keys = [(GROUP, "observation"), (GROUP, "action"), (GROUP, "action_log_prob"), "advantage",
+                          "value_target"]
+
+    @property
+    def policy(self) -> ProbabilisticActor:
+        """The stochastic policy the collector runs."""
+        return self.actor
+
+    def update(self, batch: TensorDictBase) -> dict[str, float]:
+        """GAE over the batch, then ``epochs`` passes of shuffled minibatches of ClipPPOLoss."""
+        cfg = self.cfg
+        _expand_done(batch)
+        with torch.no_grad():
+            self.gae(batch)
+        # minibatch indexing costs per key: keep only what the loss reads
+        flat = batch.select(*self.loss_keys).reshape(-1)
+        n = flat.shape[0]
+        mb = min(cfg.minibatch_size, n)
+        totals: dict[str, float] = {}
+        steps = 0
+        for _ in range(cfg.epochs):
+            perm = torch.randperm(n, generator=self.generator, device=self.device)
+            for start in range(0, n - mb + 1, mb):
+                out = self.loss(flat[perm[start:start + mb]])
+                loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                if cfg.max_grad_norm:
+                    torch.nn.utils.clip_grad_norm_(self.loss.parameters(), cfg.max_grad_norm)
+                self.optimizer.step()
+                for k in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "clip_fraction", "kl_approx"):
+                    if k in out.keys():
+                        totals[k] = totals.get(k, 0.0) + float(out[k].detach().mean())
+                steps += 1
+        stats = {k: v / max(steps, 1) for k, v in totals.items()}
+        stats["policy_std"] = float(self.actor_net.log_std.detach().exp().mean())
+        return stats
+
+    def state_dict(self) -> dict:
+        return {"actor": self.actor_net.state_dict(), "critic": self.critic_net.state_dict(),
+                "optimizer": self.optimizer.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.actor_net.load_state_dict(state["actor"])
+        self.critic_net.load_state_dict(state["critic"])
+        self.optimizer.load_state_dict(state["optimizer"])
+
+    def deployment_policy(self) -> DrivingPolicy:
+        """Deterministic mean policy for evaluation and export."""
+        return DrivingPolicy("ppo", self.actor_net)
+
+
+def _expand_done(batch: TensorDictBase) -> None:
+    """Copy the env's root done flags into the herders group, as the group-level loss keys expect."""
+    nxt = batch.get("next")
+    n = nxt.get((GROUP, "reward")).shape[-2]
+    for key in ("done", "terminated"):
+        flag = nxt.get(key)
+        nxt.set((GROUP, key), flag.unsqueeze(-1).expand(*flag.shape[:-1], n, 1))

@@ -1,0 +1,265 @@
+"""``train.py``'s job: a TorchRL ``Collector`` over the batched env feeding one algorithm, with
+logging, periodic validation on the paper's protocol, atomic checkpoints, resume and export.
+
+Run directory contents: ``progress.csv`` (one row per iteration), ``validation.csv``,
+``checkpoint.pt`` (everything needed to resume), ``policy.pt`` + ``policy.json`` (the
+deterministic policy that ``evaluate.py controller=<algo> controller.checkpoint=...`` loads),
+``learning_curve.png``, ``run_info.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torchrl.collectors import Collector
+from tqdm.auto import tqdm
+
+from shepherd.algorithms import ALGORITHMS
+from shepherd.config import ConfigError, build_goal, build_scenario
+from shepherd.controllers.learned import DrivingController, save_driving_policy
+from shepherd.envs.rewards import RewardParams
+from shepherd.envs.shepherd_env import ShepherdEnv
+from shepherd.experiment.checkpoint import load, save_atomic
+from shepherd.experiment.evaluation import evaluate_controller
+from shepherd.experiment.logger import CSVLogger, WandbLogger
+from shepherd.experiment.report import metrics_json, write_json
+from shepherd.experiment.run_info import json_safe, run_info
+
+log = logging.getLogger(__name__)
+
+
+def algo_config(cfg: DictConfig):
+    """The algorithm's dataclass config from ``cfg.algo`` (unknown keys are an error)."""
+    name = cfg.algo.name
+    if name not in ALGORITHMS:
+        raise ConfigError(f"algo.name={name!r} is unknown: allowed one of {sorted(ALGORITHMS)}")
+    cls, cfg_cls = ALGORITHMS[name]
+    values = OmegaConf.to_container(cfg.algo, resolve=True)
+    allowed = {f.name for f in dataclasses.fields(cfg_cls)}
+    unknown = sorted(set(values) - allowed)
+    if unknown:
+        raise ConfigError(f"algo.{unknown[0]} is not a parameter of {name!r}: allowed {sorted(allowed)}")
+    a = cfg_cls(**values)
+    for key in ("num_envs", "rollout_steps", "total_frames", "minibatch_size"):
+        if getattr(a, key) < 1:
+            raise ConfigError(f"algo.{key}={getattr(a, key)} is out of range: allowed an integer >= 1")
+    if a.lr <= 0:
+        raise ConfigError(f"algo.lr={a.lr} is out of range: allowed > 0")
+    if not 0 < a.gamma <= 1:
+        raise ConfigError(f"algo.gamma={a.gamma} is out of range: allowed in (0, 1]")
+    return cls, a
+
+
+class Trainer:
+    def __init__(self, cfg: DictConfig, run_dir: Path):
+        self.cfg, self.run_dir = cfg, Path(run_dir)
+        if cfg.level.n_herders != 1 or cfg.level.n_targets != 1:
+            raise ConfigError(f"level={cfg.level.name!r} has N={cfg.level.n_herders}, M={cfg.level.n_targets}: "
+                              "train.py trains driving policies (level=driving, N=M=1) for now")
+        self.algo_cls, self.a = algo_config(cfg)
+        self.scenario = build_scenario(cfg.level, cfg.env)
+        self.val_scenario = build_scenario(cfg.level, cfg.eval_env)
+        seed = int(cfg.seed)
+        torch.manual_seed(seed)
+        self.generator = torch.Generator().manual_seed(seed)
+        reward = RewardParams(kind="driving", **self.a.reward)
+        self.env = ShepherdEnv(self.scenario, self.a.num_envs, reward=reward, goal=build_goal(cfg.env), seed=seed,
+                               compile_physics=bool(cfg.env.compile))
+        p = self.scenario.physics
+        self.algo = self.algo_cls(self.a, p.v_h, self.scenario.start_radius, generator=self.generator)
+        self.frames_per_batch = self.a.num_envs * self.a.rollout_steps
+        self.counters = {"frames": 0, "iterations": 0, "wall_time_s": 0.0, "episodes": 0,
+                         "bar_met_frames": None, "bar_met_wall_time_s": None, "last_validation_frames": 0}
+        self.best_success = -1.0
+        self.running_return = torch.zeros(self.a.num_envs)
+        self.validation_rows: list[dict[str, Any]] = []
+
+    # ------------------------------------------------------------------ persistence
+    def checkpoint(self) -> None:
+        state = {"algo": self.algo.state_dict(), "counters": dict(self.counters),
+                 "config": json_safe(OmegaConf.to_container(self.cfg, resolve=True)),
+                 "torch_rng": torch.get_rng_state(), "generator": self.generator.get_state(),
+                 "env_generator": self.env.sim.generator.get_state(), "best_success": self.best_success}
+        save_atomic(state, self.run_dir / "checkpoint.pt")
+
+    def restore(self, path: Path) -> None:
+        state = load(path)
+        self.algo.load_state_dict(state["algo"])
+        self.counters.update(state["counters"])
+        torch.set_rng_state(state["torch_rng"])
+        self.generator.set_state(state["generator"])
+        self.env.sim.generator.set_state(state["env_generator"])
+        self.best_success = float(state.get("best_success", -1.0))
+        log.info("resumed from %s at %d frames", path, self.counters["frames"])
+
+    def export(self, path: Path, metrics: dict[str, Any] | None = None) -> None:
+        policy = self.algo.deployment_policy()
+        a = self.a
+        arch = {"hidden": list(a.hidden), "features": a.features, "v_h": self.scenario.physics.v_h,
+                "feature_scale": (a.feature_scale if a.features == "absolute" and hasattr(a, "feature_scale")
+                                  else self.scenario.start_radius),
+                "bins": getattr(a, "bins", 5)}
+        save_driving_policy(policy, arch, path)
+        meta = {"algo": a.name, "preset": a.preset, "arch": arch, "frames": self.counters["frames"],
+                "wall_time_s": self.counters["wall_time_s"], "seed": int(self.cfg.seed),
+                "validation": metrics, **{k: v for k, v in run_info(self.cfg).items() if k != "config"}}
+        write_json(path.with_suffix(".json"), json_safe(meta))
+
+    # ------------------------------------------------------------------ validation
+    def validate(self, episodes: int) -> dict[str, Any]:
+        ctrl = DrivingController(self.val_scenario, self.algo.deployment_policy(), name=self.a.name)
+        v = self.cfg.validation
+        res = evaluate_controller(ctrl, self.val_scenario, episodes, int(v.seed), batch_size=v.batch_size,
+                                  progress=False, name=self.a.name)
+        return metrics_json(res)
+
+    def maybe_validate(self, pbar) -> bool:
+        """Validate if due; returns True when the success bar is met on ``final_episodes``."""
+        v, c = self.cfg.validation, self.counters
+        if c["frames"] - c["last_validation_frames"] < v.every_frames:
+            return False
+        c["last_validation_frames"] = c["frames"]
+        m = self.validate(int(v.episodes))
+        full = None
+        if m["success_rate"] >= v.target_success and v.final_episodes > v.episodes:
+            full = self.validate(int(v.final_episodes))
+        best = full or m
+        row = {"frames": c["frames"], "wall_time_s": round(c["wall_time_s"], 2), "episodes": best["episodes"],
+               "success_rate": best["success_rate"],
+               "settling_time_median": (best["settling_time"] or {}).get("median"),
+               "path_length_final_median": (best["path_length_final"] or {}).get("median")}
+        self.validation_rows.append(row)
+        self._val_log.log(row)
+        pbar.write(f"validation @ {c['frames']:,} frames ({c['wall_time_s']:.0f} s): "
+                   f"{100 * best['success_rate']:.1f}% of {best['episodes']} episodes")
+        if best["success_rate"] > self.best_success or (full is not None and best["success_rate"] >= self.best_success):
+            self.best_success = best["success_rate"]
+            self.export(self.run_dir / "policy.pt", best)
+        met = full is not None and full["success_rate"] >= v.target_success
+        if met and c["bar_met_frames"] is None:
+            c["bar_met_frames"], c["bar_met_wall_time_s"] = c["frames"], c["wall_time_s"]
+        return met
+
+    # ------------------------------------------------------------------ loop
+    def run(self) -> dict[str, Any]:
+        cfg, a, c = self.cfg, self.a, self.counters
+        logger = (WandbLogger(self.run_dir, json_safe(OmegaConf.to_container(cfg, resolve=True)),
+                              name=f"{cfg.level.name}-{a.name}-s{cfg.seed}", mode=cfg.logger.get("mode"),
+                              project=cfg.logger.get("project", "shepherd"))
+                  if cfg.logger.name == "wandb" else CSVLogger(self.run_dir / "progress.csv"))
+        self._val_log = CSVLogger(self.run_dir / "validation.csv")
+        collector = Collector(self.env, self.algo.policy, frames_per_batch=self.frames_per_batch, total_frames=-1)
+        pbar = tqdm(total=a.total_frames, initial=c["frames"], unit="frame", unit_scale=True,
+                    disable=not cfg.progress, desc=f"{cfg.level.name}/{a.name}", mininterval=1.0)
+        stop_reason = "total_frames"
+        t_last = time.perf_counter()
+        try:
+            for batch in collector:
+                t_collect = time.perf_counter() - t_last
+                ep = self._episode_stats(batch)
+                t0 = time.perf_counter()
+                stats = self.algo.update(batch)
+                t_update = time.perf_counter() - t0
+                c["frames"] += batch.numel()
+                c["iterations"] += 1
+                c["wall_time_s"] += time.perf_counter() - t_last
+                t_last = time.perf_counter()
+                row = {"frames": c["frames"], "iteration": c["iterations"], "wall_time_s": round(c["wall_time_s"], 3),
+                       "fps": round(batch.numel() / max(t_collect + t_update, 1e-9)),
+                       "collect_s": round(t_collect, 4), "update_s": round(t_update, 4), **ep, **stats}
+                logger.log(row)
+                pbar.update(batch.numel())
+                pbar.set_postfix(ret=f"{ep.get('episode_return', float('nan')):.0f}",
+                                 succ=f"{ep.get('train_success', float('nan')):.2f}", refresh=False)
+                met = self.maybe_validate(pbar)
+                if c["iterations"] % cfg.checkpoint_every == 0:
+                    self.checkpoint()
+                t_last = time.perf_counter()  # validation and checkpoints are not training time
+                if met and cfg.validation.stop_on_target:
+                    stop_reason = "validation target met"
+                    break
+                if c["frames"] >= a.total_frames:
+                    break
+        finally:
+            collector.shutdown()
+            pbar.close()
+        self.checkpoint()
+        if not (self.run_dir / "policy.pt").exists():
+            self.export(self.run_dir / "policy.pt", None)
+        summary = {"stop_reason": stop_reason, **c, "best_success": self.best_success}
+        write_json(self.run_dir / "train_summary.json", json_safe(summary))
+        _plot_curves(self.run_dir)
+        if cfg.logger.name == "wandb":
+            _log_episode_video(self, logger)
+        logger.close()
+        log.info("%s", summary)
+        return summary
+
+    def _episode_stats(self, batch) -> dict[str, float]:
+        """Returns and outcomes of the training episodes that ended in this batch."""
+        reward = batch.get(("next", "herders", "reward")).sum(dim=(-2, -1))  # [B, T]
+        done = batch.get(("next", "done")).squeeze(-1)
+        terminated = batch.get(("next", "terminated")).squeeze(-1)
+        t_end = batch.get(("next", "time")).squeeze(-1)
+        returns, succ, settle = [], [], []
+        for t in range(reward.shape[1]):  # loop over time steps only; envs stay batched
+            self.running_return += reward[:, t]
+            d = done[:, t]
+            if d.any():
+                returns.append(self.running_return[d].clone())
+                succ.append(terminated[d, t].float())
+                settle.append(t_end[d & terminated[:, t], t] - self.scenario.containment_time)
+                self.running_return[d] = 0.0
+        if not returns:
+            return {}
+        r, s = torch.cat(returns), torch.cat(succ)
+        self.counters["episodes"] += int(r.numel())
+        out = {"episode_return": float(r.mean()), "train_success": float(s.mean()), "episodes_ended": int(r.numel())}
+        st = torch.cat(settle)
+        if st.numel():
+            out["train_settling_time"] = float(st.mean())
+        return out
+
+
+def _plot_curves(run_dir: Path) -> None:
+    from shepherd.experiment.plots import learning_curves
+
+    try:
+        learning_curves([run_dir], run_dir / "learning_curve.png")
+    except Exception as err:  # a plot must never lose a trained policy
+        log.warning("learning curve plot failed: %s", err)
+
+
+def _log_episode_video(trainer: Trainer, logger) -> None:
+    from shepherd.envs.render import write_animation
+
+    ctrl = DrivingController(trainer.val_scenario, trainer.algo.deployment_policy(), name=trainer.a.name)
+    res = evaluate_controller(ctrl, trainer.val_scenario, 1, int(trainer.cfg.validation.seed), progress=False)
+    ex = res.example
+    path = write_animation(trainer.run_dir / "episode.gif", ex["herders"], ex["targets"], ex["centers"],
+                           trainer.val_scenario.goal_radius, dt=float(ex["dt"]))
+    logger.log_video(path, trainer.counters["frames"])
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
+    run_dir = Path(run_dir)
+    resume = cfg.get("resume")
+    if resume:
+        ckpt = Path(resume) / "checkpoint.pt"
+        if not ckpt.exists():
+            raise ConfigError(f"resume={resume!r}: no checkpoint.pt in that directory")
+        saved = load(ckpt)["config"]
+        cfg = OmegaConf.merge(OmegaConf.create(saved), {"resume": str(resume)})
+        run_dir = Path(resume)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    write_json(run_dir / "run_info.json", run_info(cfg))
+    trainer = Trainer(cfg, run_dir)
+    if resume:
+        trainer.restore(run_dir / "checkpoint.pt")
+    return trainer.run()

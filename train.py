@@ -1,0 +1,39 @@
+"""Train a policy with TorchRL on the batched shepherding env.
+
+    python train.py level=driving algo=ppo          # fast preset (default)
+    python train.py level=driving algo=dqn_paper    # the paper's hyperparameters
+    python train.py resume=outputs/train/<run dir>
+    python train.py -m level=driving algo=ppo,dqn seed=0,1,2
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from shepherd.config import ConfigError, register_configs
+
+register_configs()
+
+
+@hydra.main(config_path="conf", config_name="train", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    import torch
+
+    from shepherd.experiment.train_job import run
+
+    if HydraConfig.get().mode.name == "MULTIRUN":
+        torch.set_num_threads(1)  # parallel jobs share the cores
+    try:
+        run(cfg, Path(HydraConfig.get().runtime.output_dir))
+    except ConfigError as err:
+        print(f"config error: {err}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()
