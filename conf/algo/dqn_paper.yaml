@@ -15,4 +15,7 @@ eps_anneal_frames: 570000
 target_update_interval: 10000
 double_dqn: false
 max_grad_norm: null
+features: absolute
 feature_scale: 1.0
+target_tau: null
+reward_scale: 1.0

@@ -17,7 +17,7 @@ from torch import nn
 from torchrl.data import LazyTensorStorage, OneHot, ReplayBuffer
 from torchrl.data.replay_buffers.samplers import RandomSampler
 from torchrl.modules import EGreedyModule, QValueModule
-from torchrl.objectives import DQNLoss, HardUpdate
+from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
 from shepherd.algorithms.ppo import GROUP, _expand_done
 from shepherd.models.driving import DrivingFeatures, DrivingPolicy, QDrivingNet
@@ -39,7 +39,8 @@ class DQNConfig:
     eps_init: float = 1.0
     eps_end: float = 0.05
     eps_anneal_frames: int = 2_000_000
-    target_update_interval: int = 500  # gradient steps between target-network copies
+    target_update_interval: int = 500  # gradient steps between target-network copies (hard updates)
+    target_tau: float | None = None  # if set, Polyak-average the target net by this much every step instead
     loss_function: str = "smooth_l1"
     double_dqn: bool = True
     max_grad_norm: float | None = 10.0
@@ -47,6 +48,7 @@ class DQNConfig:
     features: str = "absolute"
     feature_scale: float = 25.0
     bins: int = 5
+    reward_scale: float = 0.01  # the loss sees reward * scale; the greedy policy is invariant to it
     reward: dict = field(default_factory=lambda: {"k_a": 0.5, "k_s": 1.0, "k_c": 0.1, "k_h": 5.0})
 
 
@@ -73,13 +75,13 @@ class DQN:
         scale = cfg.feature_scale if cfg.features == "absolute" else start_radius
         self.q_net = QDrivingNet(cfg.hidden, v_h, DrivingFeatures(cfg.features, scale), cfg.bins).to(self.device)
         n_actions = cfg.bins * cfg.bins
-        self.action_spec = OneHot(n_actions, shape=(n_agents, n_actions), device=self.device)
+        self.action_spec = OneHot(n_actions, device=self.device)  # per agent; group dims come from the data
         obs = (GROUP, "observation")
         keys = {"action": (GROUP, "action_index"), "action_value": (GROUP, "action_value"),
                 "chosen": (GROUP, "chosen_action_value")}
         self.value_module = TensorDictSequential(
             TensorDictModule(self.q_net, in_keys=[obs], out_keys=[keys["action_value"]]),
-            QValueModule(action_space=self.action_spec, action_value_key=keys["action_value"],
+            QValueModule(action_space="one_hot", spec=self.action_spec, action_value_key=keys["action_value"],
                          out_keys=[keys["action"], keys["action_value"], keys["chosen"]]),
         )
         self.egreedy = EGreedyModule(self.action_spec, eps_init=cfg.eps_init, eps_end=cfg.eps_end,
@@ -93,7 +95,10 @@ class DQN:
         self.loss.set_keys(action=keys["action"], action_value=keys["action_value"], value=keys["chosen"],
                            reward=(GROUP, "reward"), done=(GROUP, "done"), terminated=(GROUP, "terminated"))
         self.loss.make_value_estimator(gamma=cfg.gamma)
-        self.target_updater = HardUpdate(self.loss, value_network_update_interval=cfg.target_update_interval)
+        if cfg.target_tau:
+            self.target_updater = SoftUpdate(self.loss, tau=cfg.target_tau)
+        else:
+            self.target_updater = HardUpdate(self.loss, value_network_update_interval=cfg.target_update_interval)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
         self.buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size, device=self.device),
                                    sampler=RandomSampler(), batch_size=cfg.minibatch_size)
@@ -109,7 +114,11 @@ class DQN:
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         cfg = self.cfg
         _expand_done(batch)
-        self.buffer.extend(batch.select(*self.store_keys).reshape(-1))
+        stored = batch.select(*self.store_keys).reshape(-1)
+        if cfg.reward_scale != 1.0:
+            # with Huber loss, Q-values in the thousands (paper gains) learn slowly: saturated gradients
+            stored.set(("next", GROUP, "reward"), stored.get(("next", GROUP, "reward")) * cfg.reward_scale)
+        self.buffer.extend(stored)
         self.frames_seen += batch.numel()
         for _ in range(batch.shape[-1]):  # one annealing step per env step of the batch
             self.egreedy.step()

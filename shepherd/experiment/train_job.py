@@ -257,6 +257,9 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         saved = load(ckpt)["config"]
         cfg = OmegaConf.merge(OmegaConf.create(saved), {"resume": str(resume)})
         run_dir = Path(resume)
+    elif (run_dir / "checkpoint.pt").exists():
+        raise ConfigError(f"hydra.run.dir={str(run_dir)!r} already holds a training run: "
+                          f"continue it with resume={run_dir} or choose another directory")
     run_dir.mkdir(parents=True, exist_ok=True)
     write_json(run_dir / "run_info.json", run_info(cfg))
     trainer = Trainer(cfg, run_dir)

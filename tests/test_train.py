@@ -1,0 +1,136 @@
+"""Training smoke tests (each algorithm and preset, a few iterations), checkpoint round trip and
+resume, shipped policies, and clear errors for bad training configs."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from shepherd.config import ConfigError, register_configs
+from shepherd.controllers import make_controller
+from shepherd.controllers.learned import load_driving_policy, shipped_policy_path
+from shepherd.experiment.checkpoint import load
+from shepherd.experiment.train_job import run
+from shepherd.physics import ScenarioParams
+
+CONF = str(Path(__file__).resolve().parents[1] / "conf")
+TINY = ["progress=false", "validation.episodes=4", "validation.final_episodes=4", "validation.every_frames=1",
+        "level.horizon=3", "eval_env.physics.dt=0.05", "checkpoint_every=1"]
+SMALL = {
+    "ppo": ["algo.num_envs=16", "algo.rollout_steps=8", "algo.total_frames=256", "algo.minibatch_size=64"],
+    "ppo_paper": ["algo.num_envs=8", "algo.rollout_steps=16", "algo.total_frames=128"],
+    "dqn": ["algo.num_envs=16", "algo.rollout_steps=4", "algo.total_frames=256", "algo.warmup_frames=64",
+            "algo.minibatch_size=32", "algo.updates_per_batch=2"],
+    "dqn_paper": ["algo.total_frames=64", "algo.warmup_frames=16"],
+}
+
+
+def cfg_for(algo: str, *extra: str):
+    register_configs()
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose("train", overrides=[f"algo={algo}", *TINY, *SMALL.get(algo, []), *extra])
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("algo", ["ppo", "ppo_paper", "dqn", "dqn_paper"])
+def test_training_smoke_each_algo_and_preset(algo: str, tmp_path: Path) -> None:
+    cfg = cfg_for(algo)
+    summary = run(cfg, tmp_path)
+    assert summary["frames"] >= cfg.algo.total_frames
+    rows = read_csv(tmp_path / "progress.csv")
+    assert len(rows) == summary["iterations"] >= 1
+    assert all(math.isfinite(float(r["fps"])) for r in rows)
+    for name in ("checkpoint.pt", "policy.pt", "policy.json", "run_info.json", "validation.csv",
+                 "learning_curve.png", "train_summary.json"):
+        assert (tmp_path / name).exists(), name
+    meta = json.loads((tmp_path / "policy.json").read_text())
+    assert meta["algo"] == cfg.algo.name and meta["preset"] == cfg.algo.preset
+    assert "git_commit" in meta and meta["seed"] == 0
+    policy = load_driving_policy(tmp_path / "policy.pt")
+    u = policy(torch.zeros(7, 2), torch.full((7, 2), 10.0))
+    assert u.shape == (7, 2) and torch.isfinite(u).all() and u.abs().max() <= 12.0 + 1e-5
+
+
+def test_checkpoint_round_trip_and_resume_keeps_counters(tmp_path: Path) -> None:
+    cfg = cfg_for("ppo", "algo.total_frames=256")
+    first = run(cfg, tmp_path)
+    state = load(tmp_path / "checkpoint.pt")  # weights_only=True inside
+    assert state["counters"]["frames"] == first["frames"] == 256
+    assert state["config"]["algo"]["name"] == "ppo"
+    before = {k: v.clone() for k, v in state["algo"]["actor"].items()}
+    # resume with a larger budget: counters continue from the checkpoint, rows are appended
+    ckpt_cfg = cfg_for("ppo", f"resume={tmp_path}")
+    # the saved config is used; raise its budget through the saved file's own value
+    state["config"]["algo"]["total_frames"] = 512
+    torch.save(state, tmp_path / "checkpoint.pt")
+    second = run(ckpt_cfg, tmp_path / "ignored")
+    assert second["frames"] == 512 and second["iterations"] == first["iterations"] * 2
+    rows = read_csv(tmp_path / "progress.csv")
+    assert [int(r["frames"]) for r in rows] == [128, 256, 384, 512]
+    after = load(tmp_path / "checkpoint.pt")["algo"]["actor"]
+    assert any(not torch.equal(before[k], after[k]) for k in before), "resumed training must update the policy"
+
+
+def test_checkpoint_is_written_atomically(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from shepherd.experiment import checkpoint
+
+    path = tmp_path / "c.pt"
+    checkpoint.save_atomic({"a": torch.ones(2)}, path)
+
+    def boom(obj, f):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(checkpoint.torch, "save", boom)
+    with pytest.raises(RuntimeError):
+        checkpoint.save_atomic({"a": torch.zeros(2)}, path)
+    assert torch.equal(checkpoint.load(path)["a"], torch.ones(2)), "a failed write must keep the old file"
+    assert [p.name for p in tmp_path.iterdir()] == ["c.pt"], "no temp files left behind"
+
+
+@pytest.mark.parametrize("kind", ["ppo", "dqn"])
+def test_shipped_policies_load_and_act(kind: str) -> None:
+    path = shipped_policy_path(f"driving_{kind}")
+    assert path.exists(), f"{path} must ship with the package"
+    policy = load_driving_policy(path)
+    assert policy.kind == kind
+    herder, target = torch.tensor([[0.0, -15.0]]), torch.tensor([[0.0, 12.0]])
+    u = policy(herder, target)
+    assert u.shape == (1, 2) and u.abs().max() <= 12.0 + 1e-5
+    assert u[0, 1] > 0, "a herder below a target that sits above the goal should move up, towards the target"
+    ctrl = make_controller(kind, ScenarioParams(n_herders=1, n_targets=1, horizon=60.0))
+    assert ctrl.policy.kind == kind
+
+
+@pytest.mark.parametrize(("override", "key"), [
+    ("algo.lr=-1", "algo.lr"),
+    ("algo.num_envs=0", "algo.num_envs"),
+    ("algo.gamma=1.5", "algo.gamma"),
+    ("+algo.learning_rate=0.1", "algo.learning_rate"),
+    ("level=selection", "level"),
+])
+def test_bad_training_configs_fail_clearly(override: str, key: str, tmp_path: Path) -> None:
+    cfg = cfg_for("ppo", override)
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        run(cfg, tmp_path)
+
+
+def test_resume_from_a_directory_without_checkpoint_fails_clearly(tmp_path: Path) -> None:
+    cfg = cfg_for("ppo", f"resume={tmp_path}")
+    with pytest.raises(ConfigError, match="resume"):
+        run(cfg, tmp_path / "x")
+
+
+def test_a_new_run_refuses_to_overwrite_an_existing_one(tmp_path: Path) -> None:
+    run(cfg_for("ppo", "algo.total_frames=128"), tmp_path)
+    with pytest.raises(ConfigError, match="resume="):
+        run(cfg_for("ppo", "algo.total_frames=128"), tmp_path)
