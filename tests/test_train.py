@@ -134,3 +134,29 @@ def test_a_new_run_refuses_to_overwrite_an_existing_one(tmp_path: Path) -> None:
     run(cfg_for("ppo", "algo.total_frames=128"), tmp_path)
     with pytest.raises(ConfigError, match="resume="):
         run(cfg_for("ppo", "algo.total_frames=128"), tmp_path)
+
+
+def test_wandb_logger_works_offline(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    run(cfg_for("ppo", "logger=wandb", "algo.total_frames=128"), tmp_path)
+    runs = list((tmp_path / "wandb").glob("offline-run-*"))
+    assert len(runs) == 1, "one offline wandb run directory, no network needed"
+    assert (tmp_path / "episode.gif").exists(), "the episode video logged to wandb"
+    assert read_csv(tmp_path / "progress.csv"), "the CSV is written alongside wandb"
+
+
+def test_multirun_sweep_runs_every_job(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    cmd = [sys.executable, "train.py", "-m", "algo=ppo,dqn", "seed=0,1", "algo.num_envs=8", "algo.rollout_steps=4",
+           "algo.total_frames=32", "algo.minibatch_size=16", "validation.episodes=2", "validation.final_episodes=2",
+           "validation.every_frames=1000000", "level.horizon=2", "progress=false", f"hydra.sweep.dir={tmp_path}"]
+    out = subprocess.run(cmd, cwd=root, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    jobs = sorted(p.name for p in tmp_path.iterdir() if p.is_dir())
+    assert jobs == ["driving_dqn_fast_s0", "driving_dqn_fast_s1", "driving_ppo_fast_s0", "driving_ppo_fast_s1"]
+    for job in jobs:
+        assert (tmp_path / job / "policy.pt").exists(), job

@@ -18,6 +18,11 @@ PANELS = (("settling_time", "gathering_time"), ("path_length_final", "path_lengt
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
 
 
+def _significant(p_values: dict[str, float | None] | None, metric: str) -> bool:
+    p = (p_values or {}).get(metric)
+    return p is not None and p < 1e-3  # p may be exactly 0.0 (underflow), which is falsy
+
+
 def boxplots(results: list[EvaluationResult], path: Path, p_values: dict[str, float | None] | None = None,
              title: str | None = None) -> Path:
     """Box plots of each metric over successful episodes, controllers side by side, like the
@@ -37,7 +42,7 @@ def boxplots(results: list[EvaluationResult], path: Path, p_values: dict[str, fl
                 box.set_facecolor(COLORS[i % len(COLORS)])
                 box.set_alpha(0.6)
         ax.set_xticks(np.arange(len(pair)))
-        ax.set_xticklabels([LABELS[m] + (" *" if p_values and (p_values.get(m) or 1) < 1e-3 else "") for m in pair])
+        ax.set_xticklabels([LABELS[m] + (" *" if _significant(p_values, m) else "") for m in pair])
         ax.grid(alpha=0.3)
     handles = [axes[0].plot([], [], "s", color=COLORS[i % len(COLORS)], alpha=0.6, label=r.name)[0]
                for i, r in enumerate(results)]
@@ -110,6 +115,7 @@ def learning_curves(run_dirs: list[Path], path: Path, labels: list[str] | None =
     ax_s.set_ylim(-0.02, 1.02)
     for ax in (ax_r, ax_s):
         ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="best", fontsize=8)
     fig.savefig(path, dpi=120)
     return Path(path)
