@@ -15,14 +15,14 @@ seed: 0
 device: cpu
 resume: null
 progress: true
-checkpoint_every: 10           # iterations between checkpoints (also written at the end)
+checkpoint_every_s: 60         # seconds between checkpoints (also written at the end)
 validation:
   episodes: 200                # quick check every `every_frames`
   final_episodes: 1000         # the paper's protocol, run when the quick check passes
   every_frames: 1000000
   target_success: 0.99
   stop_on_target: true         # stop once final_episodes reach target_success
-  seed: 0
+  seed: 1000                   # held out from evaluate.py's default seed 0, which reports results
   batch_size: null
 
 hydra:

@@ -101,7 +101,7 @@ class ValidationConfig:
     every_frames: int = 1_000_000
     target_success: float = 0.99
     stop_on_target: bool = True
-    seed: int = 0
+    seed: int = 1000  # not 0: keep the episodes used to pick the policy apart from evaluate.py's default seed
     batch_size: Optional[int] = None
 
 
@@ -119,7 +119,7 @@ class TrainConfig:
     device: str = "cpu"
     resume: Optional[str] = None
     progress: bool = True
-    checkpoint_every: int = 10
+    checkpoint_every_s: float = 60.0
 
 
 def register_configs() -> None:

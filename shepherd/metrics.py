@@ -51,7 +51,7 @@ def cooperation_series(selections: Tensor) -> Tensor:
     """
     n = selections.shape[-1]
     if n < 2:
-        return torch.full(selections.shape[:-1], math.nan)
+        return torch.full(selections.shape[:-1], math.nan, device=selections.device)
     s, _ = selections.sort(dim=-1)
     first = torch.ones_like(s[..., :1], dtype=torch.bool)
     new = torch.cat([first, s[..., 1:] != s[..., :-1]], dim=-1) & (s >= 0)
@@ -117,19 +117,23 @@ def episode_metrics(inside_all: Tensor, lengths: Tensor, dt: float, containment_
     out = {
         "success": k_s >= 0,
         "length": lengths.double() * dt,
-        "gathering_time": torch.where(k_g >= 0, k_g.double() * dt, torch.full((b,), math.nan, dtype=torch.float64)),
-        "settling_time": torch.where(k_s >= 0, k_s.double() * dt, torch.full((b,), math.nan, dtype=torch.float64)),
+        "gathering_time": torch.where(k_g >= 0, k_g.double() * dt, _nan(b, inside_all.device, torch.float64)),
+        "settling_time": torch.where(k_s >= 0, k_s.double() * dt, _nan(b, inside_all.device, torch.float64)),
         "path_length_gathering": _gather(dist, k_g),
         "path_length_final": _gather(dist, lengths),
     }
     if cooperation is None or k1 < 2 or torch.isnan(cooperation).all():
-        nan = torch.full((b,), math.nan)
+        nan = _nan(b, inside_all.device)
         out["cooperation_gathering"], out["cooperation_final"] = nan, nan.clone()
     else:
         psi = _running_mean(cooperation.float())
         out["cooperation_gathering"] = _gather(psi, k_g)
         out["cooperation_final"] = _gather(psi, lengths)
     return out
+
+
+def _nan(b: int, device: torch.device, dtype: torch.dtype = torch.float32) -> Tensor:
+    return torch.full((b,), math.nan, device=device, dtype=dtype)
 
 
 def _stat(values: Tensor) -> dict[str, float | None]:

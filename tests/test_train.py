@@ -21,7 +21,7 @@ from shepherd.physics import ScenarioParams
 
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
 TINY = ["progress=false", "validation.episodes=4", "validation.final_episodes=4", "validation.every_frames=1",
-        "level.horizon=3", "eval_env.physics.dt=0.05", "checkpoint_every=1"]
+        "level.horizon=3", "eval_env.physics.dt=0.05", "checkpoint_every_s=0"]
 SMALL = {
     "ppo": ["algo.num_envs=16", "algo.rollout_steps=8", "algo.total_frames=256", "algo.minibatch_size=64"],
     "ppo_paper": ["algo.num_envs=8", "algo.rollout_steps=16", "algo.total_frames=128"],

@@ -34,18 +34,18 @@ class DQNConfig:
     minibatch_size: int = 1024
     updates_per_batch: int = 8
     warmup_frames: int = 50_000
-    lr: float = 5e-4
+    lr: float = 2.5e-4
     gamma: float = 0.99
     eps_init: float = 1.0
     eps_end: float = 0.05
     eps_anneal_frames: int = 2_000_000
     target_update_interval: int = 500  # gradient steps between target-network copies (hard updates)
-    target_tau: float | None = None  # if set, Polyak-average the target net by this much every step instead
+    target_tau: float | None = 0.005  # if set, Polyak-average the target net by this much every step instead
     loss_function: str = "smooth_l1"
     double_dqn: bool = True
     max_grad_norm: float | None = 10.0
     hidden: list[int] = field(default_factory=lambda: [256, 128])
-    features: str = "absolute"
+    features: str = "relative"
     feature_scale: float = 25.0
     bins: int = 5
     reward_scale: float = 0.01  # the loss sees reward * scale; the greedy policy is invariant to it
@@ -68,8 +68,10 @@ class DQN:
 
     name = "dqn"
 
-    def __init__(self, cfg: DQNConfig, v_h: float, start_radius: float, n_agents: int = 1,
-                 device: torch.device | str = "cpu", generator: torch.Generator | None = None):
+    def __init__(self, cfg: DQNConfig, v_h: float, start_radius: float, device: torch.device | str = "cpu",
+                 generator: torch.Generator | None = None):
+        # exploration and replay sampling draw from torch's global RNG, which the trainer seeds;
+        # ``generator`` is accepted for the common algorithm signature
         self.cfg = cfg
         self.device = torch.device(device)
         scale = cfg.feature_scale if cfg.features == "absolute" else start_radius
@@ -120,8 +122,7 @@ class DQN:
             stored.set(("next", GROUP, "reward"), stored.get(("next", GROUP, "reward")) * cfg.reward_scale)
         self.buffer.extend(stored)
         self.frames_seen += batch.numel()
-        for _ in range(batch.shape[-1]):  # one annealing step per env step of the batch
-            self.egreedy.step()
+        self.egreedy.step(batch.shape[-1])  # one annealing step per env step of the batch
         stats = {"epsilon": float(self.egreedy.eps)}
         if self.frames_seen < cfg.warmup_frames:
             return stats
@@ -147,7 +148,8 @@ class DQN:
         self.loss.load_state_dict(state["loss"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.egreedy.eps.copy_(state["eps"])
-        self.frames_seen = int(state["frames_seen"])
+        # the replay buffer is not checkpointed (up to 1M transitions): refill it before updating again
+        self.frames_seen = 0
 
     def deployment_policy(self) -> DrivingPolicy:
         """Greedy policy for evaluation and export."""

@@ -31,7 +31,7 @@ class PPOConfig:
     preset: str = "fast"
     num_envs: int = 1024
     rollout_steps: int = 64
-    total_frames: int = 8_000_000
+    total_frames: int = 12_000_000
     epochs: int = 4
     minibatch_size: int = 4096
     lr: float = 5e-4

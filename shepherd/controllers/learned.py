@@ -68,6 +68,8 @@ class DrivingController(Controller):
     @torch.no_grad()
     def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
         b, n, _ = herders.shape
+        if next(self.policy.parameters()).device != herders.device:
+            self.policy.to(herders.device)
         if self.s.n_targets == 1:
             selected = torch.zeros(b, n, dtype=torch.long, device=herders.device)
         else:

@@ -9,32 +9,38 @@ from typing import Any
 
 
 class CSVLogger:
-    """Appends one row per log call to the CSV file ``path``; new keys widen the header."""
+    """Appends one row per log call to the CSV file ``path``; new keys widen the header.
+
+    Rows are streamed to disk, not kept in memory (the paper presets log millions of iterations);
+    the file is rewritten only when a new column appears.
+    """
 
     def __init__(self, path: Path):
         self.path = Path(path)
         self.fields: list[str] = []
-        self.rows: list[dict[str, Any]] = []
         if self.path.exists():  # resuming: keep the rows already written
             with open(self.path) as f:
-                reader = csv.DictReader(f)
-                self.fields, self.rows = list(reader.fieldnames or []), list(reader)
+                self.fields = list(csv.DictReader(f).fieldnames or [])
 
     def log(self, metrics: dict[str, Any]) -> None:
-        new = [k for k in metrics if k not in self.fields]
         row = {k: ("" if v is None else v) for k, v in metrics.items()}
-        self.rows.append(row)
-        if new:  # rewrite with the widened header
+        new = [k for k in metrics if k not in self.fields]
+        if new and self.path.exists():  # widen the header: rewrite once with the extra columns
+            with open(self.path) as f:
+                old = list(csv.DictReader(f))
             self.fields += new
             tmp = self.path.with_suffix(".tmp")
             with open(tmp, "w", newline="") as f:
                 w = csv.DictWriter(f, fieldnames=self.fields)
                 w.writeheader()
-                w.writerows(self.rows)
+                w.writerows(old)
             os.replace(tmp, self.path)
-        else:
-            with open(self.path, "a", newline="") as f:
-                csv.DictWriter(f, fieldnames=self.fields).writerow(row)
+        elif new:
+            self.fields += new
+            with open(self.path, "w", newline="") as f:
+                csv.DictWriter(f, fieldnames=self.fields).writeheader()
+        with open(self.path, "a", newline="") as f:
+            csv.DictWriter(f, fieldnames=self.fields).writerow(row)
 
     def log_video(self, path: Path, step: int) -> None:
         pass

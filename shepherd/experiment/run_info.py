@@ -38,6 +38,17 @@ def json_safe(value: Any) -> Any:
     return value
 
 
+def json_restore(value: Any) -> Any:
+    """Inverse of :func:`json_safe`: the strings ``"inf"``, ``"-inf"``, ``"nan"`` back to floats."""
+    if isinstance(value, str) and value in ("inf", "-inf", "nan"):
+        return float(value)
+    if isinstance(value, dict):
+        return {k: json_restore(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [json_restore(v) for v in value]
+    return value
+
+
 def run_info(cfg: DictConfig) -> dict[str, Any]:
     import tensordict
     import torch

@@ -13,7 +13,7 @@ from shepherd.metrics import METRIC_NAMES
 def successful_values(per_episode: dict[str, torch.Tensor], metric: str) -> torch.Tensor:
     """Finite values of ``metric`` over the successful episodes."""
     v = per_episode[metric][per_episode["success"]]
-    return v[~torch.isnan(v)]
+    return v[~torch.isnan(v)].cpu()
 
 
 def mann_whitney(a: dict[str, torch.Tensor], b: dict[str, torch.Tensor]) -> dict[str, float | None]:

@@ -21,7 +21,7 @@ from torchrl.collectors import Collector
 from tqdm.auto import tqdm
 
 from shepherd.algorithms import ALGORITHMS
-from shepherd.config import ConfigError, build_goal, build_scenario
+from shepherd.config import ConfigError, TrainConfig, build_goal, build_scenario
 from shepherd.controllers.learned import DrivingController, save_driving_policy
 from shepherd.envs.rewards import RewardParams
 from shepherd.envs.shepherd_env import ShepherdEnv
@@ -29,7 +29,7 @@ from shepherd.experiment.checkpoint import load, save_atomic
 from shepherd.experiment.evaluation import evaluate_controller
 from shepherd.experiment.logger import CSVLogger, WandbLogger
 from shepherd.experiment.report import metrics_json, write_json
-from shepherd.experiment.run_info import json_safe, run_info
+from shepherd.experiment.run_info import git_commit, json_restore, json_safe, run_info
 
 log = logging.getLogger(__name__)
 
@@ -67,23 +67,27 @@ class Trainer:
         self.val_scenario = build_scenario(cfg.level, cfg.eval_env)
         seed = int(cfg.seed)
         torch.manual_seed(seed)
-        self.generator = torch.Generator().manual_seed(seed)
         reward = RewardParams(kind="driving", **self.a.reward)
+        self.device = torch.device(cfg.device)
+        self.generator = torch.Generator(device=self.device).manual_seed(seed)  # minibatch shuffling
         self.env = ShepherdEnv(self.scenario, self.a.num_envs, reward=reward, goal=build_goal(cfg.env), seed=seed,
-                               compile_physics=bool(cfg.env.compile))
+                               device=self.device, compile_physics=bool(cfg.env.compile))
         p = self.scenario.physics
-        self.algo = self.algo_cls(self.a, p.v_h, self.scenario.start_radius, generator=self.generator)
+        self.algo = self.algo_cls(self.a, p.v_h, self.scenario.start_radius, device=self.device,
+                                  generator=self.generator)
         self.frames_per_batch = self.a.num_envs * self.a.rollout_steps
         self.counters = {"frames": 0, "iterations": 0, "wall_time_s": 0.0, "episodes": 0,
                          "bar_met_frames": None, "bar_met_wall_time_s": None, "last_validation_frames": 0}
         self.best_success = -1.0
-        self.running_return = torch.zeros(self.a.num_envs)
+        self.commit = git_commit()
+        self.running_return = torch.zeros(self.a.num_envs, device=self.device)
         self.validation_rows: list[dict[str, Any]] = []
 
     # ------------------------------------------------------------------ persistence
     def checkpoint(self) -> None:
         state = {"algo": self.algo.state_dict(), "counters": dict(self.counters),
                  "config": json_safe(OmegaConf.to_container(self.cfg, resolve=True)),
+                 "seed": int(self.cfg.seed), "git_commit": self.commit,
                  "torch_rng": torch.get_rng_state(), "generator": self.generator.get_state(),
                  "env_generator": self.env.sim.generator.get_state(), "best_success": self.best_success}
         save_atomic(state, self.run_dir / "checkpoint.pt")
@@ -96,6 +100,9 @@ class Trainer:
         self.generator.set_state(state["generator"])
         self.env.sim.generator.set_state(state["env_generator"])
         self.best_success = float(state.get("best_success", -1.0))
+        # rows logged after this checkpoint belong to training that is now redone
+        for name in ("progress.csv", "validation.csv"):
+            _truncate_csv(self.run_dir / name, self.counters["frames"])
         log.info("resumed from %s at %d frames", path, self.counters["frames"])
 
     def export(self, path: Path, metrics: dict[str, Any] | None = None) -> None:
@@ -116,7 +123,8 @@ class Trainer:
         ctrl = DrivingController(self.val_scenario, self.algo.deployment_policy(), name=self.a.name)
         v = self.cfg.validation
         res = evaluate_controller(ctrl, self.val_scenario, episodes, int(v.seed), batch_size=v.batch_size,
-                                  progress=False, name=self.a.name)
+                                  goal=build_goal(self.cfg.eval_env), device=str(self.device),
+                                  compile_physics=bool(self.cfg.eval_env.compile), progress=False, name=self.a.name)
         return metrics_json(res)
 
     def maybe_validate(self, pbar) -> bool:
@@ -127,8 +135,9 @@ class Trainer:
         c["last_validation_frames"] = c["frames"]
         m = self.validate(int(v.episodes))
         full = None
-        if m["success_rate"] >= v.target_success and v.final_episodes > v.episodes:
-            full = self.validate(int(v.final_episodes))
+        if m["success_rate"] >= v.target_success:
+            # the quick check is the final one when it already has final_episodes episodes
+            full = self.validate(int(v.final_episodes)) if v.final_episodes > v.episodes else m
         best = full or m
         row = {"frames": c["frames"], "wall_time_s": round(c["wall_time_s"], 2), "episodes": best["episodes"],
                "success_rate": best["success_rate"],
@@ -158,7 +167,7 @@ class Trainer:
         pbar = tqdm(total=a.total_frames, initial=c["frames"], unit="frame", unit_scale=True,
                     disable=not cfg.progress, desc=f"{cfg.level.name}/{a.name}", mininterval=1.0)
         stop_reason = "total_frames"
-        t_last = time.perf_counter()
+        t_last = t_checkpoint = time.perf_counter()
         try:
             for batch in collector:
                 t_collect = time.perf_counter() - t_last
@@ -178,8 +187,9 @@ class Trainer:
                 pbar.set_postfix(ret=f"{ep.get('episode_return', float('nan')):.0f}",
                                  succ=f"{ep.get('train_success', float('nan')):.2f}", refresh=False)
                 met = self.maybe_validate(pbar)
-                if c["iterations"] % cfg.checkpoint_every == 0:
+                if time.perf_counter() - t_checkpoint >= cfg.checkpoint_every_s:
                     self.checkpoint()
+                    t_checkpoint = time.perf_counter()
                 t_last = time.perf_counter()  # validation and checkpoints are not training time
                 if met and cfg.validation.stop_on_target:
                     stop_reason = "validation target met"
@@ -227,6 +237,31 @@ class Trainer:
         return out
 
 
+def _truncate_csv(path: Path, max_frames: int) -> None:
+    import csv
+
+    if not path.exists():
+        return
+    with open(path) as f:
+        reader = csv.DictReader(f)
+        fields, rows = reader.fieldnames or [], [r for r in reader if int(float(r["frames"])) <= max_frames]
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _cli_overrides() -> DictConfig:
+    """Overrides typed on the command line of a ``resume=`` run (empty outside Hydra)."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        task = [o for o in HydraConfig.get().overrides.task if not o.startswith("resume=")]
+    except Exception:  # not launched by Hydra (tests, notebooks)
+        return OmegaConf.create({})
+    return OmegaConf.from_dotlist([o.lstrip("+") for o in task if "=" in o and not o.split("=")[0].startswith("~")])
+
+
 def _plot_curves(run_dir: Path) -> None:
     from shepherd.experiment.plots import learning_curves
 
@@ -254,14 +289,16 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
         ckpt = Path(resume) / "checkpoint.pt"
         if not ckpt.exists():
             raise ConfigError(f"resume={resume!r}: no checkpoint.pt in that directory")
-        saved = load(ckpt)["config"]
-        cfg = OmegaConf.merge(OmegaConf.create(saved), {"resume": str(resume)})
+        saved = json_restore(load(ckpt)["config"])
+        # the saved run's config wins; only overrides given on this command line change it
+        cfg = OmegaConf.merge(OmegaConf.structured(TrainConfig), saved, _cli_overrides(), {"resume": str(resume)})
         run_dir = Path(resume)
     elif (run_dir / "checkpoint.pt").exists():
         raise ConfigError(f"hydra.run.dir={str(run_dir)!r} already holds a training run: "
                           f"continue it with resume={run_dir} or choose another directory")
     run_dir.mkdir(parents=True, exist_ok=True)
-    write_json(run_dir / "run_info.json", run_info(cfg))
+    info = run_dir / ("run_info.json" if not resume else f"run_info_resume_{int(time.time())}.json")
+    write_json(info, run_info(cfg))
     trainer = Trainer(cfg, run_dir)
     if resume:
         trainer.restore(run_dir / "checkpoint.pt")
