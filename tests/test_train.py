@@ -160,3 +160,29 @@ def test_multirun_sweep_runs_every_job(tmp_path: Path) -> None:
     assert jobs == ["driving_dqn_fast_s0", "driving_dqn_fast_s1", "driving_ppo_fast_s0", "driving_ppo_fast_s1"]
     for job in jobs:
         assert (tmp_path / job / "policy.pt").exists(), job
+
+
+def test_episode_returns_are_split_at_episode_ends(tmp_path: Path) -> None:
+    """Two envs, hand-made rewards and done flags across two batches: returns sum each episode."""
+    from tensordict import TensorDict
+
+    from shepherd.experiment.train_job import Trainer
+
+    trainer = Trainer(cfg_for("ppo", "algo.num_envs=2"), tmp_path)
+
+    def batch(rewards, dones, terms):
+        r = torch.tensor(rewards, dtype=torch.float32).view(2, -1, 1, 1)
+        d = torch.tensor(dones, dtype=torch.bool).view(2, -1, 1)
+        return TensorDict({"next": {"herders": {"reward": r}, "done": d, "terminated": torch.tensor(terms, dtype=torch.bool).view(2, -1, 1),
+                                    "time": torch.full(d.shape, 12.0)}}, batch_size=[2, r.shape[1]])
+
+    # env 0: episode of 1+2 ends at t=1, then 3 carries over; env 1: nothing ends
+    out = trainer._episode_stats(batch([[1, 2, 3], [4, 5, 6]], [[0, 1, 0], [0, 0, 0]], [[0, 1, 0], [0, 0, 0]]))
+    assert out["episode_return"] == 3.0 and out["episodes_ended"] == 1 and out["train_success"] == 1.0
+    assert out["train_settling_time"] == pytest.approx(12.0 - trainer.scenario.containment_time)
+    # next batch: env 0 ends at t=0 (3 + 10), env 1 ends twice (4+5+6+1, then 2)
+    out = trainer._episode_stats(batch([[10, 0, 0], [1, 2, 0]], [[1, 0, 0], [1, 1, 0]], [[0, 0, 0], [1, 0, 0]]))
+    assert out["episodes_ended"] == 3
+    assert out["episode_return"] == pytest.approx((13 + 16 + 2) / 3)
+    assert out["train_success"] == pytest.approx(1 / 3)
+    assert trainer.running_return.tolist() == [0.0, 0.0]

@@ -59,8 +59,8 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
         ids = torch.arange(i * batch_size, min((i + 1) * batch_size, episodes))
         env = ShepherdEnv(scenario, len(ids), goal=goal, device=device, seed=seed * 7919 + i,
                           compile_physics=compile_physics)
-        rec = _rollout(env, controller, ids, seed, save_trajectories or i == 0, progress,
-                       desc=f"{name} [{i + 1}/{n_batches}]")
+        keep = "all" if save_trajectories else ("first" if i == 0 else None)
+        rec = _rollout(env, controller, ids, seed, keep, progress, desc=f"{name} [{i + 1}/{n_batches}]")
         chunks.append(episode_metrics(rec["inside"], rec["lengths"], scenario.physics.dt,
                                       scenario.containment_steps, scenario.horizon_steps,
                                       rec["increments"], rec["cooperation"]))
@@ -80,8 +80,10 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
 
 
 @torch.no_grad()
-def _rollout(env: ShepherdEnv, controller: Policy, ids: torch.Tensor, seed: int, keep_positions: bool,
+def _rollout(env: ShepherdEnv, controller: Policy, ids: torch.Tensor, seed: int, keep_positions: str | None,
              progress: bool, desc: str) -> dict[str, torch.Tensor]:
+    """Run one batch to its end. ``keep_positions``: ``"all"`` environments' positions at every
+    step, only the ``"first"`` one's (for the example plots), or None."""
     s = env.scenario
     b, n, k_max = len(ids), s.n_herders, s.horizon_steps
     herders0, targets0 = episode_initial_conditions(seed, ids, s.n_herders, s.n_targets, s.start_radius)
@@ -99,8 +101,9 @@ def _rollout(env: ShepherdEnv, controller: Policy, ids: torch.Tensor, seed: int,
     pos = {"herders": [], "targets": [], "centers": []}
     td = reset_td
     inside[:, 0] = td["chi"].squeeze(-1) >= s.chi_star
+    rows = slice(None) if keep_positions == "all" else slice(0, 1)
     if keep_positions:
-        _append_positions(pos, td)
+        _append_positions(pos, td, rows)
     bar = tqdm(total=k_max, desc=desc, disable=not progress, unit="step", leave=False, mininterval=0.5)
     k = 0
     for k in range(k_max):
@@ -116,7 +119,7 @@ def _rollout(env: ShepherdEnv, controller: Policy, ids: torch.Tensor, seed: int,
         lengths = torch.where(ended & ~done, torch.full_like(lengths, k + 1), lengths)
         done = done | ended
         if keep_positions:
-            _append_positions(pos, nxt)
+            _append_positions(pos, nxt, rows)
         td = nxt
         if (k + 1) % 50 == 0:  # syncing on done.all() every step would cost more than the check saves
             bar.update(50)
@@ -133,10 +136,10 @@ def _rollout(env: ShepherdEnv, controller: Policy, ids: torch.Tensor, seed: int,
     return rec
 
 
-def _append_positions(pos: dict[str, list], td: TensorDictBase) -> None:
-    pos["herders"].append(td["herder_pos"])
-    pos["targets"].append(td["target_pos"])
-    pos["centers"].append(td["goal_center"])
+def _append_positions(pos: dict[str, list], td: TensorDictBase, rows: slice) -> None:
+    pos["herders"].append(td["herder_pos"][rows])
+    pos["targets"].append(td["target_pos"][rows])
+    pos["centers"].append(td["goal_center"][rows])
 
 
 def _stack_trajectories(parts: list[dict[str, np.ndarray]], dt: float) -> dict[str, np.ndarray]:

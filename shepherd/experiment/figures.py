@@ -11,6 +11,7 @@ plots with Mann-Whitney p-values (fig:metrics_driving) come from
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +70,13 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     if args.runs:
         print(learning_curves([Path(r) for r in args.runs], args.out / "driving_learning_curves.png", args.labels))
-    print(driving_example(args.out, args.episode_seed))
+    # the example episode uses the given runs' policies, else the shipped ones
+    checkpoints: dict[str, str | None] = {}
+    for r in args.runs:
+        meta = Path(r) / "policy.json"
+        if meta.exists():
+            checkpoints[json.loads(meta.read_text())["algo"]] = str(Path(r) / "policy.pt")
+    print(driving_example(args.out, args.episode_seed, checkpoints))
 
 
 if __name__ == "__main__":

@@ -212,28 +212,34 @@ class Trainer:
         return summary
 
     def _episode_stats(self, batch) -> dict[str, float]:
-        """Returns and outcomes of the training episodes that ended in this batch."""
+        """Returns and outcomes of the training episodes that ended in this batch ``[B, T]``.
+
+        Vectorised over envs and time: each env's cumulative reward, minus its value at the
+        previous episode end, is the return of the episode ending at a done step.
+        """
         reward = batch.get(("next", "herders", "reward")).sum(dim=(-2, -1))  # [B, T]
         done = batch.get(("next", "done")).squeeze(-1)
         terminated = batch.get(("next", "terminated")).squeeze(-1)
         t_end = batch.get(("next", "time")).squeeze(-1)
-        returns, succ, settle = [], [], []
-        for t in range(reward.shape[1]):  # loop over time steps only; envs stay batched
-            self.running_return += reward[:, t]
-            d = done[:, t]
-            if d.any():
-                returns.append(self.running_return[d].clone())
-                succ.append(terminated[d, t].float())
-                settle.append(t_end[d & terminated[:, t], t] - self.scenario.containment_time)
-                self.running_return[d] = 0.0
-        if not returns:
+        b, t = reward.shape
+        cum = self.running_return.unsqueeze(-1) + reward.cumsum(dim=1)
+        steps = torch.arange(t, device=reward.device).expand(b, t)
+        last_done = torch.where(done, steps, torch.full_like(steps, -1)).cummax(dim=1).values
+        prev_done = torch.cat([torch.full_like(last_done[:, :1], -1), last_done[:, :-1]], dim=1)
+        offset = torch.where(prev_done >= 0, cum.gather(1, prev_done.clamp_min(0)), torch.zeros_like(cum))
+        episode_returns = (cum - offset)[done]
+        final = last_done[:, -1]
+        self.running_return = cum[:, -1] - torch.where(final >= 0, cum.gather(1, final.clamp_min(0).unsqueeze(-1))
+                                                         .squeeze(-1), torch.zeros_like(final, dtype=cum.dtype))
+        if episode_returns.numel() == 0:
             return {}
-        r, s = torch.cat(returns), torch.cat(succ)
-        self.counters["episodes"] += int(r.numel())
-        out = {"episode_return": float(r.mean()), "train_success": float(s.mean()), "episodes_ended": int(r.numel())}
-        st = torch.cat(settle)
-        if st.numel():
-            out["train_settling_time"] = float(st.mean())
+        success = terminated[done].float()
+        settle = t_end[done & terminated] - self.scenario.containment_time
+        self.counters["episodes"] += int(episode_returns.numel())
+        out = {"episode_return": float(episode_returns.mean()), "train_success": float(success.mean()),
+               "episodes_ended": int(episode_returns.numel())}
+        if settle.numel():
+            out["train_settling_time"] = float(settle.mean())
         return out
 
 
