@@ -1,6 +1,8 @@
-"""Environments over :mod:`shepherd.physics`: TorchRL ``EnvBase`` and a PettingZoo adapter."""
+"""Environments over :mod:`shepherd.physics`: TorchRL ``EnvBase`` (low level and the hierarchical
+selection env) and a PettingZoo adapter."""
 
 from shepherd.envs.pettingzoo_env import ShepherdParallelEnv
+from shepherd.envs.selection_env import SelectionEnv
 from shepherd.envs.shepherd_env import ShepherdEnv
 
-__all__ = ["ShepherdEnv", "ShepherdParallelEnv"]
+__all__ = ["ShepherdEnv", "SelectionEnv", "ShepherdParallelEnv"]
