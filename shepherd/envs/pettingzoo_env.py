@@ -26,7 +26,7 @@ from gymnasium import spaces
 from pettingzoo.utils.env import ParallelEnv
 from torch import Tensor
 
-from shepherd.envs.rewards import RewardParams, driving_reward, selection_reward
+from shepherd.envs.rewards import RewardParams, herder_rewards
 from shepherd.envs.shepherd_env import herder_observations, observation_permutation
 from shepherd.physics.simulator import ScenarioParams, ShepherdSim
 
@@ -189,16 +189,7 @@ class ShepherdParallelEnv(ParallelEnv[AgentID, np.ndarray, np.ndarray]):
 
     def _reward(self) -> np.ndarray:
         """Per-herder reward ``[N]``, computed exactly as the TorchRL env does."""
-        sim, r = self.sim, self.reward_params
-        center = sim.goal_center()
-        n, m = self.scenario.n_herders, self.scenario.n_targets
-        if r.kind == "driving":
-            if self.selected is None:
-                idx = torch.zeros(1, n, dtype=torch.long)
-            else:
-                idx = torch.as_tensor(np.asarray(self.selected), dtype=torch.long).reshape(1, n).clamp(0, m - 1)
-            driven = sim.targets.gather(1, idx.unsqueeze(-1).expand(-1, -1, 2))
-            reward = driving_reward(sim.herders, driven, sim.last_u, center, self.scenario.goal_radius, r)
-        else:
-            reward = selection_reward(sim.targets, center, self.scenario.goal_radius, r).unsqueeze(-1).expand(-1, n)
-        return reward[0].numpy()
+        selected = None
+        if self.selected is not None:
+            selected = torch.as_tensor(np.asarray(self.selected), dtype=torch.long).reshape(1, -1)
+        return herder_rewards(self.sim, self.reward_params, selected)[0].numpy()

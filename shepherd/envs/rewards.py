@@ -45,3 +45,23 @@ def selection_reward(targets: Tensor, center: Tensor, goal_radius: float, r: Rew
     """Global target-selection reward ``[B]``: distances outside the goal, summed over targets."""
     excess = (targets - center.unsqueeze(-2)).norm(dim=-1) - goal_radius
     return -r.k_t * excess.clamp_min(0.0).sum(dim=-1)
+
+
+def herder_rewards(sim, r: RewardParams, selected: Tensor | None) -> Tensor:
+    """Per-herder reward ``[B, N]`` for the current state of ``sim`` (a :class:`ShepherdSim`).
+
+    ``driving``: each herder is scored against the target in ``selected [B, N]``; without it (no
+    selection layer, e.g. random rollouts) against its nearest target, which for M = 1 is the target.
+    ``selection``: the shared global reward, repeated for every herder.
+    """
+    center = sim.goal_center()
+    n, m = sim.herders.shape[1], sim.targets.shape[1]
+    goal_radius = sim.scenario.goal_radius
+    if r.kind == "driving":
+        if selected is None:
+            idx = (sim.targets.unsqueeze(-3) - sim.herders.unsqueeze(-2)).norm(dim=-1).argmin(dim=-1)  # [B, N]
+        else:
+            idx = selected.long().clamp(0, m - 1)
+        driven = sim.targets.gather(1, idx.unsqueeze(-1).expand(-1, -1, 2))
+        return driving_reward(sim.herders, driven, sim.last_u, center, goal_radius, r)
+    return selection_reward(sim.targets, center, goal_radius, r).unsqueeze(-1).expand(-1, n)

@@ -27,7 +27,7 @@ from torch import Tensor
 from torchrl.data import Bounded, Composite, Unbounded, Categorical
 from torchrl.envs import EnvBase
 
-from shepherd.envs.rewards import RewardParams, driving_reward, selection_reward
+from shepherd.envs.rewards import RewardParams, herder_rewards
 from shepherd.physics.simulator import ScenarioParams, ShepherdSim
 
 
@@ -113,18 +113,7 @@ class ShepherdEnv(EnvBase):
 
     # ------------------------------------------------------------------ helpers
     def _reward(self, sim: ShepherdSim, selected: Tensor | None) -> Tensor:
-        r = self.reward_params
-        center = sim.goal_center()
-        if r.kind == "driving":
-            n, m = self.scenario.n_herders, self.scenario.n_targets
-            if selected is None:
-                idx = torch.zeros(self.batch_size[0], n, dtype=torch.long, device=self.device)
-            else:
-                idx = selected.long().clamp(0, m - 1)
-            driven = sim.targets.gather(1, idx.unsqueeze(-1).expand(-1, -1, 2))
-            return driving_reward(sim.herders, driven, sim.last_u, center, self.scenario.goal_radius, r)
-        shared = selection_reward(sim.targets, center, self.scenario.goal_radius, r)
-        return shared.unsqueeze(-1).expand(-1, self.scenario.n_herders)
+        return herder_rewards(sim, self.reward_params, selected)
 
     def _observe(self, reward: Tensor | None) -> TensorDictBase:
         sim = self.sim
