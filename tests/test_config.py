@@ -13,35 +13,22 @@ import math
 import os
 import subprocess
 import sys
-from contextlib import contextmanager
 from pathlib import Path
 
-import hydra
+from hydra_helpers import compose_config
 import pytest
-from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, OmegaConf
 
-from shepherd.config import ConfigError, build_goal, build_scenario, register_configs, validate_scenario
+from shepherd.config import ConfigError, build_goal, build_scenario, validate_scenario
 from shepherd.controllers import LamaController, P2PController, make_controller
 from shepherd.physics.goal import LinearGoal, SigmoidGoal, StaticGoal
 
 ROOT = Path(__file__).resolve().parents[1]
-CONF_DIR = ROOT / "conf"
-
-
-@contextmanager
-def _hydra_context():
-    register_configs()
-    if GlobalHydra.instance().is_initialized():
-        GlobalHydra.instance().clear()
-    with hydra.initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        yield
 
 
 def compose(*overrides: str) -> DictConfig:
     """The ``evaluate`` config with ``overrides``, composed as ``evaluate.py`` would."""
-    with _hydra_context():
-        return hydra.compose("evaluate", overrides=list(overrides))
+    return compose_config("evaluate", list(overrides))
 
 
 def _subprocess_env() -> dict[str, str]:

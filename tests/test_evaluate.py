@@ -14,23 +14,20 @@ import math
 import os
 import subprocess
 import sys
-from contextlib import contextmanager
 from pathlib import Path
 
-import hydra
+from hydra_helpers import compose_config
 import numpy as np
 import pytest
 import torch
-from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig
 
-from shepherd.config import build_scenario, register_configs
+from shepherd.config import build_scenario
 from shepherd.controllers import make_controller
 from shepherd.experiment.evaluation import evaluate_controller
 from shepherd.physics.initial import episode_initial_conditions
 
 ROOT = Path(__file__).resolve().parents[1]
-CONF_DIR = ROOT / "conf"
 
 METRICS = ("gathering_time", "settling_time", "path_length_gathering", "path_length_final",
            "cooperation_gathering", "cooperation_final")
@@ -48,18 +45,8 @@ QUIET = ["progress=false", "video=false", "plots=false"]
 # --------------------------------------------------------------------------- helpers
 
 
-@contextmanager
-def _hydra_context():
-    register_configs()
-    if GlobalHydra.instance().is_initialized():
-        GlobalHydra.instance().clear()
-    with hydra.initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        yield
-
-
 def compose(*overrides: str) -> DictConfig:
-    with _hydra_context():
-        return hydra.compose("evaluate", overrides=list(overrides))
+    return compose_config("evaluate", list(overrides))
 
 
 def run_job(out: Path, *overrides: str) -> Path:

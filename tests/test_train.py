@@ -10,16 +10,15 @@ from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
+from hydra_helpers import compose_config
 
-from shepherd.config import ConfigError, register_configs
+from shepherd.config import ConfigError
 from shepherd.controllers import make_controller
 from shepherd.controllers.learned import load_driving_policy, shipped_policy_path
 from shepherd.experiment.checkpoint import load
 from shepherd.experiment.train_job import run
 from shepherd.physics import ScenarioParams
 
-CONF = str(Path(__file__).resolve().parents[1] / "conf")
 TINY = ["progress=false", "validation.episodes=4", "validation.final_episodes=4", "validation.every_frames=1",
         "level.horizon=3", "eval_env.physics.dt=0.05", "checkpoint_every_s=0"]
 SMALL = {
@@ -32,9 +31,7 @@ SMALL = {
 
 
 def cfg_for(algo: str, *extra: str):
-    register_configs()
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose("train", overrides=[f"algo={algo}", *TINY, *SMALL.get(algo, []), *extra])
+    return compose_config("train", [f"algo={algo}", *TINY, *SMALL.get(algo, []), *extra])
 
 
 def read_csv(path: Path) -> list[dict[str, str]]:
