@@ -1,12 +1,14 @@
 # python train.py level=driving algo=ppo|ppo_paper|dqn|dqn_paper [seed=0] [logger=wandb]
 # python train.py resume=<run dir>
 # python train.py -m level=driving algo=ppo,dqn seed=0,1,2      (parallel local jobs via joblib)
+# python train.py level=selection algo=mappo|mappo_paper|dqn|dqn_paper
 defaults:
   - train_schema
   - level: driving
   - env: training              # paper training protocol: dt = 0.05, alpha = 0
   - env@eval_env: validation   # validation physics: dt = 0.01, alpha = 40
   - algo: ppo
+  - optional level_algo@algo: ${level}_${algo}   # e.g. level_algo/selection_dqn.yaml: DQN with parameter sharing
   - logger: csv
   - override hydra/launcher: joblib
   - _self_
@@ -20,8 +22,8 @@ validation:
   episodes: 200                # quick check every `every_frames`
   final_episodes: 1000         # the paper's protocol, run when the quick check passes
   every_frames: 1000000
-  target_success: 0.99
-  stop_on_target: true         # stop once final_episodes reach target_success
+  target_success: ${level.target_success}
+  stop_on_target: ${level.stop_on_target}   # stop once final_episodes reach target_success
   seed: 1000                   # held out from evaluate.py's default seed 0, which reports results
   batch_size: null
 

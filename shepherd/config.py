@@ -72,6 +72,8 @@ class LevelConfig:
     horizon: float = 150.0
     containment_time: float = 10.0
     chi_star: float = 0.99
+    target_success: float = 0.99  # training: the validation success bar
+    stop_on_target: bool = True  # training: stop once the full validation meets the bar
 
 
 @dataclass

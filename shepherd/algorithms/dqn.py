@@ -21,6 +21,8 @@ from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
 from shepherd.algorithms.ppo import GROUP, _expand_done
 from shepherd.models.driving import DrivingFeatures, DrivingPolicy, QDrivingNet
+from shepherd.models.selection import QSelectionNet, SelectionPolicy
+from shepherd.physics.simulator import ScenarioParams
 
 
 @dataclass
@@ -50,6 +52,12 @@ class DQNConfig:
     bins: int = 5
     reward_scale: float = 0.01  # the loss sees reward * scale; the greedy policy is invariant to it
     reward: dict = field(default_factory=lambda: {"k_a": 0.5, "k_s": 1.0, "k_c": 0.1, "k_h": 5.0})
+    # selection level only (level=selection algo=dqn); see MAPPOConfig
+    n_w: int = 5
+    driver: str = "driving_herd"
+    warm_start: str | None = None
+    warm_start_episodes: int = 256
+    warm_start_steps: int = 3000
 
 
 class _IndexToVelocity(nn.Module):
@@ -67,16 +75,23 @@ class DQN:
     """DQN with one Q-network; :meth:`update` adds a collected batch to the buffer and trains."""
 
     name = "dqn"
+    level = "driving"
 
     def __init__(self, cfg: DQNConfig, v_h: float, start_radius: float, device: torch.device | str = "cpu",
                  generator: torch.Generator | None = None):
         # exploration and replay sampling draw from torch's global RNG, which the trainer seeds;
         # ``generator`` is accepted for the common algorithm signature
+        scale = cfg.feature_scale if cfg.features == "absolute" else start_radius
+        q_net = QDrivingNet(cfg.hidden, v_h, DrivingFeatures(cfg.features, scale), cfg.bins)
+        self._build(cfg, q_net, cfg.bins * cfg.bins, _IndexToVelocity(q_net.grid), device)
+
+    def _build(self, cfg: DQNConfig, q_net: nn.Module, n_actions: int, to_action: nn.Module,
+               device: torch.device | str) -> None:
+        """Wire ``q_net`` (observation -> ``n_actions`` Q-values per herder) into TorchRL's DQN parts;
+        ``to_action`` maps the greedy one-hot to what the env takes as ``("herders", "action")``."""
         self.cfg = cfg
         self.device = torch.device(device)
-        scale = cfg.feature_scale if cfg.features == "absolute" else start_radius
-        self.q_net = QDrivingNet(cfg.hidden, v_h, DrivingFeatures(cfg.features, scale), cfg.bins).to(self.device)
-        n_actions = cfg.bins * cfg.bins
+        self.q_net = q_net.to(self.device)
         self.action_spec = OneHot(n_actions, device=self.device)  # per agent; group dims come from the data
         obs = (GROUP, "observation")
         keys = {"action": (GROUP, "action_index"), "action_value": (GROUP, "action_value"),
@@ -89,9 +104,8 @@ class DQN:
         self.egreedy = EGreedyModule(self.action_spec, eps_init=cfg.eps_init, eps_end=cfg.eps_end,
                                      annealing_num_steps=max(1, cfg.eps_anneal_frames // cfg.num_envs),
                                      action_key=keys["action"])
-        to_velocity = TensorDictModule(_IndexToVelocity(self.q_net.grid), in_keys=[keys["action"]],
-                                       out_keys=[(GROUP, "action")])
-        self.explore_policy = TensorDictSequential(self.value_module, self.egreedy, to_velocity)
+        to_env = TensorDictModule(to_action.to(self.device), in_keys=[keys["action"]], out_keys=[(GROUP, "action")])
+        self.explore_policy = TensorDictSequential(self.value_module, self.egreedy, to_env)
         self.loss = DQNLoss(self.value_module, loss_function=cfg.loss_function, delay_value=True,
                             double_dqn=cfg.double_dqn, action_space=self.action_spec)
         self.loss.set_keys(action=keys["action"], action_value=keys["action_value"], value=keys["chosen"],
@@ -154,3 +168,37 @@ class DQN:
     def deployment_policy(self) -> DrivingPolicy:
         """Greedy policy for evaluation and export."""
         return DrivingPolicy("dqn", self.q_net)
+
+
+class _OneHotToIndex(nn.Module):
+    def forward(self, one_hot: torch.Tensor) -> torch.Tensor:
+        return one_hot.argmax(dim=-1)
+
+
+class SelectionDQN(DQN):
+    """DQN with parameter sharing for the selection level: one Q-network (``QSelectionNet``) scores
+    the M targets for every herder from its own observation; each buffer entry holds one decision
+    of all herders, so every herder's transition trains the same network. The reward is the
+    shared team reward."""
+
+    level = "selection"
+
+    def __init__(self, cfg: DQNConfig, scenario: ScenarioParams, device: torch.device | str = "cpu",
+                 generator: torch.Generator | None = None):
+        n, m = scenario.n_herders, scenario.n_targets
+        self._build(cfg, QSelectionNet(n, m, cfg.hidden, scenario.start_radius), m, _OneHotToIndex(), device)
+
+    def warm_start_net(self):
+        """Behaviour cloning fits the Q-network's argmax to P2P's choices (logits = Q-values)."""
+        return self.q_net
+
+    def after_warm_start(self) -> None:
+        """The target network starts as a copy of the warm-started online network."""
+        self.loss.target_value_network_params.update_(self.loss.value_network_params.detach())
+
+    def deployment_policy(self) -> SelectionPolicy:
+        return SelectionPolicy("dqn", self.q_net)
+
+    def arch(self) -> dict:
+        q = self.q_net
+        return {"n_herders": q.n_herders, "n_targets": q.n_targets, "hidden": list(q.hidden), "scale": q.scale}

@@ -61,6 +61,7 @@ class PPO:
     """One PPO learner; :meth:`update` consumes one collected batch ``[B, T]``."""
 
     name = "ppo"
+    level = "driving"
 
     def __init__(self, cfg: PPOConfig, v_h: float, start_radius: float, device: torch.device | str = "cpu",
                  generator: torch.Generator | None = None):

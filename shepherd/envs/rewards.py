@@ -3,7 +3,8 @@
 - ``driving`` (eq. reward_1H1T), one value per herder, w.r.t. the target it drives:
   ``-k_a |T - H| - k_s (|T - c| - rho_G) 1[T outside] - k_c |u| - k_h 1[H inside]``.
 - ``selection`` (eq. reward_L2), one global value shared by all herders:
-  ``-k_t sum_i (|T_i - c| - rho_G) 1[T_i outside]``.
+  ``-k_t sum_i (|T_i - c| - rho_G) 1[T_i outside]``, minus, for herder j only, ``k_u |u_j|`` when
+  ``k_u > 0`` (an extension for per-herder credit on effort; the paper has ``k_u = 0``).
 
 Gains default to the paper's PPO column (Table A3); the DQN column is 0.5, 1, 0.1, 5 and k_t = 1.
 """
@@ -23,6 +24,7 @@ class RewardParams:
     k_c: float = 0.001
     k_h: float = 5.0
     k_t: float = 0.01
+    k_u: float = 0.0  # selection only, not in the paper: per-herder speed penalty (per m/s), off by default
 
 
 REWARD_KINDS = ("driving", "selection")
@@ -63,4 +65,7 @@ def herder_rewards(sim, r: RewardParams, selected: Tensor | None) -> Tensor:
             idx = selected.long().clamp(0, m - 1)
         driven = sim.targets.gather(1, idx.unsqueeze(-1).expand(-1, -1, 2))
         return driving_reward(sim.herders, driven, sim.last_u, center, goal_radius, r)
-    return selection_reward(sim.targets, center, goal_radius, r).unsqueeze(-1).expand(-1, n)
+    shared = selection_reward(sim.targets, center, goal_radius, r).unsqueeze(-1).expand(-1, n)
+    if r.k_u:
+        return shared - r.k_u * sim.last_u.norm(dim=-1)
+    return shared

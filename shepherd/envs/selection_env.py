@@ -60,7 +60,7 @@ class SelectionEnv(ShepherdEnv):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         sim = self.sim
         selected = tensordict.get(("herders", "action")).long()
-        total = torch.zeros(self.batch_size[0], device=self.device)
+        total = torch.zeros(self.batch_size[0], self.scenario.n_herders, device=self.device)
         terminated = torch.zeros(self.batch_size[0], dtype=torch.bool, device=self.device)
         truncated = torch.zeros_like(terminated)
         for _ in range(self.n_w):  # time steps of one decision; environments and herders stay batched
@@ -68,10 +68,10 @@ class SelectionEnv(ShepherdEnv):
             center = sim.goal_center().unsqueeze(-2)
             u = drive_selected(self.driver, sim.herders - center, sim.targets - center, selected)
             sim.step(u)
-            total += torch.where(running, self._reward(sim, None)[:, 0], torch.zeros_like(total))
+            total += torch.where(running.unsqueeze(-1), self._reward(sim, None), torch.zeros_like(total))
             terminated |= running & sim.terminated
             truncated |= running & sim.truncated
-        out = self._observe(reward=total.unsqueeze(-1).expand(-1, self.scenario.n_herders))
+        out = self._observe(reward=total)
         out.set("terminated", terminated.unsqueeze(-1))
         out.set("truncated", truncated.unsqueeze(-1) & ~terminated.unsqueeze(-1))
         out.set("done", (terminated | truncated).unsqueeze(-1))

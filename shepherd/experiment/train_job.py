@@ -22,8 +22,9 @@ from tqdm.auto import tqdm
 
 from shepherd.algorithms import ALGORITHMS
 from shepherd.config import ConfigError, TrainConfig, build_goal, build_scenario
-from shepherd.controllers.learned import DrivingController, save_driving_policy
+from shepherd.controllers.learned import DrivingController, HierarchicalController, save_driving_policy
 from shepherd.envs.rewards import RewardParams
+from shepherd.envs.selection_env import SelectionEnv
 from shepherd.envs.shepherd_env import ShepherdEnv
 from shepherd.experiment.checkpoint import load, save_atomic
 from shepherd.experiment.evaluation import evaluate_controller
@@ -34,12 +35,21 @@ from shepherd.experiment.run_info import git_commit, json_restore, json_safe, ru
 log = logging.getLogger(__name__)
 
 
+def level_kind(level: DictConfig) -> str:
+    """``"driving"`` (one herder, one target) or ``"selection"`` (a target choice per herder)."""
+    return "driving" if level.n_herders == 1 and level.n_targets == 1 else "selection"
+
+
 def algo_config(cfg: DictConfig):
     """The algorithm's dataclass config from ``cfg.algo`` (unknown keys are an error)."""
-    name = cfg.algo.name
-    if name not in ALGORITHMS:
-        raise ConfigError(f"algo.name={name!r} is unknown: allowed one of {sorted(ALGORITHMS)}")
-    cls, cfg_cls = ALGORITHMS[name]
+    name, kind = cfg.algo.name, level_kind(cfg.level)
+    if name not in ALGORITHMS[kind]:
+        other = [lv for lv, algos in ALGORITHMS.items() if name in algos]
+        hint = f" ({name} trains the {other[0]} level)" if other else ""
+        raise ConfigError(f"algo.name={name!r} is not available at level={cfg.level.name!r} "
+                          f"(N={cfg.level.n_herders}, M={cfg.level.n_targets}){hint}: "
+                          f"allowed one of {sorted(ALGORITHMS[kind])}")
+    cls, cfg_cls = ALGORITHMS[kind][name]
     values = OmegaConf.to_container(cfg.algo, resolve=True)
     allowed = {f.name for f in dataclasses.fields(cfg_cls)}
     unknown = sorted(set(values) - allowed)
@@ -53,32 +63,56 @@ def algo_config(cfg: DictConfig):
         raise ConfigError(f"algo.lr={a.lr} is out of range: allowed > 0")
     if not 0 < a.gamma <= 1:
         raise ConfigError(f"algo.gamma={a.gamma} is out of range: allowed in (0, 1]")
+    if kind == "selection":
+        if a.n_w < 1:
+            raise ConfigError(f"algo.n_w={a.n_w} is out of range: allowed an integer >= 1 (physics steps per decision)")
+        if a.warm_start not in (None, "p2p"):
+            raise ConfigError(f"algo.warm_start={a.warm_start!r} is unknown: allowed 'p2p' or null")
     return cls, a
+
+
+def resolve_driver(name: str):
+    """A frozen driving policy: a shipped name (``driving_ppo``, ``driving_herd``...) or a ``.pt`` path."""
+    from shepherd.controllers.learned import PRETRAINED, load_driving_policy, shipped_policy_path
+
+    path = Path(name)
+    if not path.exists():
+        path = shipped_policy_path(name)
+    if not path.exists():
+        shipped = sorted(p.stem for p in PRETRAINED.glob("driving_*.pt"))
+        raise ConfigError(f"algo.driver={name!r} is neither a file nor a shipped driver: allowed a path or one of {shipped}")
+    return load_driving_policy(path), path
 
 
 class Trainer:
     def __init__(self, cfg: DictConfig, run_dir: Path):
         self.cfg, self.run_dir = cfg, Path(run_dir)
-        if cfg.level.n_herders != 1 or cfg.level.n_targets != 1:
-            raise ConfigError(f"level={cfg.level.name!r} has N={cfg.level.n_herders}, M={cfg.level.n_targets}: "
-                              "train.py trains driving policies (level=driving, N=M=1) for now")
+        self.kind = level_kind(cfg.level)
         self.algo_cls, self.a = algo_config(cfg)
         self.scenario = build_scenario(cfg.level, cfg.env)
         self.val_scenario = build_scenario(cfg.level, cfg.eval_env)
         seed = int(cfg.seed)
         torch.manual_seed(seed)
-        reward = RewardParams(kind="driving", **self.a.reward)
         self.device = torch.device(cfg.device)
         self.generator = torch.Generator(device=self.device).manual_seed(seed)  # minibatch shuffling
-        self.env = ShepherdEnv(self.scenario, self.a.num_envs, reward=reward, goal=build_goal(cfg.env), seed=seed,
-                               device=self.device, compile_physics=bool(cfg.env.compile))
-        p = self.scenario.physics
-        self.algo = self.algo_cls(self.a, p.v_h, self.scenario.start_radius, device=self.device,
-                                  generator=self.generator)
+        env_kw = dict(goal=build_goal(cfg.env), seed=seed, device=self.device, compile_physics=bool(cfg.env.compile))
+        if self.kind == "driving":
+            reward = RewardParams(kind="driving", **self.a.reward)
+            self.env = ShepherdEnv(self.scenario, self.a.num_envs, reward=reward, **env_kw)
+            p = self.scenario.physics
+            self.algo = self.algo_cls(self.a, p.v_h, self.scenario.start_radius, device=self.device,
+                                      generator=self.generator)
+        else:
+            reward = RewardParams(kind="selection", **{k: v for k, v in self.a.reward.items()
+                                                       if k in ("k_t", "k_u")})
+            self.driver, self.driver_path = resolve_driver(self.a.driver)
+            self.env = SelectionEnv(self.scenario, self.a.num_envs, self.driver, n_w=self.a.n_w, reward=reward,
+                                    **env_kw)
+            self.algo = self.algo_cls(self.a, self.scenario, device=self.device, generator=self.generator)
         self.frames_per_batch = self.a.num_envs * self.a.rollout_steps
         self.counters = {"frames": 0, "iterations": 0, "wall_time_s": 0.0, "episodes": 0,
                          "bar_met_frames": None, "bar_met_wall_time_s": None, "last_validation_frames": 0}
-        self.best_success = -1.0
+        self.best_success, self.best_settling = -1.0, float("inf")
         self.commit = git_commit()
         self.running_return = torch.zeros(self.a.num_envs, device=self.device)
         self.validation_rows: list[dict[str, Any]] = []
@@ -89,7 +123,8 @@ class Trainer:
                  "config": json_safe(OmegaConf.to_container(self.cfg, resolve=True)),
                  "seed": int(self.cfg.seed), "git_commit": self.commit,
                  "torch_rng": torch.get_rng_state(), "generator": self.generator.get_state(),
-                 "env_generator": self.env.sim.generator.get_state(), "best_success": self.best_success}
+                 "env_generator": self.env.sim.generator.get_state(), "best_success": self.best_success,
+                 "best_settling": self.best_settling}
         save_atomic(state, self.run_dir / "checkpoint.pt")
 
     def restore(self, path: Path) -> None:
@@ -100,12 +135,15 @@ class Trainer:
         self.generator.set_state(state["generator"])
         self.env.sim.generator.set_state(state["env_generator"])
         self.best_success = float(state.get("best_success", -1.0))
+        self.best_settling = float(state.get("best_settling", float("inf")))
         # rows logged after this checkpoint belong to training that is now redone
         for name in ("progress.csv", "validation.csv"):
             _truncate_csv(self.run_dir / name, self.counters["frames"])
         log.info("resumed from %s at %d frames", path, self.counters["frames"])
 
     def export(self, path: Path, metrics: dict[str, Any] | None = None) -> None:
+        if self.kind == "selection":
+            return self._export_hierarchy(path, metrics)
         policy = self.algo.deployment_policy()
         a = self.a
         arch = {"hidden": list(a.hidden), "features": a.features, "v_h": self.scenario.physics.v_h,
@@ -118,9 +156,46 @@ class Trainer:
                 "validation": metrics, **{k: v for k, v in run_info(self.cfg).items() if k != "config"}}
         write_json(path.with_suffix(".json"), json_safe(meta))
 
+    def _export_hierarchy(self, path: Path, metrics: dict[str, Any] | None) -> None:
+        from shepherd.controllers.learned import driving_from_blob, save_hierarchy
+
+        blob = torch.load(self.driver_path, map_location="cpu", weights_only=True)
+        driving_from_blob(blob)  # fails loudly now rather than at evaluation time
+        save_hierarchy(self.algo.deployment_policy(), self.algo.arch(), blob, path)
+        meta = {"algo": self.a.name, "preset": self.a.preset, "arch": self.algo.arch(), "driver": str(self.a.driver),
+                "frames": self.counters["frames"], "wall_time_s": self.counters["wall_time_s"],
+                "seed": int(self.cfg.seed), "validation": metrics,
+                **{k: v for k, v in run_info(self.cfg).items() if k != "config"}}
+        write_json(path.with_suffix(".json"), json_safe(meta))
+
+    def warm_start(self) -> None:
+        """Behaviour-clone P2P's choices into the selection network (counted as training time)."""
+        from shepherd.experiment.imitation import agreement, distill_selector, p2p_selection_states
+
+        t0 = time.perf_counter()
+        a = self.a
+        obs, labels = p2p_selection_states(self.val_scenario, int(a.warm_start_episodes), seed=int(self.cfg.seed) + 17)
+        net = self.algo.warm_start_net()
+        history = distill_selector(net, obs.to(self.device), labels.to(self.device), steps=int(a.warm_start_steps),
+                                   seed=int(self.cfg.seed))
+        if hasattr(self.algo, "after_warm_start"):
+            self.algo.after_warm_start()
+        seconds = time.perf_counter() - t0
+        self.counters["wall_time_s"] += seconds
+        info = {"states": int(obs.shape[0]), "final_cross_entropy": history[-1],
+                "agreement_with_p2p": agreement(net, obs.to(self.device), labels.to(self.device)), "seconds": seconds}
+        write_json(self.run_dir / "warm_start.json", info)
+        log.info("warm start from P2P: %s", info)
+
     # ------------------------------------------------------------------ validation
+    def validation_controller(self):
+        if self.kind == "selection":
+            return HierarchicalController(self.val_scenario, self.algo.deployment_policy(), self.driver,
+                                          decision_steps=1, name=self.a.name)
+        return DrivingController(self.val_scenario, self.algo.deployment_policy(), name=self.a.name)
+
     def validate(self, episodes: int) -> dict[str, Any]:
-        ctrl = DrivingController(self.val_scenario, self.algo.deployment_policy(), name=self.a.name)
+        ctrl = self.validation_controller()
         v = self.cfg.validation
         res = evaluate_controller(ctrl, self.val_scenario, episodes, int(v.seed), batch_size=v.batch_size,
                                   goal=build_goal(self.cfg.eval_env), device=str(self.device),
@@ -147,13 +222,27 @@ class Trainer:
         self._val_log.log(row)
         pbar.write(f"validation @ {c['frames']:,} frames ({c['wall_time_s']:.0f} s): "
                    f"{100 * best['success_rate']:.1f}% of {best['episodes']} episodes")
-        if best["success_rate"] > self.best_success or (full is not None and best["success_rate"] >= self.best_success):
+        if self._is_best(best, full is not None):
             self.best_success = best["success_rate"]
+            self.best_settling = (best["settling_time"] or {}).get("median") or float("inf")
             self.export(self.run_dir / "policy.pt", best)
         met = full is not None and full["success_rate"] >= v.target_success
         if met and c["bar_met_frames"] is None:
             c["bar_met_frames"], c["bar_met_wall_time_s"] = c["frames"], c["wall_time_s"]
         return met
+
+    def _is_best(self, m: dict[str, Any], full: bool) -> bool:
+        """Driving: higher success wins. Selection: a policy at the success bar on the full protocol
+        beats any below it, and among those the lower median settling time wins (the warm start is
+        at the bar already, so success alone cannot rank the fine-tuned policies)."""
+        if self.kind == "driving":
+            return m["success_rate"] > self.best_success or (full and m["success_rate"] >= self.best_success)
+        target = self.cfg.validation.target_success
+        settle = (m["settling_time"] or {}).get("median") or float("inf")
+        at_bar, best_at_bar = full and m["success_rate"] >= target, self.best_success >= target
+        if at_bar:
+            return not best_at_bar or settle < self.best_settling
+        return not best_at_bar and m["success_rate"] > self.best_success
 
     # ------------------------------------------------------------------ loop
     def run(self) -> dict[str, Any]:
@@ -280,7 +369,7 @@ def _plot_curves(run_dir: Path) -> None:
 def _log_episode_video(trainer: Trainer, logger) -> None:
     from shepherd.envs.render import write_animation
 
-    ctrl = DrivingController(trainer.val_scenario, trainer.algo.deployment_policy(), name=trainer.a.name)
+    ctrl = trainer.validation_controller()
     res = evaluate_controller(ctrl, trainer.val_scenario, 1, int(trainer.cfg.validation.seed), progress=False)
     ex = res.example
     path = write_animation(trainer.run_dir / "episode.gif", ex["herders"], ex["targets"], ex["centers"],
@@ -308,4 +397,6 @@ def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     trainer = Trainer(cfg, run_dir)
     if resume:
         trainer.restore(run_dir / "checkpoint.pt")
+    elif trainer.kind == "selection" and trainer.a.warm_start:
+        trainer.warm_start()
     return trainer.run()

@@ -1,0 +1,16 @@
+# MAPPO exactly as the paper's appendix: 32 actors x horizon 32, no minibatching, 10 epochs,
+# lr 5e-4, no entropy bonus, from scratch over the frozen 1H1T PPO driver.
+defaults:
+  - mappo
+  - _self_
+preset: paper
+num_envs: 32
+rollout_steps: 32
+total_frames: 20000000
+epochs: 10
+minibatch_size: 1024      # = 32 x 32: the whole batch
+lr: 5.0e-4
+max_grad_norm: null
+critic_warmup_iterations: 0
+driver: driving_ppo
+warm_start: null

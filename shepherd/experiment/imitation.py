@@ -1,0 +1,183 @@
+"""Warm starts by behaviour cloning the P2P heuristic (Auletta et al. 2022).
+
+Both layers of the hierarchy can start from the heuristic before reinforcement learning
+fine-tunes them (the issue allows warm starts; docs/selection.md says what each bought):
+
+- the driver imitates P2P's polar driving, which is a function of exactly the driver's input
+  ``(H, T)`` (goal-centred, m): labels are drawn for synthetic pairs, no rollouts needed;
+- the selector imitates P2P's choice (the farthest target in the herder's angular sector),
+  which is a function of the herder's own observation ``[H_j, H_others, T_1..T_M]``: states come
+  from P2P rollouts so that the states the hierarchy meets are covered.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+from shepherd.controllers.heuristics import P2PController, P2PParams, aim_points, polar_drive
+from shepherd.envs.shepherd_env import ShepherdEnv
+from shepherd.physics.initial import uniform_disk
+from shepherd.physics.simulator import ScenarioParams
+
+
+def polar_driving_labels(herders: Tensor, targets: Tensor, scenario: ScenarioParams,
+                         params: P2PParams | None = None) -> Tensor:
+    """P2P's velocity (m/s) for herders ``[..., 2]`` pushing ``targets [..., 2]`` (goal-centred)."""
+    p = params or P2PParams()
+    aim = aim_points(targets, scenario.goal_radius, p.behind_distance, p.park_margin)
+    return polar_drive(herders, aim, scenario.physics.v_h, scenario.goal_radius + p.park_margin,
+                       p.k_radial, p.k_angular, p.align_angle)
+
+
+def driving_pairs(n: int, scenario: ScenarioParams, generator: torch.Generator) -> tuple[Tensor, Tensor]:
+    """``n`` synthetic ``(H, T)`` pairs covering where a driver is used: targets in and around the
+    start disk and the goal, herders anywhere near them (m)."""
+    r0, rg = scenario.start_radius, scenario.goal_radius
+    near = torch.rand(n, generator=generator) < 0.4
+    t = torch.where(near.unsqueeze(-1), uniform_disk((n,), rg + 3.0, generator),
+                    uniform_disk((n,), 1.4 * r0, generator))
+    close = torch.rand(n, generator=generator) < 0.5
+    offset = torch.where(close.unsqueeze(-1), uniform_disk((n,), 5.0, generator), uniform_disk((n,), 2.0 * r0, generator))
+    return t + offset, t
+
+
+def fit(net: nn.Module, loss_fn, n_samples: int, sample, steps: int, batch: int = 4096, lr: float = 1e-3,
+        generator: torch.Generator | None = None) -> list[float]:
+    """Minimise ``loss_fn(net, *sample(batch))`` for ``steps`` Adam steps with a cosine schedule."""
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
+    data = sample(n_samples)
+    history = []
+    for i in range(steps):
+        idx = torch.randint(0, n_samples, (batch,), generator=generator)
+        loss = loss_fn(net, *(d[idx] for d in data))
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        sched.step()
+        if i % 100 == 0 or i == steps - 1:
+            history.append(float(loss.detach()))
+    return history
+
+
+def distill_driver(actor: nn.Module, scenario: ScenarioParams, *, samples: int = 2_000_000, steps: int = 3000,
+                   seed: int = 0) -> list[float]:
+    """Fit ``actor.mean((H, T))`` (a :class:`GaussianDrivingActor`) to P2P's polar driving, in place.
+
+    The loss is the mean squared velocity error over both components, in (m/s)^2.
+    """
+    g = torch.Generator().manual_seed(seed)
+
+    def sample(n):
+        h, t = driving_pairs(n, scenario, g)
+        return torch.cat([h, t], dim=-1), polar_driving_labels(h, t, scenario)
+
+    def loss_fn(net, obs, u):
+        return (net.mean(obs) - u).square().mean()
+
+    return fit(actor, loss_fn, samples, sample, steps, generator=g)
+
+
+@torch.no_grad()
+def p2p_selection_states(scenario: ScenarioParams, episodes: int, seed: int, every: int = 5,
+                         max_steps: int | None = None) -> tuple[Tensor, Tensor]:
+    """Observations ``[S, N, 2(N+M)]`` and P2P choices ``[S, N]`` from P2P rollouts.
+
+    States are kept every ``every`` steps while an episode runs; an empty sector (P2P's ``-1``)
+    is labelled with the farthest target overall, which is where P2P's fallback (the herd's
+    centre of mass) leads.
+    """
+    env = ShepherdEnv(scenario, episodes, seed=seed)
+    ctrl = P2PController(scenario)
+    td = env.reset()
+    obs, labels = [], []
+    steps = max_steps or scenario.horizon_steps
+    alive = torch.ones(episodes, dtype=torch.bool)
+    for k in range(steps):
+        td = ctrl(td)
+        if k % every == 0:
+            center = td["goal_center"].unsqueeze(-2)
+            targets = td["target_pos"] - center
+            sel = ctrl.select(td["herder_pos"] - center, targets)
+            far = targets.norm(dim=-1).argmax(dim=-1, keepdim=True).expand_as(sel)
+            sel = torch.where(sel >= 0, sel, far)
+            obs.append(td[("herders", "observation")][alive])
+            labels.append(sel[alive])
+        td = env.step(td)["next"]
+        alive = alive & ~td["done"].squeeze(-1)
+        if not bool(alive.any()):
+            break
+    return torch.cat(obs), torch.cat(labels)
+
+
+def distill_selector(logits_fn: nn.Module, obs: Tensor, labels: Tensor, *, steps: int = 3000, seed: int = 0,
+                     batch: int = 4096, lr: float = 1e-3) -> list[float]:
+    """Fit the selection logits ``logits_fn(obs) [S, N, M]`` to P2P's choices by cross-entropy (nats)."""
+    g = torch.Generator().manual_seed(seed)
+
+    def loss_fn(net, o, y):
+        logits = net(o)
+        return nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]), y.reshape(-1))
+
+    return fit(logits_fn, loss_fn, obs.shape[0], lambda n: (obs, labels), steps, batch=batch, lr=lr, generator=g)
+
+
+def agreement(logits_fn: nn.Module, obs: Tensor, labels: Tensor) -> float:
+    """Fraction of herder decisions where the argmax equals P2P's choice."""
+    with torch.no_grad():
+        return float((logits_fn(obs).argmax(dim=-1) == labels).float().mean())
+
+
+__all__ = ["polar_driving_labels", "driving_pairs", "distill_driver", "p2p_selection_states", "distill_selector",
+           "agreement"]
+
+
+def make_herd_driver(out: str, *, steps: int = 3000, seed: int = 0, episodes: int = 1000) -> dict:
+    """Distill P2P's polar driving into the PPO driver network and write it as a shipped driver.
+
+    The JSON beside the ``.pt`` records the command and the validation of P2P selection over
+    this driver at N = 2, M = 5 (validation physics, seed 0).
+    """
+    import sys
+    from pathlib import Path
+
+    from omegaconf import OmegaConf
+
+    from shepherd.controllers.learned import DrivingController, save_driving_policy
+    from shepherd.experiment.evaluation import evaluate_controller
+    from shepherd.experiment.report import metrics_json, write_json
+    from shepherd.experiment.run_info import json_safe, run_info
+    from shepherd.models.driving import DrivingFeatures, DrivingPolicy, GaussianDrivingActor
+    from shepherd.physics.dynamics import PhysicsParams
+
+    torch.manual_seed(seed)
+    scenario = ScenarioParams(n_herders=2, n_targets=5, physics=PhysicsParams())
+    arch = {"hidden": [64] * 5, "features": "relative", "v_h": scenario.physics.v_h,
+            "feature_scale": scenario.start_radius, "bins": 5}
+    actor = GaussianDrivingActor(arch["hidden"], arch["v_h"], DrivingFeatures("relative", scenario.start_radius))
+    history = distill_driver(actor, scenario, steps=steps, seed=seed)
+    policy = DrivingPolicy("ppo", actor.eval())
+    path = save_driving_policy(policy, arch, out)
+    res = evaluate_controller(DrivingController(scenario, policy, "herd_driver"), scenario, episodes, 0, progress=False)
+    meta = {"algo": "ppo", "preset": "distilled from P2P polar driving", "arch": arch,
+            "made_by": "python -m shepherd.experiment.imitation " + " ".join(sys.argv[1:]),
+            "distill_mse_m2_s2": history[-1], "validation_p2p_selection_n2_m5": metrics_json(res),
+            **{k: v for k, v in run_info(OmegaConf.create({"seed": seed})).items() if k != "config"}}
+    write_json(Path(path).with_suffix(".json"), json_safe(meta))
+    return meta
+
+
+if __name__ == "__main__":
+    import argparse
+
+    ap = argparse.ArgumentParser(description="Distill P2P's polar driving into a driver network (warm start).")
+    ap.add_argument("--out", default="shepherd/pretrained/driving_herd.pt")
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--episodes", type=int, default=1000)
+    args = ap.parse_args()
+    m = make_herd_driver(args.out, steps=args.steps, seed=args.seed, episodes=args.episodes)
+    v = m["validation_p2p_selection_n2_m5"]
+    print(f"wrote {args.out}: distill MSE {m['distill_mse_m2_s2']:.3f} (m/s)^2; P2P selection over it: "
+          f"{100 * v['success_rate']:.1f}% success, t* median {v['settling_time']['median']:.2f} s")
