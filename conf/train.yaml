@@ -18,6 +18,7 @@ device: cpu
 resume: null
 progress: true
 checkpoint_every_s: 60         # seconds between checkpoints (also written at the end)
+time_budget_s: null            # stop after this much training time (s); null = algo.total_frames only
 validation:
   episodes: 200                # quick check every `every_frames`
   final_episodes: 1000         # the paper's protocol, run when the quick check passes
@@ -26,6 +27,7 @@ validation:
   stop_on_target: ${level.stop_on_target}   # stop once final_episodes reach target_success
   seed: 1000                   # held out from evaluate.py's default seed 0, which reports results
   batch_size: null
+  at_start: false              # also validate the starting policy (always done after a warm start)
 
 hydra:
   run:

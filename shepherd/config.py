@@ -86,6 +86,7 @@ class EvaluateConfig:
     episodes: int = 1000
     seed: int = 0
     batch_size: Optional[int] = None  # environments per batch; None = all episodes at once
+    baseline: Optional[str] = "p2p"
     compare: Optional[list[str]] = None
     save_trajectories: bool = False
     video: bool = True
@@ -105,6 +106,7 @@ class ValidationConfig:
     stop_on_target: bool = True
     seed: int = 1000  # not 0: keep the episodes used to pick the policy apart from evaluate.py's default seed
     batch_size: Optional[int] = None
+    at_start: bool = False  # also validate the starting policy (a warm start's baseline row)
 
 
 @dataclass
@@ -122,6 +124,7 @@ class TrainConfig:
     resume: Optional[str] = None
     progress: bool = True
     checkpoint_every_s: float = 60.0
+    time_budget_s: Optional[float] = None  # stop after this much training time (s); None = total_frames only
 
 
 def register_configs() -> None:

@@ -46,15 +46,21 @@ class PPOConfig:
     hidden: list[int] = field(default_factory=lambda: [64] * 5)
     features: str = "relative"
     reward: dict = field(default_factory=lambda: {"k_a": 0.05, "k_s": 0.1, "k_c": 0.001, "k_h": 5.0})
+    init_actor: str | None = None  # fine-tune from a driving policy (.pt path or shipped name); None = from scratch
+    critic_warmup_iterations: int = 0  # critic-only updates first (useful with init_actor)
+    critic_state: bool = False  # the critic also reads the global "state" (herd driving: the team reward)
 
 
 class _Critic(nn.Module):
-    def __init__(self, hidden, features: DrivingFeatures):
+    def __init__(self, hidden, features: DrivingFeatures, state_dim: int = 0):
         super().__init__()
-        self.features, self.net = features, mlp(4, 1, hidden)
+        self.features, self.net = features, mlp(4 + state_dim, 1, hidden)
 
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.net(self.features(obs))
+    def forward(self, obs: torch.Tensor, state: torch.Tensor | None = None) -> torch.Tensor:
+        x = self.features(obs)
+        if state is not None:  # centralised: every herder's value also sees all positions [B, 2(N+M)]
+            x = torch.cat([x, (state / self.features.scale).unsqueeze(-2).expand(*x.shape[:-1], state.shape[-1])], -1)
+        return self.net(x)
 
 
 class PPO:
@@ -64,19 +70,21 @@ class PPO:
     level = "driving"
 
     def __init__(self, cfg: PPOConfig, v_h: float, start_radius: float, device: torch.device | str = "cpu",
-                 generator: torch.Generator | None = None):
+                 generator: torch.Generator | None = None, state_dim: int = 0):
         self.cfg = cfg
         self.device = torch.device(device)
         self.generator = generator
         features = DrivingFeatures(cfg.features, start_radius)
         self.actor_net = GaussianDrivingActor(cfg.hidden, v_h, features, cfg.log_std_init).to(self.device)
-        self.critic_net = _Critic(cfg.hidden, DrivingFeatures(cfg.features, start_radius)).to(self.device)
+        state_dim = state_dim if cfg.critic_state else 0
+        self.critic_net = _Critic(cfg.hidden, DrivingFeatures(cfg.features, start_radius), state_dim).to(self.device)
         obs, loc, scale = (GROUP, "observation"), (GROUP, "loc"), (GROUP, "scale")
         self.actor = ProbabilisticActor(
             TensorDictModule(self.actor_net, in_keys=[obs], out_keys=[loc, scale]),
             in_keys={"loc": loc, "scale": scale}, out_keys=[(GROUP, "action")],
             distribution_class=IndependentNormal, return_log_prob=True, log_prob_key=(GROUP, "action_log_prob"))
-        self.critic = TensorDictModule(self.critic_net, in_keys=[obs], out_keys=[(GROUP, "state_value")])
+        critic_in = [obs, "state"] if state_dim else [obs]
+        self.critic = TensorDictModule(self.critic_net, in_keys=critic_in, out_keys=[(GROUP, "state_value")])
         self.loss = ClipPPOLoss(self.actor, self.critic, clip_epsilon=cfg.clip_epsilon,
                                 entropy_coeff=cfg.entropy_coeff, critic_coeff=cfg.critic_coeff,
                                 normalize_advantage=cfg.normalize_advantage, loss_critic_type="l2")
@@ -85,9 +93,25 @@ class PPO:
         self.loss.set_keys(sample_log_prob=(GROUP, "action_log_prob"), action=(GROUP, "action"), **keys)
         self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=self.critic, average_gae=False)
         self.gae.set_keys(**keys)
+        if cfg.init_actor:
+            self._load_actor(cfg.init_actor)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
         self.loss_keys = [(GROUP, "observation"), (GROUP, "action"), (GROUP, "action_log_prob"), "advantage",
-                          "value_target"]
+                          "value_target", *(["state"] if state_dim else [])]
+        self.updates = 0
+
+    def _load_actor(self, name: str) -> None:
+        """Start the actor's mean from a saved driving policy; the std restarts at ``log_std_init``."""
+        from pathlib import Path
+
+        from shepherd.controllers.learned import load_driving_policy, shipped_policy_path
+
+        path = Path(name) if Path(name).exists() else shipped_policy_path(name)
+        policy = load_driving_policy(path)
+        if policy.kind != "ppo":
+            raise ValueError(f"algo.init_actor={name!r} holds a {policy.kind} policy: PPO fine-tunes a ppo driver")
+        state = {k: v for k, v in policy.net.state_dict().items() if k != "log_std"}
+        self.actor_net.load_state_dict(state, strict=False)
 
     @property
     def policy(self) -> ProbabilisticActor:
@@ -106,11 +130,12 @@ class PPO:
         mb = min(cfg.minibatch_size, n)
         totals: dict[str, float] = {}
         steps = 0
+        warming = self.updates < cfg.critic_warmup_iterations
         for _ in range(cfg.epochs):
             perm = torch.randperm(n, generator=self.generator, device=self.device)
             for start in range(0, n - mb + 1, mb):
                 out = self.loss(flat[perm[start:start + mb]])
-                loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                loss = out["loss_critic"] if warming else out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 if cfg.max_grad_norm:
@@ -120,18 +145,20 @@ class PPO:
                     if k in out.keys():
                         totals[k] = totals.get(k, 0.0) + float(out[k].detach().mean())
                 steps += 1
+        self.updates += 1
         stats = {k: v / max(steps, 1) for k, v in totals.items()}
         stats["policy_std"] = float(self.actor_net.log_std.detach().exp().mean())
         return stats
 
     def state_dict(self) -> dict:
         return {"actor": self.actor_net.state_dict(), "critic": self.critic_net.state_dict(),
-                "optimizer": self.optimizer.state_dict()}
+                "optimizer": self.optimizer.state_dict(), "updates": self.updates}
 
     def load_state_dict(self, state: dict) -> None:
         self.actor_net.load_state_dict(state["actor"])
         self.critic_net.load_state_dict(state["critic"])
         self.optimizer.load_state_dict(state["optimizer"])
+        self.updates = int(state.get("updates", 0))
 
     def deployment_policy(self) -> DrivingPolicy:
         """Deterministic mean policy for evaluation and export."""

@@ -1,7 +1,9 @@
 """Reward functions of the paper, batched.
 
 - ``driving`` (eq. reward_1H1T), one value per herder, w.r.t. the target it drives:
-  ``-k_a |T - H| - k_s (|T - c| - rho_G) 1[T outside] - k_c |u| - k_h 1[H inside]``.
+  ``-k_a |T - H| - k_s (|T - c| - rho_G) 1[T outside] - k_c |u| - k_h 1[H inside]``, and, when
+  ``k_d > 0`` (not in the paper), ``- k_d |T - c|``: a containment term that keeps paying for
+  pushing the target deeper once it is inside.
 - ``selection`` (eq. reward_L2), one global value shared by all herders:
   ``-k_t sum_i (|T_i - c| - rho_G) 1[T_i outside]``, minus, for herder j only, ``k_u |u_j|`` when
   ``k_u > 0`` (an extension for per-herder credit on effort; the paper has ``k_u = 0``).
@@ -24,6 +26,7 @@ class RewardParams:
     k_c: float = 0.001
     k_h: float = 5.0
     k_t: float = 0.01
+    k_d: float = 0.0  # driving only, not in the paper: per m of the driven target's distance from the centre
     k_u: float = 0.0  # selection only, not in the paper: per-herder speed penalty (per m/s), off by default
 
 
@@ -36,7 +39,8 @@ def driving_reward(herders: Tensor, driven: Tensor, u: Tensor, center: Tensor, g
     c = center.unsqueeze(-2)
     target_excess = (driven - c).norm(dim=-1) - goal_radius
     herder_inside = ((herders - c).norm(dim=-1) <= goal_radius).float()
-    return (-r.k_a * (driven - herders).norm(dim=-1)
+    depth = -r.k_d * (driven - c).norm(dim=-1) if r.k_d else 0.0
+    return (depth - r.k_a * (driven - herders).norm(dim=-1)
             - r.k_s * target_excess.clamp_min(0.0)
             - r.k_c * u.norm(dim=-1)
             - r.k_h * herder_inside)

@@ -24,6 +24,7 @@ from shepherd.algorithms import ALGORITHMS
 from shepherd.config import ConfigError, TrainConfig, build_goal, build_scenario
 from shepherd.controllers.learned import DrivingController, HierarchicalController, save_driving_policy
 from shepherd.envs.rewards import RewardParams
+from shepherd.envs.herd_driving_env import HerdDrivingEnv
 from shepherd.envs.selection_env import SelectionEnv
 from shepherd.envs.shepherd_env import ShepherdEnv
 from shepherd.experiment.checkpoint import load, save_atomic
@@ -36,8 +37,11 @@ log = logging.getLogger(__name__)
 
 
 def level_kind(level: DictConfig) -> str:
-    """``"driving"`` (one herder, one target) or ``"selection"`` (a target choice per herder)."""
-    return "driving" if level.n_herders == 1 and level.n_targets == 1 else "selection"
+    """``"driving"`` (one herder, one target, or ``level=herd_driving``: a driver inside a herd with
+    P2P choosing its targets) or ``"selection"`` (a target choice per herder over a frozen driver)."""
+    if level.name == "herd_driving" or (level.n_herders == 1 and level.n_targets == 1):
+        return "driving"
+    return "selection"
 
 
 def algo_config(cfg: DictConfig):
@@ -96,12 +100,18 @@ class Trainer:
         self.device = torch.device(cfg.device)
         self.generator = torch.Generator(device=self.device).manual_seed(seed)  # minibatch shuffling
         env_kw = dict(goal=build_goal(cfg.env), seed=seed, device=self.device, compile_physics=bool(cfg.env.compile))
-        if self.kind == "driving":
+        self.env = None
+        if getattr(self.algo_cls, "differentiable", False):  # gradients through the physics: no env, no collector
+            self.algo = self.algo_cls(self.a, self.scenario, device=self.device, generator=self.generator)
+        elif self.kind == "driving":
             reward = RewardParams(kind="driving", **self.a.reward)
-            self.env = ShepherdEnv(self.scenario, self.a.num_envs, reward=reward, **env_kw)
+            herd = self.scenario.n_herders > 1 or self.scenario.n_targets > 1
+            env_cls = HerdDrivingEnv if herd else ShepherdEnv
+            self.env = env_cls(self.scenario, self.a.num_envs, reward=reward, **env_kw)
             p = self.scenario.physics
+            kw = {"state_dim": 2 * (self.scenario.n_herders + self.scenario.n_targets)} if self.a.name == "ppo" else {}
             self.algo = self.algo_cls(self.a, p.v_h, self.scenario.start_radius, device=self.device,
-                                      generator=self.generator)
+                                      generator=self.generator, **kw)
         else:
             reward = RewardParams(kind="selection", **{k: v for k, v in self.a.reward.items()
                                                        if k in ("k_t", "k_u")})
@@ -112,10 +122,11 @@ class Trainer:
         self.frames_per_batch = self.a.num_envs * self.a.rollout_steps
         self.counters = {"frames": 0, "iterations": 0, "wall_time_s": 0.0, "episodes": 0,
                          "bar_met_frames": None, "bar_met_wall_time_s": None, "last_validation_frames": 0}
-        self.best_success, self.best_settling = -1.0, float("inf")
+        self.best_success, self.best_score = -1.0, float("inf")
         self.commit = git_commit()
         self.running_return = torch.zeros(self.a.num_envs, device=self.device)
         self.validation_rows: list[dict[str, Any]] = []
+        self.warm_started = False  # a warm-started policy is validated before training: it is a candidate too
 
     # ------------------------------------------------------------------ persistence
     def checkpoint(self) -> None:
@@ -123,8 +134,9 @@ class Trainer:
                  "config": json_safe(OmegaConf.to_container(self.cfg, resolve=True)),
                  "seed": int(self.cfg.seed), "git_commit": self.commit,
                  "torch_rng": torch.get_rng_state(), "generator": self.generator.get_state(),
-                 "env_generator": self.env.sim.generator.get_state(), "best_success": self.best_success,
-                 "best_settling": self.best_settling}
+                 "env_generator": self.env.sim.generator.get_state() if self.env is not None else None,
+                 "best_success": self.best_success,
+                 "best_score": self.best_score}
         save_atomic(state, self.run_dir / "checkpoint.pt")
 
     def restore(self, path: Path) -> None:
@@ -133,9 +145,10 @@ class Trainer:
         self.counters.update(state["counters"])
         torch.set_rng_state(state["torch_rng"])
         self.generator.set_state(state["generator"])
-        self.env.sim.generator.set_state(state["env_generator"])
+        if self.env is not None:
+            self.env.sim.generator.set_state(state["env_generator"])
         self.best_success = float(state.get("best_success", -1.0))
-        self.best_settling = float(state.get("best_settling", float("inf")))
+        self.best_score = float(state.get("best_score", float("inf")))
         # rows logged after this checkpoint belong to training that is now redone
         for name in ("progress.csv", "validation.csv"):
             _truncate_csv(self.run_dir / name, self.counters["frames"])
@@ -185,6 +198,7 @@ class Trainer:
         info = {"states": int(obs.shape[0]), "final_cross_entropy": history[-1],
                 "agreement_with_p2p": agreement(net, obs.to(self.device), labels.to(self.device)), "seconds": seconds}
         write_json(self.run_dir / "warm_start.json", info)
+        self.warm_started = True
         log.info("warm start from P2P: %s", info)
 
     # ------------------------------------------------------------------ validation
@@ -224,7 +238,7 @@ class Trainer:
                    f"{100 * best['success_rate']:.1f}% of {best['episodes']} episodes")
         if self._is_best(best, full is not None):
             self.best_success = best["success_rate"]
-            self.best_settling = (best["settling_time"] or {}).get("median") or float("inf")
+            self.best_score = _speed_score(best)
             self.export(self.run_dir / "policy.pt", best)
         met = full is not None and full["success_rate"] >= v.target_success
         if met and c["bar_met_frames"] is None:
@@ -232,16 +246,17 @@ class Trainer:
         return met
 
     def _is_best(self, m: dict[str, Any], full: bool) -> bool:
-        """Driving: higher success wins. Selection: a policy at the success bar on the full protocol
-        beats any below it, and among those the lower median settling time wins (the warm start is
-        at the bar already, so success alone cannot rank the fine-tuned policies)."""
-        if self.kind == "driving":
+        """Training that stops at the bar (driving): higher success wins. Training that runs to its
+        budget (selection, herd driving: the warm start is at the bar already, so success alone
+        cannot rank the fine-tuned policies): a policy at the success bar on the full protocol beats
+        any below it, and among those the lower ``median t* x median d_f`` wins (equal weight on
+        relative changes of settling time and path length, the two metrics the paper compares)."""
+        if self.cfg.validation.stop_on_target:
             return m["success_rate"] > self.best_success or (full and m["success_rate"] >= self.best_success)
         target = self.cfg.validation.target_success
-        settle = (m["settling_time"] or {}).get("median") or float("inf")
         at_bar, best_at_bar = full and m["success_rate"] >= target, self.best_success >= target
         if at_bar:
-            return not best_at_bar or settle < self.best_settling
+            return not best_at_bar or _speed_score(m) < self.best_score
         return not best_at_bar and m["success_rate"] > self.best_success
 
     # ------------------------------------------------------------------ loop
@@ -252,27 +267,38 @@ class Trainer:
                               project=cfg.logger.get("project", "shepherd"))
                   if cfg.logger.name == "wandb" else CSVLogger(self.run_dir / "progress.csv"))
         self._val_log = CSVLogger(self.run_dir / "validation.csv")
-        collector = Collector(self.env, self.algo.policy, frames_per_batch=self.frames_per_batch, total_frames=-1)
+        collector = (Collector(self.env, self.algo.policy, frames_per_batch=self.frames_per_batch, total_frames=-1)
+                     if self.env is not None else None)
         pbar = tqdm(total=a.total_frames, initial=c["frames"], unit="frame", unit_scale=True,
                     disable=not cfg.progress, desc=f"{cfg.level.name}/{a.name}", mininterval=1.0)
         stop_reason = "total_frames"
+        if (cfg.validation.get("at_start") or self.warm_started) and c["frames"] == 0:
+            c["last_validation_frames"] = -cfg.validation.every_frames  # validate the starting policy first
+            self.maybe_validate(pbar)
         t_last = t_checkpoint = time.perf_counter()
         try:
-            for batch in collector:
-                t_collect = time.perf_counter() - t_last
-                ep = self._episode_stats(batch)
-                t0 = time.perf_counter()
-                stats = self.algo.update(batch)
-                t_update = time.perf_counter() - t0
-                c["frames"] += batch.numel()
+            for batch in (collector if collector is not None else iter(int, 1)):
+                if collector is None:  # differentiable: one forward window and one backward pass
+                    t_collect, t0 = 0.0, time.perf_counter()
+                    stats = self.algo.train_iteration()
+                    frames, ep = stats.pop("frames"), {"episodes_ended": stats.pop("episodes_ended")}
+                    t_update = time.perf_counter() - t0
+                else:
+                    t_collect = time.perf_counter() - t_last
+                    ep = self._episode_stats(batch)
+                    t0 = time.perf_counter()
+                    stats = self.algo.update(batch)
+                    t_update = time.perf_counter() - t0
+                    frames = batch.numel()
+                c["frames"] += frames
                 c["iterations"] += 1
                 c["wall_time_s"] += time.perf_counter() - t_last
                 t_last = time.perf_counter()
                 row = {"frames": c["frames"], "iteration": c["iterations"], "wall_time_s": round(c["wall_time_s"], 3),
-                       "fps": round(batch.numel() / max(t_collect + t_update, 1e-9)),
+                       "fps": round(frames / max(t_collect + t_update, 1e-9)),
                        "collect_s": round(t_collect, 4), "update_s": round(t_update, 4), **ep, **stats}
                 logger.log(row)
-                pbar.update(batch.numel())
+                pbar.update(frames)
                 pbar.set_postfix(ret=f"{ep.get('episode_return', float('nan')):.0f}",
                                  succ=f"{ep.get('train_success', float('nan')):.2f}", refresh=False)
                 met = self.maybe_validate(pbar)
@@ -285,8 +311,12 @@ class Trainer:
                     break
                 if c["frames"] >= a.total_frames:
                     break
+                if cfg.get("time_budget_s") and c["wall_time_s"] >= cfg.time_budget_s:
+                    stop_reason = "time budget"
+                    break
         finally:
-            collector.shutdown()
+            if collector is not None:
+                collector.shutdown()
             pbar.close()
         self.checkpoint()
         if not (self.run_dir / "policy.pt").exists():
@@ -330,6 +360,13 @@ class Trainer:
         if settle.numel():
             out["train_settling_time"] = float(settle.mean())
         return out
+
+
+def _speed_score(m: dict[str, Any]) -> float:
+    """``median t* (s) x median d_f (m)`` of a validation; lower is better, inf without successes."""
+    t = (m.get("settling_time") or {}).get("median")
+    d = (m.get("path_length_final") or {}).get("median")
+    return float(t) * float(d) if t is not None and d is not None else float("inf")
 
 
 def _truncate_csv(path: Path, max_frames: int) -> None:
