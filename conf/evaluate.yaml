@@ -1,16 +1,20 @@
-# python evaluate.py [level=driving|selection] [controller=p2p|lama] [episodes=1000] [seed=0]
-#                    [compare=[p2p,lama]] [save_trajectories=true] [video=false]
+# python evaluate.py            the project's main job: the shipped hierarchy (MAPPO selection over the
+#                               learned driver) against the P2P heuristic, N=2, M=5, 1000 episodes
+# python evaluate.py [level=driving|selection] [controller=p2p|lama|ppo|dqn|mappo|dqn_ps] [episodes=1000]
+#                    [seed=0] [compare=[mappo,dqn_ps]] [save_trajectories=true] [video=false]
+# baseline=null evaluates `controller` alone; controller=p2p (= the baseline) too.
 defaults:
   - evaluate_schema
   - level: selection
   - env: validation
-  - controller: p2p
+  - controller: mappo
   - _self_
 
 episodes: 1000
 seed: 0
 batch_size: null        # environments stepped together; null = all episodes in one batch
-compare: null           # e.g. [p2p,lama]: same episodes for each, box plots + Mann-Whitney U
+baseline: p2p           # `controller` is compared with it on the same episodes; null = `controller` alone
+compare: null           # e.g. [mappo,dqn_ps,p2p]: overrides controller/baseline; box plots + Mann-Whitney U
 save_trajectories: false
 video: true             # GIF of episode 0
 plots: true

@@ -45,8 +45,16 @@ QUIET = ["progress=false", "video=false", "plots=false"]
 # --------------------------------------------------------------------------- helpers
 
 
+def _single(overrides) -> list[str]:
+    """evaluate.py compares with P2P by default; these tests evaluate one controller unless they
+    ask for a comparison."""
+    if any(o.startswith(("compare=", "baseline=")) for o in overrides):
+        return list(overrides)
+    return ["baseline=null", *overrides]
+
+
 def compose(*overrides: str) -> DictConfig:
-    return compose_config("evaluate", list(overrides))
+    return compose_config("evaluate", _single(overrides))
 
 
 def run_job(out: Path, *overrides: str) -> Path:
@@ -84,7 +92,7 @@ def _subprocess_env() -> dict[str, str]:
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(ROOT / "evaluate.py"), *args], cwd=ROOT, env=_subprocess_env(),
+    return subprocess.run([sys.executable, str(ROOT / "evaluate.py"), *_single(args)], cwd=ROOT, env=_subprocess_env(),
                           capture_output=True, text=True, timeout=300)
 
 

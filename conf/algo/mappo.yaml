@@ -16,6 +16,7 @@ entropy_coeff: 0.0
 normalize_advantage: true
 max_grad_norm: 1.0
 hidden: [256, 128]
+features: polar           # obs / rho_0 plus angles around the goal (paper: raw)
 critic_hidden: [256, 128]
 critic_warmup_iterations: 20  # critic-only updates before the warm-started actor changes (paper: none)
 n_w: 5                    # physics steps per decision during training (0.25 s at dt = 0.05)

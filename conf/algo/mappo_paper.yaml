@@ -14,3 +14,4 @@ max_grad_norm: null
 critic_warmup_iterations: 0
 driver: driving_ppo
 warm_start: null
+features: raw

@@ -1,6 +1,7 @@
 # DQN with parameter sharing at the selection level (level=selection algo=dqn), fast preset.
 # Layered over conf/algo/dqn.yaml; what differs from the paper: docs/selection.md.
 hidden: [512, 256]
+features: polar           # obs / rho_0 plus angles around the goal (paper: raw)
 num_envs: 256
 rollout_steps: 8
 total_frames: 4000000

@@ -2,6 +2,7 @@
 # herders, one replay buffer, lr 1e-4, epsilon decay 5e-5 per step, target copy every 1e3 steps,
 # minibatch 64, gamma 0.99, over the frozen 1H1T PPO driver, from scratch.
 hidden: [512, 256]
+features: raw
 num_envs: 1
 rollout_steps: 1
 total_frames: 2000000

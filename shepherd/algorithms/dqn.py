@@ -186,7 +186,8 @@ class SelectionDQN(DQN):
     def __init__(self, cfg: DQNConfig, scenario: ScenarioParams, device: torch.device | str = "cpu",
                  generator: torch.Generator | None = None):
         n, m = scenario.n_herders, scenario.n_targets
-        self._build(cfg, QSelectionNet(n, m, cfg.hidden, scenario.start_radius), m, _OneHotToIndex(), device)
+        features = cfg.features if cfg.features in ("raw", "polar") else "raw"
+        self._build(cfg, QSelectionNet(n, m, cfg.hidden, scenario.start_radius, features), m, _OneHotToIndex(), device)
 
     def warm_start_net(self):
         """Behaviour cloning fits the Q-network's argmax to P2P's choices (logits = Q-values)."""
@@ -201,4 +202,5 @@ class SelectionDQN(DQN):
 
     def arch(self) -> dict:
         q = self.q_net
-        return {"n_herders": q.n_herders, "n_targets": q.n_targets, "hidden": list(q.hidden), "scale": q.scale}
+        return {"n_herders": q.n_herders, "n_targets": q.n_targets, "hidden": list(q.hidden), "scale": q.scale,
+                "features": q.features.mode}

@@ -44,6 +44,7 @@ class MAPPOConfig:
     normalize_advantage: bool = True
     max_grad_norm: float | None = 1.0
     hidden: list[int] = field(default_factory=lambda: [256, 128])
+    features: str = "polar"  # "raw": obs / rho_0 (paper); "polar": plus angles around the goal (models/selection.py)
     critic_hidden: list[int] = field(default_factory=lambda: [256, 128])
     critic_warmup_iterations: int = 20  # critic-only updates first, so that a warm-started actor meets sane advantages
     n_w: int = 5  # physics steps per decision during training
@@ -66,7 +67,7 @@ class MAPPO:
         self.device = torch.device(device)
         self.generator = generator
         n, m, scale = scenario.n_herders, scenario.n_targets, scenario.start_radius
-        self.actor_net = SelectionActor(n, m, cfg.hidden, scale).to(self.device)
+        self.actor_net = SelectionActor(n, m, cfg.hidden, scale, cfg.features).to(self.device)
         self.critic_net = CentralCritic(n, m, cfg.critic_hidden, scale).to(self.device)
         obs, logits = (GROUP, "observation"), (GROUP, "logits")
         self.actor = ProbabilisticActor(
@@ -142,4 +143,5 @@ class MAPPO:
 
     def arch(self) -> dict:
         a = self.actor_net
-        return {"n_herders": a.n_herders, "n_targets": a.n_targets, "hidden": list(a.hidden), "scale": a.scale}
+        return {"n_herders": a.n_herders, "n_targets": a.n_targets, "hidden": list(a.hidden), "scale": a.scale,
+                "features": a.features.mode}

@@ -10,7 +10,8 @@ from omegaconf import DictConfig, OmegaConf
 from shepherd.config import ConfigError
 from shepherd.controllers.base import Controller
 from shepherd.controllers.heuristics import LamaController, LamaParams, P2PController, P2PParams
-from shepherd.controllers.learned import DrivingController, load_driving_policy, shipped_policy_path
+from shepherd.controllers.learned import (DrivingController, HierarchicalController, load_driving_policy,
+                                          load_hierarchy, shipped_policy_path)
 from shepherd.physics.simulator import ScenarioParams
 
 
@@ -33,12 +34,44 @@ def _learned(kind: str) -> Callable[..., Controller]:
     return build
 
 
+@dataclasses.dataclass(frozen=True)
+class HierarchyParams:
+    """A trained selection policy over the driver stored with it (one ``.pt`` from ``train.py
+    level=selection``). ``checkpoint``: None = the shipped ``selection_<name>.pt``.
+    ``decision_interval``: seconds between selections; 0 = every step, as the paper's validation."""
+
+    checkpoint: str | None = None
+    decision_interval: float = 0.0
+
+
+def _hierarchy(shipped: str, kind: str) -> Callable[..., Controller]:
+    def build(scenario: ScenarioParams, params: HierarchyParams) -> Controller:
+        path = params.checkpoint or shipped_policy_path(shipped)
+        try:
+            selector, driver = load_hierarchy(path)
+        except ValueError as err:
+            raise ConfigError(f"controller.checkpoint: {err}") from None
+        if selector.kind != kind:
+            raise ConfigError(f"controller.checkpoint={str(path)!r} holds a {selector.kind} selection policy, not {kind}")
+        steps = max(1, round(params.decision_interval / scenario.physics.dt))
+        try:
+            return HierarchicalController(scenario, selector, driver, decision_steps=steps, name=shipped)
+        except ValueError as err:
+            raise ConfigError(f"controller.checkpoint: {err} (use level=selection)") from None
+
+    return build
+
+
 # name -> (constructor, parameter dataclass)
 CONTROLLERS: dict[str, tuple[Callable[..., Controller], type]] = {
     "p2p": (P2PController, P2PParams),
     "lama": (LamaController, LamaParams),
     "ppo": (_learned("ppo"), LearnedParams),
     "dqn": (_learned("dqn"), LearnedParams),
+    "mappo": (_hierarchy("selection_mappo", "mappo"), HierarchyParams),
+    "dqn_ps": (_hierarchy("selection_dqn", "dqn"), HierarchyParams),
+    "mappo_paper": (_hierarchy("selection_mappo_paper", "mappo"), HierarchyParams),
+    "dqn_ps_paper": (_hierarchy("selection_dqn_paper", "dqn"), HierarchyParams),
 }
 
 
@@ -72,4 +105,4 @@ def make_controller(cfg: DictConfig | dict[str, Any] | str, scenario: ScenarioPa
         raise ConfigError(f"controller.checkpoint: {err}") from None
 
 
-__all__ = ["CONTROLLERS", "Controller", "make_controller", "P2PController", "P2PParams", "LamaController", "LamaParams"]
+__all__ = ["CONTROLLERS", "Controller", "HierarchyParams", "make_controller", "P2PController", "P2PParams", "LamaController", "LamaParams"]

@@ -115,7 +115,8 @@ def load_hierarchy(path: str | Path) -> tuple[SelectionPolicy, DrivingPolicy]:
     """Rebuild ``(selection policy, driving policy)`` from a file written by :func:`save_hierarchy`."""
     blob = _read(path, SELECTION_FORMAT, "selection policy")
     a = blob["arch"]
-    net = make_selection_net(blob["kind"], a["n_herders"], a["n_targets"], a["hidden"], a["scale"])
+    net = make_selection_net(blob["kind"], a["n_herders"], a["n_targets"], a["hidden"], a["scale"],
+                             a.get("features", "raw"))
     net.load_state_dict(blob["state_dict"])
     return SelectionPolicy(blob["kind"], net.eval()), driving_from_blob(blob["driver"])
 

@@ -5,6 +5,7 @@ Outputs in the run directory: ``metrics.json``, ``episodes.csv``, ``boxplots.png
 (``save_trajectories=true``) and ``run_info.json`` (config, seed, git commit, versions). With
 ``compare=[a,b,...]`` each controller gets a subdirectory and the top level gets
 ``comparison.json`` (summaries and Mann-Whitney p-values), ``comparison.png`` and ``comparison.txt``.
+By default (``baseline=p2p``) the controller is compared with the P2P heuristic in this way.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ def controller_config(name: str, cfg: DictConfig) -> DictConfig:
         return cfg.controller
     path = CONF_DIR / "controller" / f"{name}.yaml"
     if not path.exists():
-        raise ConfigError(f"compare entry {name!r} is unknown: allowed one of {sorted(CONTROLLERS)}")
+        raise ConfigError(f"controller {name!r} (compare or baseline entry) is unknown: allowed one of {sorted(CONTROLLERS)}")
     return OmegaConf.load(path)
 
 
@@ -49,7 +50,12 @@ def run(cfg: DictConfig, out_dir: Path) -> list[EvaluationResult]:
         raise ConfigError(f"episodes={cfg.episodes} is out of range: allowed an integer >= 1")
     if cfg.batch_size is not None and cfg.batch_size < 1:
         raise ConfigError(f"batch_size={cfg.batch_size} is out of range: allowed an integer >= 1 or null")
-    names = list(cfg.compare) if cfg.compare else [cfg.controller.name]
+    if cfg.compare:
+        names = list(cfg.compare)
+    elif cfg.get("baseline") and cfg.baseline != cfg.controller.name:
+        names = [cfg.controller.name, cfg.baseline]
+    else:
+        names = [cfg.controller.name]
     if len(set(names)) != len(names):
         raise ConfigError(f"compare={names} lists a controller twice")
     controllers = {n: make_controller(controller_config(n, cfg), scenario) for n in names}

@@ -1,11 +1,18 @@
 """Paper-style figures from trained runs and shipped policies.
 
     python -m shepherd.experiment.figures driving --runs RUN_PPO RUN_DQN --out docs/figures
+    python -m shepherd.experiment.figures selection --runs RUN_MAPPO RUN_DQN --labels MAPPO DQN
 
 writes ``driving_learning_curves.png`` (fig:rewards_driving) and ``driving_example.png``
 (fig:driving_task_example: one episode of each policy and their velocity components). The box
 plots with Mann-Whitney p-values (fig:metrics_driving) come from
 ``python evaluate.py level=driving compare=[ppo,dqn]``.
+
+``selection`` writes ``selection_learning_curves.png`` (fig:rewards_selection) and
+``selection_example.png`` (fig:example_selection: one episode of the shipped MAPPO hierarchy,
+every target's and herder's distance from the goal over time and each herder's chosen target).
+The selection box plots come from ``python evaluate.py compare=[mappo,dqn_ps]`` and
+``python evaluate.py`` (MAPPO against P2P).
 """
 
 from __future__ import annotations
@@ -58,6 +65,49 @@ def driving_example(out: Path, episode_seed: int = 0, checkpoints: dict[str, str
     return path
 
 
+def selection_example(out: Path, episode_seed: int = 0, controller: str = "mappo",
+                      checkpoint: str | None = None) -> Path:
+    """One episode of a hierarchy: distances from the goal over time and the herders' selections."""
+    scenario = ScenarioParams()
+    ctrl = make_controller({"name": controller, "checkpoint": checkpoint}, scenario)
+    res = evaluate_controller(ctrl, scenario, 1, episode_seed, progress=False, name=controller)
+    ex = res.example
+    dt = float(ex["dt"])
+    t = np.arange(len(ex["targets"])) * dt
+    c = ex["centers"][:, None, :]
+    r_t = np.linalg.norm(ex["targets"] - c, axis=-1)
+    r_h = np.linalg.norm(ex["herders"] - c, axis=-1)
+    fig = Figure(figsize=(11, 7), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    ax_d, ax_s = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [2, 1]})
+    cmap = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink"]
+    for i in range(r_t.shape[1]):
+        ax_d.plot(t, r_t[:, i], color=cmap[i % len(cmap)], lw=1.0, label=f"target {i}")
+    for j in range(r_h.shape[1]):
+        ax_d.plot(t, r_h[:, j], color="k", lw=1.4, ls=["-", "--", ":"][j % 3], label=f"herder {j}")
+    ax_d.axhline(scenario.goal_radius, color="grey", lw=1, ls="-.", label="goal radius")
+    t_star = res.summary["settling_time"]["median"]
+    if t_star is not None:
+        ax_d.axvline(t_star, color="tab:green", lw=1, ls=":", label=f"t* = {t_star:.2f} s")
+    ax_d.set_ylabel("distance from goal centre (m)")
+    ax_d.legend(loc="upper right", fontsize=8, ncol=2)
+    ax_d.grid(alpha=0.3)
+    sel = ex["selected"]
+    ts = np.arange(len(sel)) * dt
+    for j in range(sel.shape[1]):
+        ax_s.step(ts, sel[:, j] + 0.08 * (j - 0.5), where="post", color="k", ls=["-", "--", ":"][j % 3],
+                  label=f"herder {j}")
+    ax_s.set_yticks(range(scenario.n_targets))
+    ax_s.set_ylabel("selected target")
+    ax_s.set_xlabel("t (s)")
+    ax_s.legend(loc="upper right", fontsize=8)
+    ax_s.grid(alpha=0.3)
+    fig.suptitle(f"{controller}: one validation episode (seed {episode_seed}, N=2, M=5)")
+    path = out / "selection_example.png"
+    fig.savefig(path, dpi=110)
+    return path
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="what", required=True)
@@ -66,8 +116,20 @@ def main() -> None:
     d.add_argument("--labels", nargs="*", default=None)
     d.add_argument("--out", type=Path, default=Path("docs/figures"))
     d.add_argument("--episode-seed", type=int, default=0)
+    sel = sub.add_parser("selection", help="learning curves of MAPPO and DQN, and an example episode")
+    sel.add_argument("--runs", nargs="*", default=[], help="training run directories (level=selection)")
+    sel.add_argument("--labels", nargs="*", default=None)
+    sel.add_argument("--out", type=Path, default=Path("docs/figures"))
+    sel.add_argument("--episode-seed", type=int, default=0)
+    sel.add_argument("--controller", default="mappo")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.what == "selection":
+        if args.runs:
+            print(learning_curves([Path(r) for r in args.runs], args.out / "selection_learning_curves.png",
+                                  args.labels))
+        print(selection_example(args.out, args.episode_seed, args.controller))
+        return
     if args.runs:
         print(learning_curves([Path(r) for r in args.runs], args.out / "driving_learning_curves.png", args.labels))
     # the example episode uses the given runs' policies, else the shipped ones

@@ -84,9 +84,20 @@ def learning_curves(run_dirs: list[Path], path: Path, labels: list[str] | None =
     (moving average over ``window`` iterations), with validation success where recorded."""
     import csv
 
-    fig = Figure(figsize=(11, 4), constrained_layout=True)
+    import csv as _csv
+
+    def _validation(run_dir):
+        val = Path(run_dir) / "validation.csv"
+        if not val.exists():
+            return []
+        with open(val) as f:
+            return list(_csv.DictReader(f))
+
+    with_settling = any(r.get("settling_time_median") for d in run_dirs for r in _validation(d))
+    fig = Figure(figsize=(16 if with_settling else 11, 4), constrained_layout=True)
     FigureCanvasAgg(fig)
-    ax_r, ax_s = fig.subplots(1, 2)
+    axes = fig.subplots(1, 3 if with_settling else 2)
+    ax_r, ax_s = axes[0], axes[1]
     for i, run_dir in enumerate(run_dirs):
         label = labels[i] if labels else Path(run_dir).name
         color = COLORS[i % len(COLORS)]
@@ -101,19 +112,24 @@ def learning_curves(run_dirs: list[Path], path: Path, labels: list[str] | None =
             succ = np.array([float(r["train_success"]) for r in rows])
             ax_s.plot(frames[k - 1:], np.convolve(succ, np.ones(k) / k, mode="valid"), color=color, alpha=0.5,
                       label=f"{label} (training episodes)")
-        val = Path(run_dir) / "validation.csv"
-        if val.exists():
-            with open(val) as f:
-                vrows = list(csv.DictReader(f))
-            if vrows:
-                ax_s.plot([float(r["frames"]) for r in vrows], [float(r["success_rate"]) for r in vrows], "o-",
-                          color=color, label=f"{label} (validation)")
+        vrows = _validation(run_dir)
+        if vrows:
+            ax_s.plot([float(r["frames"]) for r in vrows], [float(r["success_rate"]) for r in vrows], "o-",
+                      color=color, label=f"{label} (validation)")
+            if with_settling:
+                pts = [(float(r["frames"]), float(r["settling_time_median"])) for r in vrows
+                       if r.get("settling_time_median")]
+                if pts:
+                    axes[2].plot(*zip(*pts), "o-", color=color, label=label)
     ax_r.set_xlabel("env frames")
     ax_r.set_ylabel("episode return (moving average)")
     ax_s.set_xlabel("env frames")
     ax_s.set_ylabel("success rate")
     ax_s.set_ylim(-0.02, 1.02)
-    for ax in (ax_r, ax_s):
+    if with_settling:
+        axes[2].set_xlabel("env frames")
+        axes[2].set_ylabel("validation median t* (s)")
+    for ax in axes:
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(loc="best", fontsize=8)

@@ -11,24 +11,73 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import math
+
+import torch
 from torch import Tensor, nn
 from torchrl.modules import MultiAgentMLP
 
 from shepherd.models.mlp import mlp
 
+SELECTION_FEATURES = ("raw", "polar")
+
+
+class SelectionFeatures(nn.Module):
+    """A fixed map from herder j's observation to the network's input (no parameters).
+
+    - ``raw``: the observation divided by ``scale`` (the paper's normalised positions).
+    - ``polar``: the raw inputs plus, for herder j, its radius and, for every target, its radius,
+      its angle from herder j around the goal, the smallest such angle from the other herders
+      (in units of pi) and its distance to herder j. Angles around the goal are what sector-based
+      cooperation (P2P) is made of; an MLP on raw Cartesian inputs learns them only approximately.
+    """
+
+    def __init__(self, n_herders: int, n_targets: int, scale: float, mode: str = "raw"):
+        super().__init__()
+        if mode not in SELECTION_FEATURES:
+            raise ValueError(f"features={mode!r} is unknown: allowed one of {SELECTION_FEATURES}")
+        self.n, self.m, self.scale, self.mode = n_herders, n_targets, float(scale), mode
+        base = 2 * (n_herders + n_targets)
+        self.dim = base if mode == "raw" else base + 1 + 4 * n_targets
+
+    def forward(self, obs: Tensor) -> Tensor:
+        raw = obs / self.scale
+        if self.mode == "raw":
+            return raw
+        n, m = self.n, self.m
+        pts = obs.unflatten(-1, (n + m, 2))
+        h, others, t = pts[..., 0, :], pts[..., 1:n, :], pts[..., n:, :]
+        th_h = torch.atan2(h[..., 1], h[..., 0])
+        r_t = t.norm(dim=-1)
+        th_t = torch.atan2(t[..., 1], t[..., 0])
+
+        def gap(a: Tensor) -> Tensor:
+            return torch.atan2(torch.sin(a), torch.cos(a)).abs() / math.pi
+
+        own_gap = gap(th_t - th_h.unsqueeze(-1))
+        if n > 1:
+            th_o = torch.atan2(others[..., 1], others[..., 0])
+            other_gap = gap(th_t.unsqueeze(-1) - th_o.unsqueeze(-2)).amin(dim=-1)
+        else:
+            other_gap = torch.ones_like(own_gap)
+        dist = (t - h.unsqueeze(-2)).norm(dim=-1) / self.scale
+        per_target = torch.stack([r_t / self.scale, own_gap, other_gap, dist], dim=-1).flatten(-2)
+        return torch.cat([raw, h.norm(dim=-1, keepdim=True) / self.scale, per_target], dim=-1)
+
 
 class SelectionActor(nn.Module):
     """MAPPO actor: ``obs [..., N, 2(N+M)] -> logits [..., N, M]`` (softmax over targets)."""
 
-    def __init__(self, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float):
+    def __init__(self, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float, features: str = "raw"):
         super().__init__()
         self.n_herders, self.n_targets, self.hidden, self.scale = n_herders, n_targets, list(hidden), float(scale)
-        self.net = MultiAgentMLP(2 * (n_herders + n_targets), n_targets, n_herders, centralized=False,
+        self.features = SelectionFeatures(n_herders, n_targets, scale, features)
+        self.net = MultiAgentMLP(self.features.dim, n_targets, n_herders, centralized=False,
                                  share_params=True, depth=len(hidden), num_cells=list(hidden),
                                  activation_class=nn.ReLU)
 
     def forward(self, obs: Tensor) -> Tensor:
-        return self.net(obs / self.scale)
+        return self.net(self.features(obs))
 
 
 class CentralCritic(nn.Module):
@@ -47,13 +96,14 @@ class CentralCritic(nn.Module):
 class QSelectionNet(nn.Module):
     """DQN with parameter sharing: one MLP applied to every herder's observation, ``-> Q [..., N, M]``."""
 
-    def __init__(self, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float):
+    def __init__(self, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float, features: str = "raw"):
         super().__init__()
         self.n_herders, self.n_targets, self.hidden, self.scale = n_herders, n_targets, list(hidden), float(scale)
-        self.net = mlp(2 * (n_herders + n_targets), n_targets, hidden)
+        self.features = SelectionFeatures(n_herders, n_targets, scale, features)
+        self.net = mlp(self.features.dim, n_targets, hidden)
 
     def forward(self, obs: Tensor) -> Tensor:
-        return self.net(obs / self.scale)
+        return self.net(self.features(obs))
 
 
 class SelectionPolicy(nn.Module):
@@ -78,13 +128,14 @@ class SelectionPolicy(nn.Module):
         return self.net(obs).argmax(dim=-1)
 
 
-def make_selection_net(kind: str, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float) -> nn.Module:
+def make_selection_net(kind: str, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float,
+                       features: str = "raw") -> nn.Module:
     """The network a selection policy of ``kind`` ("mappo" or "dqn") deploys."""
     if kind == "mappo":
-        return SelectionActor(n_herders, n_targets, hidden, scale)
+        return SelectionActor(n_herders, n_targets, hidden, scale, features)
     if kind == "dqn":
-        return QSelectionNet(n_herders, n_targets, hidden, scale)
+        return QSelectionNet(n_herders, n_targets, hidden, scale, features)
     raise ValueError(f"selection policy kind={kind!r} is unknown: allowed 'mappo' or 'dqn'")
 
 
-__all__ = ["SelectionActor", "CentralCritic", "QSelectionNet", "SelectionPolicy", "make_selection_net"]
+__all__ = ["SelectionFeatures", "SelectionActor", "CentralCritic", "QSelectionNet", "SelectionPolicy", "make_selection_net"]

@@ -1,0 +1,301 @@
+"""The selection level: training smoke tests for MAPPO and DQN with parameter sharing (each
+preset), the hierarchy's file format and controller, the warm start, and the shipped policies."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+import torch
+from hydra_helpers import compose_config
+
+from shepherd.config import ConfigError
+from shepherd.controllers import make_controller
+from shepherd.controllers.learned import (HierarchicalController, load_driving_policy, load_hierarchy,
+                                          save_hierarchy, shipped_policy_path)
+from shepherd.envs.selection_env import drive_selected
+from shepherd.envs.shepherd_env import ShepherdEnv
+from shepherd.experiment.imitation import agreement, distill_selector, p2p_selection_states, polar_driving_labels
+from shepherd.experiment.train_job import run
+from shepherd.models.selection import SelectionActor, SelectionPolicy, make_selection_net
+from shepherd.physics import ScenarioParams
+
+TINY = ["level=selection", "progress=false", "validation.episodes=3", "validation.final_episodes=3",
+        "validation.every_frames=1", "level.horizon=2", "level.containment_time=0.5", "eval_env.physics.dt=0.05",
+        "checkpoint_every_s=0", "algo.warm_start_episodes=4", "algo.warm_start_steps=5"]
+SMALL = {
+    "mappo": ["algo.num_envs=8", "algo.rollout_steps=4", "algo.total_frames=64", "algo.minibatch_size=16",
+              "algo.critic_warmup_iterations=1"],
+    "mappo_paper": ["algo.num_envs=4", "algo.rollout_steps=4", "algo.total_frames=32", "algo.minibatch_size=16"],
+    "dqn": ["algo.num_envs=8", "algo.rollout_steps=4", "algo.total_frames=64", "algo.warmup_frames=16",
+            "algo.minibatch_size=16", "algo.updates_per_batch=2"],
+    "dqn_paper": ["algo.total_frames=24", "algo.warmup_frames=8"],
+}
+
+
+def cfg_for(algo: str, *extra: str):
+    return compose_config("train", [f"algo={algo}", *TINY, *SMALL[algo], *extra])
+
+
+@pytest.mark.parametrize("algo", ["mappo", "mappo_paper", "dqn", "dqn_paper"])
+def test_selection_training_smoke_each_algo_and_preset(algo: str, tmp_path: Path) -> None:
+    cfg = cfg_for(algo)
+    summary = run(cfg, tmp_path)
+    assert summary["frames"] >= cfg.algo.total_frames
+    for name in ("checkpoint.pt", "policy.pt", "policy.json", "progress.csv", "validation.csv", "run_info.json"):
+        assert (tmp_path / name).exists(), name
+    assert (tmp_path / "warm_start.json").exists() == (cfg.algo.warm_start is not None)
+    meta = json.loads((tmp_path / "policy.json").read_text())
+    assert meta["algo"] == cfg.algo.name and meta["preset"] == cfg.algo.preset and meta["driver"] == cfg.algo.driver
+    selector, driver = load_hierarchy(tmp_path / "policy.pt")
+    assert selector.kind == ("mappo" if algo.startswith("mappo") else "dqn")
+    assert (selector.n_herders, selector.n_targets) == (2, 5)
+    idx = selector(torch.randn(3, 2, 14) * 10)
+    assert idx.shape == (3, 2) and idx.min() >= 0 and idx.max() < 5
+    assert torch.isfinite(driver(torch.zeros(3, 2), torch.ones(3, 2))).all()
+
+
+def test_selection_presets_follow_the_paper() -> None:
+    mappo = compose_config("train", ["level=selection", "algo=mappo_paper"]).algo
+    assert (mappo.lr, mappo.gamma, mappo.gae_lambda, mappo.clip_epsilon, mappo.entropy_coeff) == (5e-4, 0.98, 0.95, 0.2, 0.0)
+    assert (mappo.epochs, mappo.rollout_steps, mappo.num_envs) == (10, 32, 32)
+    assert mappo.minibatch_size == mappo.num_envs * mappo.rollout_steps, "no minibatching"
+    assert list(mappo.hidden) == [256, 128] and mappo.warm_start is None and mappo.driver == "driving_ppo"
+    dqn = compose_config("train", ["level=selection", "algo=dqn_paper"]).algo
+    assert list(dqn.hidden) == [512, 256]
+    assert (dqn.lr, dqn.minibatch_size, dqn.gamma, dqn.target_update_interval) == (1e-4, 64, 0.99, 1000)
+    # epsilon decays by 5e-5 per step from 1 to 0.05
+    assert dqn.eps_anneal_frames == pytest.approx((1.0 - 0.05) / 5e-5)
+    assert dqn.reward.k_t == 1.0 and mappo.reward.k_t == 0.01
+    # the driving level keeps its own DQN
+    assert list(compose_config("train", ["algo=dqn"]).algo.hidden) == [256, 128]
+
+
+@pytest.mark.parametrize(("overrides", "key"), [
+    (["level=selection", "algo=ppo"], "algo.name"),
+    (["algo=mappo"], "algo.name"),  # MAPPO at the driving level (N = M = 1)
+    (["level=selection", "algo=mappo", "algo.n_w=0"], "algo.n_w"),
+    (["level=selection", "algo=mappo", "algo.warm_start=lama"], "algo.warm_start"),
+    (["level=selection", "algo=mappo", "algo.driver=nope"], "algo.driver"),
+])
+def test_bad_selection_configs_fail_clearly(overrides, key, tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        run(compose_config("train", [*overrides, "progress=false"]), tmp_path)
+
+
+def test_hierarchy_batched_driving_equals_per_herder_calls() -> None:
+    """The controller's one batched driver call gives what calling the driver herder by herder gives."""
+    torch.manual_seed(0)
+    scenario = ScenarioParams()
+    driver = load_driving_policy(shipped_policy_path("driving_herd"))
+    selector = SelectionPolicy("mappo", SelectionActor(2, 5, [32, 16], 25.0))
+    ctrl = HierarchicalController(scenario, selector, driver)
+    env = ShepherdEnv(scenario, 6, seed=3)
+    td = ctrl(env.reset())
+    u, sel = td[("herders", "action")], td[("herders", "selected")]
+    center = td["goal_center"].unsqueeze(-2)
+    h, t = td["herder_pos"] - center, td["target_pos"] - center
+    assert torch.equal(sel, selector(td[("herders", "observation")]))
+    for b in range(6):
+        for j in range(2):
+            expected = driver(h[b, j], t[b, sel[b, j]])
+            torch.testing.assert_close(u[b, j], expected)
+    torch.testing.assert_close(drive_selected(driver, h, t, sel), u)
+
+
+def test_hierarchy_holds_its_choice_between_decisions() -> None:
+    scenario = ScenarioParams()
+    driver = load_driving_policy(shipped_policy_path("driving_herd"))
+    selector = SelectionPolicy("mappo", SelectionActor(2, 5, [8], 25.0))
+    ctrl = HierarchicalController(scenario, selector, driver, decision_steps=3)
+    env = ShepherdEnv(scenario, 4, seed=0)
+    td = env.reset()
+    picks = []
+    for _ in range(6):
+        td = ctrl(td)
+        picks.append(td[("herders", "selected")].clone())
+        # scramble the observation: only a due decision may look at it
+        td = env.step(td)["next"]
+        td[("herders", "observation")] = torch.randn_like(td[("herders", "observation")]) * 30
+    assert torch.equal(picks[0], picks[1]) and torch.equal(picks[1], picks[2])
+    assert torch.equal(picks[3], picks[4]) and torch.equal(picks[4], picks[5])
+
+
+def test_hierarchy_file_round_trip_and_mismatched_scenario(tmp_path: Path) -> None:
+    net = make_selection_net("dqn", 2, 5, [16], 25.0)
+    blob = torch.load(shipped_policy_path("driving_herd"), weights_only=True)
+    path = save_hierarchy(SelectionPolicy("dqn", net), {"n_herders": 2, "n_targets": 5, "hidden": [16], "scale": 25.0},
+                          blob, tmp_path / "h.pt")
+    selector, _ = load_hierarchy(path)
+    obs = torch.randn(5, 2, 14)
+    assert torch.equal(selector(obs), net(obs).argmax(-1))
+    with pytest.raises(ValueError, match="N=2, M=5"):
+        HierarchicalController(ScenarioParams(n_herders=3, n_targets=5), selector, load_driving_policy(
+            shipped_policy_path("driving_herd")))
+    with pytest.raises(ValueError, match="format"):
+        load_hierarchy(shipped_policy_path("driving_herd"))
+
+
+def test_polar_labels_and_distilled_herd_driver_agree() -> None:
+    """The shipped warm-start driver is P2P's polar driving distilled: it pushes the way P2P does."""
+    scenario = ScenarioParams()
+    driver = load_driving_policy(shipped_policy_path("driving_herd_bc"))
+    g = torch.Generator().manual_seed(0)
+    t = torch.randn(2000, 2, generator=g) * 12
+    h = t + torch.randn(2000, 2, generator=g) * 4
+    label = polar_driving_labels(h, t, scenario)
+    u = driver(h, t)
+    cos = torch.nn.functional.cosine_similarity(u, label, dim=-1)
+    assert cos.median() > 0.95, "the distilled driver must point where polar driving points"
+    # a herder just outside a target (on the goal->target ray) pushes it towards the goal, and so
+    # does the fine-tuned driver that the hierarchy ships with
+    for name in ("driving_herd_bc", "driving_herd"):
+        push = load_driving_policy(shipped_policy_path(name))(torch.tensor([[0.0, 16.0]]), torch.tensor([[0.0, 14.0]]))
+        assert push[0, 1] < -6.0, name
+
+
+def test_warm_start_learns_p2p_choices() -> None:
+    scenario = ScenarioParams(horizon=3.0)
+    obs, labels = p2p_selection_states(scenario, 16, seed=0, every=2)
+    assert obs.shape[1:] == (2, 14) and labels.shape == obs.shape[:2]
+    assert labels.min() >= 0 and labels.max() < 5
+    actor = SelectionActor(2, 5, [64, 32], 25.0)
+    before = agreement(actor, obs, labels)
+    history = distill_selector(actor, obs, labels, steps=300, batch=256, lr=3e-3)
+    assert history[-1] < history[0]
+    assert agreement(actor, obs, labels) > max(0.7, before + 0.2)
+
+
+@pytest.mark.parametrize("name", ["mappo", "dqn_ps"])
+def test_shipped_selection_policies_load_and_act(name: str) -> None:
+    ctrl = make_controller(name, ScenarioParams())
+    assert isinstance(ctrl, HierarchicalController)
+    env = ShepherdEnv(ScenarioParams(), 3, seed=0)
+    td = ctrl(env.reset())
+    u, sel = td[("herders", "action")], td[("herders", "selected")]
+    assert u.shape == (3, 2, 2) and torch.isfinite(u).all() and u.abs().max() <= 12.0 + 1e-5
+    assert sel.shape == (3, 2) and sel.min() >= 0 and sel.max() < 5
+    meta = json.loads(shipped_policy_path(ctrl.name).with_suffix(".json").read_text())
+    assert meta["validation"]["success_rate"] >= 0.99 and "made_by" in meta
+    assert math.isfinite(meta["validation"]["settling_time"]["median"])
+
+
+def test_hierarchy_controller_refuses_the_driving_level() -> None:
+    with pytest.raises(ConfigError, match="level=selection"):
+        make_controller("mappo", ScenarioParams(n_herders=1, n_targets=1, horizon=60.0))
+
+
+def test_herd_driving_env_observes_the_p2p_target_and_scores_the_team() -> None:
+    from torchrl.envs.utils import check_env_specs
+
+    from shepherd.controllers.heuristics import P2PController
+    from shepherd.envs.herd_driving_env import HerdDrivingEnv, p2p_targets
+    from shepherd.envs.rewards import RewardParams, driving_reward, selection_reward
+
+    scenario = ScenarioParams()
+    r = RewardParams(kind="driving", k_t=0.01)
+    env = HerdDrivingEnv(scenario, 5, reward=r, seed=1)
+    check_env_specs(env)
+    td = env.reset()
+    center = td["goal_center"].unsqueeze(-2)
+    h, t = td["herder_pos"] - center, td["target_pos"] - center
+    sel = p2p_targets(P2PController(scenario), h, t)
+    obs = td[("herders", "observation")]
+    assert obs.shape == (5, 2, 4)
+    torch.testing.assert_close(obs[..., :2], h)
+    torch.testing.assert_close(obs[..., 2:], t.gather(1, sel.unsqueeze(-1).expand(5, 2, 2)))
+    td[("herders", "action")] = torch.zeros(5, 2, 2)
+    nxt = env.step(td)["next"]
+    c = nxt["goal_center"]
+    h1, t1 = nxt["herder_pos"], nxt["target_pos"]
+    driven = t1.gather(1, sel.unsqueeze(-1).expand(5, 2, 2))
+    expected = (driving_reward(h1, driven, torch.zeros(5, 2, 2), c, scenario.goal_radius, r)
+                + selection_reward(t1, c, scenario.goal_radius, r).unsqueeze(-1))
+    torch.testing.assert_close(nxt[("herders", "reward")].squeeze(-1), expected)
+
+
+def test_herd_driving_training_smoke_fine_tunes_the_shipped_driver(tmp_path: Path) -> None:
+    cfg = compose_config("train", ["level=herd_driving", "algo=ppo_herd", "progress=false", "validation.episodes=3",
+                                   "validation.final_episodes=3", "validation.every_frames=1", "level.horizon=2",
+                                   "eval_env.physics.dt=0.05", "checkpoint_every_s=0", "algo.num_envs=8",
+                                   "algo.rollout_steps=4", "algo.total_frames=64", "algo.minibatch_size=16",
+                                   "algo.critic_warmup_iterations=1"])
+    run(cfg, tmp_path)
+    tuned = load_driving_policy(tmp_path / "policy.pt")
+    start = load_driving_policy(shipped_policy_path("driving_herd_bc"))
+    h, t = torch.randn(50, 2) * 10, torch.randn(50, 2) * 10
+    assert (tuned(h, t) - start(h, t)).abs().max() < 3.0, "a few updates from the warm start stay close to it"
+
+
+def test_physics_gradient_matches_finite_differences() -> None:
+    """APG relies on exact gradients through the dynamics: d(cost)/d(u) against central differences."""
+    from shepherd.physics.dynamics import PhysicsParams, dynamics_step
+
+    p = PhysicsParams(dt=0.05, alpha=40.0)
+    g = torch.Generator().manual_seed(0)
+    h0 = torch.tensor([[[3.0, 9.0], [-6.0, 2.0]]], dtype=torch.float64)
+    t0 = torch.tensor([[[2.0, 7.5], [-4.0, 1.0], [0.5, -8.0]]], dtype=torch.float64)
+    v0 = torch.zeros_like(t0)
+    noise = [torch.randn(1, 3, 2, generator=g, dtype=torch.float64) for _ in range(3)]
+
+    def cost(u: torch.Tensor) -> torch.Tensor:
+        h, t, v = h0, t0, v0
+        for k in range(3):
+            h, t, v = dynamics_step(h, t, v, u, noise[k], p)
+        return t.norm(dim=-1).sum()
+
+    u = torch.tensor([[[-2.0, -5.0], [4.0, 1.0]]], dtype=torch.float64, requires_grad=True)
+    (grad,) = torch.autograd.grad(cost(u), u)
+    eps = 1e-6
+    fd = torch.zeros_like(u)
+    for idx in [(0, 0, 0), (0, 0, 1), (0, 1, 0), (0, 1, 1)]:
+        e = torch.zeros_like(u)
+        e[idx] = eps
+        fd[idx] = (cost(u.detach() + e) - cost(u.detach() - e)) / (2 * eps)
+    torch.testing.assert_close(grad, fd, rtol=1e-5, atol=1e-8)
+    assert grad.abs().sum() > 0, "the herders' velocities must reach the targets through the repulsion"
+
+
+def test_apg_fine_tuning_smoke_lowers_the_window_cost(tmp_path: Path) -> None:
+    from shepherd.algorithms.apg import APG, APGConfig
+
+    scenario = ScenarioParams(physics=ScenarioParams().physics.__class__(dt=0.05, alpha=40.0))
+    algo = APG(APGConfig(num_envs=64, rollout_steps=10, lr=1e-3), scenario, generator=torch.Generator().manual_seed(0))
+    before = {k: v.clone() for k, v in algo.actor_net.state_dict().items()}
+    stats = algo.train_iteration()
+    assert stats["frames"] == 640 and math.isfinite(stats["cost"]) and stats["grad_norm"] > 0
+    after = algo.actor_net.state_dict()
+    assert any(not torch.equal(before[k], after[k]) for k in before if k != "log_std")
+    # through train.py: validation, checkpoint and a loadable exported driver
+    cfg = compose_config("train", ["level=herd_driving", "algo=apg", "env=training_herd", "progress=false",
+                                   "validation.episodes=3", "validation.final_episodes=3", "validation.every_frames=1",
+                                   "level.horizon=2", "eval_env.physics.dt=0.05", "checkpoint_every_s=0",
+                                   "algo.num_envs=8", "algo.rollout_steps=5", "algo.total_frames=80"])
+    summary = run(cfg, tmp_path)
+    assert summary["frames"] == 80 and summary["iterations"] == 2
+    assert load_driving_policy(tmp_path / "policy.pt").kind == "ppo"
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    assert state["algo"]["herders"].shape == (8, 2, 2)
+
+
+def test_evaluate_with_defaults_compares_the_shipped_hierarchy_with_p2p(tmp_path: Path) -> None:
+    """``python evaluate.py`` with no arguments is the project's main job (here with fewer, shorter episodes)."""
+    import os
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "MPLBACKEND": "Agg", "WANDB_MODE": "disabled", "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run([sys.executable, str(root / "evaluate.py"), "episodes=6", "level.horizon=4",
+                           "level.containment_time=1", "progress=false", "video=false", f"hydra.run.dir={tmp_path}"],
+                          cwd=root, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    comparison = json.loads((tmp_path / "comparison.json").read_text())
+    assert comparison["controllers"] == ["mappo", "p2p"]
+    assert set(comparison["summaries"]) == {"mappo", "p2p"}
+    assert "mappo_vs_p2p" in comparison["mann_whitney_p"]
+    for name in ("comparison.png", "comparison.txt", "mappo/metrics.json", "p2p/metrics.json", "mappo/boxplots.png"):
+        assert (tmp_path / name).exists(), name
+    assert "t* (s)" in proc.stdout and "mappo" in proc.stdout
