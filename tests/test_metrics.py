@@ -503,3 +503,23 @@ def test_summarize_end_to_end_from_episode_metrics():
     assert s["cooperation_final"]["mean"] == pytest.approx(1.625 / 3)
     assert s["cooperation_final"]["median"] == pytest.approx(0.5)
     json.dumps(s, allow_nan=False)
+
+
+def test_mann_whitney_keeps_tiny_p_values_of_float32_metrics() -> None:
+    """Metrics are float32 tensors; scipy works in the input precision, where p < 1e-38 became 0."""
+    import numpy as np
+    from scipy.stats import mannwhitneyu
+
+    from shepherd.experiment.statistics import mann_whitney
+    from shepherd.metrics import METRIC_NAMES
+
+    g = torch.Generator().manual_seed(0)
+    a = {k: torch.randn(1000, generator=g) * 10 + 180 for k in METRIC_NAMES}
+    b = {k: torch.randn(1000, generator=g) * 10 + 200 for k in METRIC_NAMES}
+    for d in (a, b):
+        d["success"] = torch.ones(1000, dtype=torch.bool)
+    p = mann_whitney(a, b)["path_length_final"]
+    expected = mannwhitneyu(a["path_length_final"].double().numpy(), b["path_length_final"].double().numpy()).pvalue
+    assert 0.0 < p < 1e-38
+    assert p == pytest.approx(expected, rel=1e-6)
+    assert np.isfinite(np.log10(p))

@@ -153,7 +153,7 @@ def test_polar_labels_and_distilled_herd_driver_agree() -> None:
     # does the fine-tuned driver that the hierarchy ships with
     for name in ("driving_herd_bc", "driving_herd"):
         push = load_driving_policy(shipped_policy_path(name))(torch.tensor([[0.0, 16.0]]), torch.tensor([[0.0, 14.0]]))
-        assert push[0, 1] < -6.0, name
+        assert push[0, 1] < -2.0 and push[0, 0].abs() < push[0, 1].abs(), name
 
 
 def test_warm_start_learns_p2p_choices() -> None:

@@ -18,4 +18,6 @@ reward_scale: 0.01
 n_w: 5
 driver: driving_herd
 warm_start: p2p
+warm_start_episodes: 256
+warm_start_steps: 3000
 reward: {k_t: 1.0}

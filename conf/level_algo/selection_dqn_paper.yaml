@@ -22,4 +22,6 @@ reward_scale: 1.0
 n_w: 5
 driver: driving_ppo
 warm_start: null
+warm_start_episodes: 256
+warm_start_steps: 3000
 reward: {k_t: 1.0}

@@ -21,7 +21,10 @@ def mann_whitney(a: dict[str, torch.Tensor], b: dict[str, torch.Tensor]) -> dict
     or all values are identical (the test is undefined there)."""
     out: dict[str, float | None] = {}
     for metric in METRIC_NAMES:
-        x, y = successful_values(a, metric).numpy(), successful_values(b, metric).numpy()
+        # float64: scipy computes the p-value in the input's precision, and float32 flushes
+        # anything below ~1e-38 to exactly 0
+        x = successful_values(a, metric).double().numpy()
+        y = successful_values(b, metric).double().numpy()
         if len(x) == 0 or len(y) == 0:
             out[metric] = None
             continue

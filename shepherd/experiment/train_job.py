@@ -236,7 +236,9 @@ class Trainer:
         self._val_log.log(row)
         pbar.write(f"validation @ {c['frames']:,} frames ({c['wall_time_s']:.0f} s): "
                    f"{100 * best['success_rate']:.1f}% of {best['episodes']} episodes")
-        if self._is_best(best, full is not None):
+        # a warm start's own validation is reported, but the policy a run exports is one it trained
+        candidate = c["frames"] > 0 or not self.warm_started
+        if candidate and self._is_best(best, full is not None):
             self.best_success = best["success_rate"]
             self.best_score = _speed_score(best)
             self.export(self.run_dir / "policy.pt", best)
@@ -314,6 +316,10 @@ class Trainer:
                 if cfg.get("time_budget_s") and c["wall_time_s"] >= cfg.time_budget_s:
                     stop_reason = "time budget"
                     break
+            if stop_reason != "validation target met" and c["frames"] > c["last_validation_frames"]:
+                # the final policy is always validated, so that it can be the one exported
+                c["last_validation_frames"] = c["frames"] - cfg.validation.every_frames
+                self.maybe_validate(pbar)
         finally:
             if collector is not None:
                 collector.shutdown()
