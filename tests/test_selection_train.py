@@ -299,3 +299,17 @@ def test_evaluate_with_defaults_compares_the_shipped_hierarchy_with_p2p(tmp_path
     for name in ("comparison.png", "comparison.txt", "mappo/metrics.json", "p2p/metrics.json", "mappo/boxplots.png"):
         assert (tmp_path / name).exists(), name
     assert "t* (s)" in proc.stdout and "mappo" in proc.stdout
+
+
+def test_selection_training_resumes_from_its_checkpoint(tmp_path: Path) -> None:
+    from shepherd.experiment.checkpoint import load
+
+    first = run(cfg_for("mappo"), tmp_path)
+    assert first["frames"] == 64
+    state = load(tmp_path / "checkpoint.pt")
+    state["config"]["algo"]["total_frames"] = 128
+    torch.save(state, tmp_path / "checkpoint.pt")
+    second = run(cfg_for("mappo", f"resume={tmp_path}"), tmp_path / "ignored")
+    assert second["frames"] == 128 and second["iterations"] == 2 * first["iterations"]
+    assert not (tmp_path / "ignored").exists()
+    assert load(tmp_path / "checkpoint.pt")["algo"]["updates"] == second["iterations"]
