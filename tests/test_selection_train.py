@@ -313,3 +313,29 @@ def test_selection_training_resumes_from_its_checkpoint(tmp_path: Path) -> None:
     assert second["frames"] == 128 and second["iterations"] == 2 * first["iterations"]
     assert not (tmp_path / "ignored").exists()
     assert load(tmp_path / "checkpoint.pt")["algo"]["updates"] == second["iterations"]
+
+
+def test_herd_driving_partial_reset_keeps_the_other_envs_choices() -> None:
+    from shepherd.envs.herd_driving_env import HerdDrivingEnv
+
+    env = HerdDrivingEnv(ScenarioParams(), 3, seed=0)
+    td = env.reset()
+    td[("herders", "action")] = torch.zeros(3, 2, 2)
+    td = env.step(td)["next"]
+    before, age = env._selected.clone(), env.reselect.age.clone()
+    mask = torch.tensor([True, False, False])
+    out = env.reset(td.update({"_reset": mask.unsqueeze(-1)}))
+    assert torch.equal(env._selected[1:], before[1:]) and torch.equal(env.reselect.age[1:], age[1:])
+    assert env.reselect.age[0] == 1
+    chosen = out["target_pos"][0, env._selected[0]] - out["goal_center"][0]
+    torch.testing.assert_close(out[("herders", "observation")][0, :, 2:], chosen)
+
+
+def test_recorded_command_has_no_machine_paths(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    from shepherd.experiment.run_info import command_line
+
+    root = Path(__file__).resolve().parents[1]
+    monkeypatch.setattr(sys, "argv", [str(root / "shepherd" / "experiment" / "imitation.py"), "--steps", "5"])
+    assert command_line() == "shepherd/experiment/imitation.py --steps 5"

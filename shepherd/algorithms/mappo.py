@@ -14,14 +14,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import torch
-from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 from torch.distributions import Categorical
 from torchrl.modules import ProbabilisticActor
-from torchrl.objectives import ClipPPOLoss
-from torchrl.objectives.value import GAE
 
-from shepherd.algorithms.ppo import GROUP, _expand_done
+from shepherd.algorithms.ppo import GROUP, ClipPPOLearner
 from shepherd.models.selection import CentralCritic, SelectionActor, SelectionPolicy
 from shepherd.physics.simulator import ScenarioParams
 
@@ -55,7 +52,7 @@ class MAPPOConfig:
     reward: dict = field(default_factory=lambda: {"k_t": 0.01, "k_u": 0.0})
 
 
-class MAPPO:
+class MAPPO(ClipPPOLearner):
     """One MAPPO learner over :class:`SelectionEnv`; :meth:`update` consumes a batch ``[B, T]``."""
 
     name = "mappo"
@@ -75,67 +72,11 @@ class MAPPO:
             in_keys={"logits": logits}, out_keys=[(GROUP, "action")], distribution_class=Categorical,
             return_log_prob=True, log_prob_key=(GROUP, "action_log_prob"))
         self.critic = TensorDictModule(self.critic_net, in_keys=[obs], out_keys=[(GROUP, "state_value")])
-        self.loss = ClipPPOLoss(self.actor, self.critic, clip_epsilon=cfg.clip_epsilon,
-                                entropy_coeff=cfg.entropy_coeff, critic_coeff=cfg.critic_coeff,
-                                normalize_advantage=cfg.normalize_advantage, loss_critic_type="l2")
-        keys = dict(reward=(GROUP, "reward"), value=(GROUP, "state_value"),
-                    done=(GROUP, "done"), terminated=(GROUP, "terminated"))
-        self.loss.set_keys(sample_log_prob=(GROUP, "action_log_prob"), action=(GROUP, "action"), **keys)
-        self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=self.critic, average_gae=False)
-        self.gae.set_keys(**keys)
-        self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
-        self.loss_keys = [obs, (GROUP, "action"), (GROUP, "action_log_prob"), "advantage", "value_target"]
-        self.updates = 0
-
-    @property
-    def policy(self) -> ProbabilisticActor:
-        """The stochastic policy the collector runs (samples a target per herder)."""
-        return self.actor
+        self._wire(cfg)
 
     def warm_start_net(self):
         """The network a behaviour-cloning warm start fits (logits over targets)."""
         return self.actor_net
-
-    def update(self, batch: TensorDictBase) -> dict[str, float]:
-        """GAE over the batch, then ``epochs`` passes of ClipPPOLoss minibatches (critic only while warming up)."""
-        cfg = self.cfg
-        _expand_done(batch)
-        with torch.no_grad():
-            self.gae(batch)
-        flat = batch.select(*self.loss_keys).reshape(-1)
-        n = flat.shape[0]
-        mb = min(cfg.minibatch_size, n)
-        warming = self.updates < cfg.critic_warmup_iterations
-        totals: dict[str, float] = {}
-        steps = 0
-        for _ in range(cfg.epochs):
-            perm = torch.randperm(n, generator=self.generator, device=self.device)
-            for start in range(0, n - mb + 1, mb):
-                out = self.loss(flat[perm[start:start + mb]])
-                loss = out["loss_critic"] if warming else out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
-                self.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                if cfg.max_grad_norm:
-                    torch.nn.utils.clip_grad_norm_(self.loss.parameters(), cfg.max_grad_norm)
-                self.optimizer.step()
-                for k in ("loss_objective", "loss_critic", "loss_entropy", "entropy", "clip_fraction", "kl_approx"):
-                    if k in out.keys():
-                        totals[k] = totals.get(k, 0.0) + float(out[k].detach().mean())
-                steps += 1
-        self.updates += 1
-        stats = {k: v / max(steps, 1) for k, v in totals.items()}
-        stats["critic_warmup"] = float(warming)
-        return stats
-
-    def state_dict(self) -> dict:
-        return {"actor": self.actor_net.state_dict(), "critic": self.critic_net.state_dict(),
-                "optimizer": self.optimizer.state_dict(), "updates": self.updates}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.actor_net.load_state_dict(state["actor"])
-        self.critic_net.load_state_dict(state["critic"])
-        self.optimizer.load_state_dict(state["optimizer"])
-        self.updates = int(state.get("updates", 0))
 
     def deployment_policy(self) -> SelectionPolicy:
         """Argmax of the actor's logits, for evaluation and export."""

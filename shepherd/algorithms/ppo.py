@@ -63,28 +63,15 @@ class _Critic(nn.Module):
         return self.net(x)
 
 
-class PPO:
-    """One PPO learner; :meth:`update` consumes one collected batch ``[B, T]``."""
+class ClipPPOLearner:
+    """What PPO (driving) and MAPPO (selection) share: ``ClipPPOLoss`` and ``GAE`` on the
+    ``herders`` group keys, and the minibatch update with optional critic-only warm-up iterations.
 
-    name = "ppo"
-    level = "driving"
+    Subclasses build ``actor_net``, ``critic_net``, ``actor`` and ``critic`` and then call
+    :meth:`_wire`; they may add stats in :meth:`_extra_stats`.
+    """
 
-    def __init__(self, cfg: PPOConfig, v_h: float, start_radius: float, device: torch.device | str = "cpu",
-                 generator: torch.Generator | None = None, state_dim: int = 0):
-        self.cfg = cfg
-        self.device = torch.device(device)
-        self.generator = generator
-        features = DrivingFeatures(cfg.features, start_radius)
-        self.actor_net = GaussianDrivingActor(cfg.hidden, v_h, features, cfg.log_std_init).to(self.device)
-        state_dim = state_dim if cfg.critic_state else 0
-        self.critic_net = _Critic(cfg.hidden, DrivingFeatures(cfg.features, start_radius), state_dim).to(self.device)
-        obs, loc, scale = (GROUP, "observation"), (GROUP, "loc"), (GROUP, "scale")
-        self.actor = ProbabilisticActor(
-            TensorDictModule(self.actor_net, in_keys=[obs], out_keys=[loc, scale]),
-            in_keys={"loc": loc, "scale": scale}, out_keys=[(GROUP, "action")],
-            distribution_class=IndependentNormal, return_log_prob=True, log_prob_key=(GROUP, "action_log_prob"))
-        critic_in = [obs, "state"] if state_dim else [obs]
-        self.critic = TensorDictModule(self.critic_net, in_keys=critic_in, out_keys=[(GROUP, "state_value")])
+    def _wire(self, cfg, extra_loss_keys: tuple = ()) -> None:
         self.loss = ClipPPOLoss(self.actor, self.critic, clip_epsilon=cfg.clip_epsilon,
                                 entropy_coeff=cfg.entropy_coeff, critic_coeff=cfg.critic_coeff,
                                 normalize_advantage=cfg.normalize_advantage, loss_critic_type="l2")
@@ -93,25 +80,11 @@ class PPO:
         self.loss.set_keys(sample_log_prob=(GROUP, "action_log_prob"), action=(GROUP, "action"), **keys)
         self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=self.critic, average_gae=False)
         self.gae.set_keys(**keys)
-        if cfg.init_actor:
-            self._load_actor(cfg.init_actor)
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
+        # minibatch indexing costs per key: keep only what the loss reads
         self.loss_keys = [(GROUP, "observation"), (GROUP, "action"), (GROUP, "action_log_prob"), "advantage",
-                          "value_target", *(["state"] if state_dim else [])]
+                          "value_target", *extra_loss_keys]
         self.updates = 0
-
-    def _load_actor(self, name: str) -> None:
-        """Start the actor's mean from a saved driving policy; the std restarts at ``log_std_init``."""
-        from pathlib import Path
-
-        from shepherd.controllers.learned import load_driving_policy, shipped_policy_path
-
-        path = Path(name) if Path(name).exists() else shipped_policy_path(name)
-        policy = load_driving_policy(path)
-        if policy.kind != "ppo":
-            raise ValueError(f"algo.init_actor={name!r} holds a {policy.kind} policy: PPO fine-tunes a ppo driver")
-        state = {k: v for k, v in policy.net.state_dict().items() if k != "log_std"}
-        self.actor_net.load_state_dict(state, strict=False)
 
     @property
     def policy(self) -> ProbabilisticActor:
@@ -119,12 +92,12 @@ class PPO:
         return self.actor
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
-        """GAE over the batch, then ``epochs`` passes of shuffled minibatches of ClipPPOLoss."""
+        """GAE over the batch, then ``epochs`` passes of shuffled minibatches of ClipPPOLoss
+        (the critic's loss only during the first ``critic_warmup_iterations`` updates)."""
         cfg = self.cfg
         _expand_done(batch)
         with torch.no_grad():
             self.gae(batch)
-        # minibatch indexing costs per key: keep only what the loss reads
         flat = batch.select(*self.loss_keys).reshape(-1)
         n = flat.shape[0]
         mb = min(cfg.minibatch_size, n)
@@ -147,8 +120,12 @@ class PPO:
                 steps += 1
         self.updates += 1
         stats = {k: v / max(steps, 1) for k, v in totals.items()}
-        stats["policy_std"] = float(self.actor_net.log_std.detach().exp().mean())
+        stats["critic_warmup"] = float(warming)
+        stats.update(self._extra_stats())
         return stats
+
+    def _extra_stats(self) -> dict[str, float]:
+        return {}
 
     def state_dict(self) -> dict:
         return {"actor": self.actor_net.state_dict(), "critic": self.critic_net.state_dict(),
@@ -159,6 +136,49 @@ class PPO:
         self.critic_net.load_state_dict(state["critic"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.updates = int(state.get("updates", 0))
+
+
+class PPO(ClipPPOLearner):
+    """One PPO learner; :meth:`update` consumes one collected batch ``[B, T]``."""
+
+    name = "ppo"
+    level = "driving"
+
+    def __init__(self, cfg: PPOConfig, v_h: float, start_radius: float, device: torch.device | str = "cpu",
+                 generator: torch.Generator | None = None, state_dim: int = 0):
+        self.cfg = cfg
+        self.device = torch.device(device)
+        self.generator = generator
+        features = DrivingFeatures(cfg.features, start_radius)
+        self.actor_net = GaussianDrivingActor(cfg.hidden, v_h, features, cfg.log_std_init).to(self.device)
+        state_dim = state_dim if cfg.critic_state else 0
+        self.critic_net = _Critic(cfg.hidden, DrivingFeatures(cfg.features, start_radius), state_dim).to(self.device)
+        obs, loc, scale = (GROUP, "observation"), (GROUP, "loc"), (GROUP, "scale")
+        self.actor = ProbabilisticActor(
+            TensorDictModule(self.actor_net, in_keys=[obs], out_keys=[loc, scale]),
+            in_keys={"loc": loc, "scale": scale}, out_keys=[(GROUP, "action")],
+            distribution_class=IndependentNormal, return_log_prob=True, log_prob_key=(GROUP, "action_log_prob"))
+        critic_in = [obs, "state"] if state_dim else [obs]
+        self.critic = TensorDictModule(self.critic_net, in_keys=critic_in, out_keys=[(GROUP, "state_value")])
+        if cfg.init_actor:
+            self._load_actor(cfg.init_actor)
+        self._wire(cfg, ("state",) if state_dim else ())
+
+    def _load_actor(self, name: str) -> None:
+        """Start the actor's mean from a saved driving policy; the std restarts at ``log_std_init``."""
+        from pathlib import Path
+
+        from shepherd.controllers.learned import load_driving_policy, shipped_policy_path
+
+        path = Path(name) if Path(name).exists() else shipped_policy_path(name)
+        policy = load_driving_policy(path)
+        if policy.kind != "ppo":
+            raise ValueError(f"algo.init_actor={name!r} holds a {policy.kind} policy: PPO fine-tunes a ppo driver")
+        state = {k: v for k, v in policy.net.state_dict().items() if k != "log_std"}
+        self.actor_net.load_state_dict(state, strict=False)
+
+    def _extra_stats(self) -> dict[str, float]:
+        return {"policy_std": float(self.actor_net.log_std.detach().exp().mean())}
 
     def deployment_policy(self) -> DrivingPolicy:
         """Deterministic mean policy for evaluation and export."""

@@ -39,6 +39,15 @@ class _PeriodicSelection:
             self.selected = torch.full((batch, n), -1, dtype=torch.long, device=device)
         return self.age >= self.interval
 
+    def decide(self, mask: Tensor, fresh: Tensor) -> Tensor:
+        """Take ``fresh`` choices where ``mask`` ``[B]`` is true (a reset), restarting their
+        interval; other environments keep their choice and age."""
+        b, n = fresh.shape
+        self.due(b, n, fresh.device)
+        self.selected = torch.where(mask.unsqueeze(-1), fresh, self.selected)
+        self.age = torch.where(mask, torch.ones_like(self.age), self.age)
+        return self.selected
+
     def update(self, due: Tensor, fresh: Tensor) -> Tensor:
         self.selected = torch.where(due.unsqueeze(-1), fresh, self.selected)
         self.age = torch.where(due, torch.ones_like(self.age), self.age + 1)

@@ -75,12 +75,7 @@ class HerdDrivingEnv(ShepherdEnv):
         b, n = h.shape[:2]
         fresh = p2p_targets(self.p2p, h, t)
         if self._resetting is not None:  # a reset decides afresh for the reset envs only
-            if self._selected is None or self._selected.shape[0] != b:
-                self._selected = fresh
-            self._selected = torch.where(self._resetting.unsqueeze(-1), fresh, self._selected)
-            self.reselect.due(b, n, h.device)
-            self.reselect.selected = self._selected.clone()
-            self.reselect.age = torch.where(self._resetting, torch.ones_like(self.reselect.age), self.reselect.age)
+            self._selected = self.reselect.decide(self._resetting, fresh)
         else:
             self._selected = self.reselect.update(self.reselect.due(b, n, h.device), fresh)
         chosen = t.gather(1, self._selected.unsqueeze(-1).expand(b, n, 2))

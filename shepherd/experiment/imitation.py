@@ -16,6 +16,7 @@ import torch
 from torch import Tensor, nn
 
 from shepherd.controllers.heuristics import P2PController, P2PParams, aim_points, polar_drive
+from shepherd.envs.herd_driving_env import p2p_targets
 from shepherd.envs.shepherd_env import ShepherdEnv
 from shepherd.physics.initial import uniform_disk
 from shepherd.physics.simulator import ScenarioParams
@@ -99,9 +100,7 @@ def p2p_selection_states(scenario: ScenarioParams, episodes: int, seed: int, eve
         if k % every == 0:
             center = td["goal_center"].unsqueeze(-2)
             targets = td["target_pos"] - center
-            sel = ctrl.select(td["herder_pos"] - center, targets)
-            far = targets.norm(dim=-1).argmax(dim=-1, keepdim=True).expand_as(sel)
-            sel = torch.where(sel >= 0, sel, far)
+            sel = p2p_targets(ctrl, td["herder_pos"] - center, targets)
             obs.append(td[("herders", "observation")][alive])
             labels.append(sel[alive])
         td = env.step(td)["next"]

@@ -49,6 +49,21 @@ def json_restore(value: Any) -> Any:
     return value
 
 
+def command_line() -> str:
+    """``sys.argv`` as typed, with the script path relative to the repository (``python -m`` puts
+    an absolute path in ``argv[0]``), so that records carry no machine-specific paths."""
+    from pathlib import Path
+
+    argv = list(sys.argv)
+    if argv:
+        root = Path(__file__).resolve().parents[2]
+        try:
+            argv[0] = str(Path(argv[0]).resolve().relative_to(root))
+        except ValueError:
+            pass
+    return " ".join(argv)
+
+
 def run_info(cfg: DictConfig) -> dict[str, Any]:
     import tensordict
     import torch
@@ -58,7 +73,7 @@ def run_info(cfg: DictConfig) -> dict[str, Any]:
         "config": json_safe(OmegaConf.to_container(cfg, resolve=True)),
         "seed": int(cfg.seed) if "seed" in cfg else None,
         "git_commit": git_commit(),
-        "command": " ".join(sys.argv),
+        "command": command_line(),
         "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "versions": {"python": platform.python_version(), "torch": torch.__version__,
                      "torchrl": torchrl.__version__, "tensordict": tensordict.__version__},
