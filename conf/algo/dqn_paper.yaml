@@ -1,5 +1,6 @@
-# DQN as the paper's Table A2. "Exploration rate decay 1e-3" is read as a linear decrease of
-# epsilon by 1e-3 per episode (1 -> 0.05 over 950 episodes of about 600 steps).
+# DQN as the paper's Table A2, over algo=dqn (DQNConfig's defaults in shepherd/algorithms/dqn.py).
+# "Exploration rate decay 1e-3" is read as a linear decrease of epsilon by 1e-3 per episode
+# (1 -> 0.05 over 950 episodes of about 600 steps).
 defaults:
   - dqn
   - _self_

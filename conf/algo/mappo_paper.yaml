@@ -1,5 +1,6 @@
-# MAPPO exactly as the paper's appendix: 32 actors x horizon 32, no minibatching, 10 epochs,
-# lr 5e-4, no entropy bonus, from scratch over the frozen 1H1T PPO driver.
+# MAPPO exactly as the paper's appendix, over algo=mappo (MAPPOConfig's defaults in
+# shepherd/algorithms/mappo.py): 32 actors x horizon 32, no minibatching, 10 epochs, lr 5e-4,
+# no entropy bonus, from scratch over the frozen 1H1T PPO driver.
 defaults:
   - mappo
   - _self_

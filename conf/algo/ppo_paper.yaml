@@ -1,4 +1,5 @@
-# PPO exactly as the paper's Table A2 (8 actors x 4096 steps, minibatch 128, 10 epochs).
+# PPO exactly as the paper's Table A2 (8 actors x 4096 steps, minibatch 128, 10 epochs), over
+# algo=ppo (the fast preset: PPOConfig's defaults in shepherd/algorithms/ppo.py).
 defaults:
   - ppo
   - _self_
