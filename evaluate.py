@@ -1,19 +1,16 @@
 """Evaluate a controller on the paper's validation protocol.
 
+    python evaluate.py                                   # the shipped hierarchy against P2P
     python evaluate.py level=selection controller=p2p episodes=1000 seed=0
     python evaluate.py compare=[p2p,lama]
 """
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import hydra
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from shepherd.config import ConfigError, register_configs
+from shepherd.experiment.hydra_setup import register_configs, run_job
 
 register_configs()
 
@@ -22,11 +19,7 @@ register_configs()
 def main(cfg: DictConfig) -> None:
     from shepherd.experiment.evaluate_job import run
 
-    try:
-        run(cfg, Path(HydraConfig.get().runtime.output_dir))
-    except ConfigError as err:
-        print(f"config error: {err}", file=sys.stderr)
-        sys.exit(2)
+    run_job(run, cfg)
 
 
 if __name__ == "__main__":

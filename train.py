@@ -2,20 +2,18 @@
 
     python train.py level=driving algo=ppo          # fast preset (default)
     python train.py level=driving algo=dqn_paper    # the paper's hyperparameters
+    python train.py level=selection algo=mappo      # the hierarchy's selector over a frozen driver
     python train.py resume=outputs/train/<run dir>
     python train.py -m level=driving algo=ppo,dqn seed=0,1,2
 """
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from shepherd.config import ConfigError, register_configs
+from shepherd.experiment.hydra_setup import register_configs, run_job
 
 register_configs()
 
@@ -28,11 +26,7 @@ def main(cfg: DictConfig) -> None:
 
     if HydraConfig.get().mode.name == "MULTIRUN":
         torch.set_num_threads(1)  # parallel jobs share the cores
-    try:
-        run(cfg, Path(HydraConfig.get().runtime.output_dir))
-    except ConfigError as err:
-        print(f"config error: {err}", file=sys.stderr)
-        sys.exit(2)
+    run_job(run, cfg)
 
 
 if __name__ == "__main__":

@@ -1,19 +1,22 @@
 # python evaluate.py            the project's main job: the shipped hierarchy (MAPPO selection over the
 #                               learned driver) against the P2P heuristic, N=2, M=5, 1000 episodes
-# python evaluate.py [level=driving|selection] [controller=p2p|lama|ppo|dqn|mappo|dqn_ps] [episodes=1000]
+# python evaluate.py [level=driving|selection] [controller=p2p|lama|ppo|dqn|mappo|dqn_ps|...] [episodes=1000]
 #                    [seed=0] [compare=[mappo,dqn_ps]] [save_trajectories=true] [video=false]
 # baseline=null evaluates `controller` alone; controller=p2p (= the baseline) too.
+# Controllers are registered in shepherd/controllers (their parameters' defaults live there):
+# controller.<key>=... and baseline.<key>=... override them, e.g. baseline.decision_interval=0.5;
+# controller@baseline=lama (or baseline=lama, with defaults) changes the baseline.
 defaults:
   - evaluate_schema
   - level: selection
   - env: validation
   - controller: mappo
+  - controller@baseline: p2p
   - _self_
 
 episodes: 1000
 seed: 0
 batch_size: null        # environments stepped together; null = all episodes in one batch
-baseline: p2p           # `controller` is compared with it on the same episodes; null = `controller` alone
 compare: null           # e.g. [mappo,dqn_ps,p2p]: overrides controller/baseline; box plots + Mann-Whitney U
 save_trajectories: false
 video: true             # GIF of episode 0

@@ -1,14 +1,16 @@
 # python train.py level=driving algo=ppo|ppo_paper|dqn|dqn_paper [seed=0] [logger=wandb]
 # python train.py resume=<run dir>
 # python train.py -m level=driving algo=ppo,dqn seed=0,1,2      (parallel local jobs via joblib)
-# python train.py level=selection algo=mappo|mappo_paper|dqn|dqn_paper
+# python train.py level=selection algo=mappo|mappo_paper|dqn_ps|dqn_ps_paper
+# python train.py level=herd_driving algo=apg env=training_herd
+# algo=<name> composes the algorithm's config dataclass (shepherd/algorithms/<name>.py): its
+# defaults are the fast preset, conf/algo/<name>_paper.yaml the paper's; unknown keys are errors.
 defaults:
   - train_schema
   - level: driving
   - env: training              # paper training protocol: dt = 0.05, alpha = 0
   - env@eval_env: validation   # validation physics: dt = 0.01, alpha = 40
   - algo: ppo
-  - optional level_algo@algo: ${level}_${algo}   # e.g. level_algo/selection_dqn.yaml: DQN with parameter sharing
   - logger: csv
   - override hydra/launcher: joblib
   - _self_

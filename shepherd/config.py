@@ -1,17 +1,21 @@
-"""Structured config schemas (registered with Hydra's ConfigStore) and their validation.
+"""Structured config schemas of ``train.py`` and ``evaluate.py`` and their validation.
 
-Hydra checks types and unknown keys against these dataclasses when it composes a config;
-:func:`validate_scenario` then checks ranges and raises :class:`ConfigError` naming the key,
-the value and the allowed range, before anything is built.
+Hydra checks types and unknown keys against these dataclasses when it composes a config
+(:func:`shepherd.experiment.hydra_setup.register_configs` stores them, with every algorithm's
+and controller's schema); :func:`validate_scenario` then checks ranges and raises
+:class:`ConfigError` naming the key, the value and the allowed range, before anything is built.
+
+Defaults have one home each: the physics constants are :class:`PhysicsParams`' and the episode
+rules :class:`ScenarioParams`', from which :class:`PhysicsConfig`, :class:`LevelConfig` and
+:class:`EnvConfig` are derived; each algorithm's and controller's are its own dataclass's.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, make_dataclass
 from typing import Any, Optional
 
-from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 from shepherd.physics.dynamics import PhysicsParams
@@ -23,26 +27,36 @@ class ConfigError(ValueError):
     """A configuration value is out of range; the message names the key and the allowed range."""
 
 
-@dataclass
-class PhysicsConfig:
-    """Model constants (paper Table A1). Units: m, s. See :class:`shepherd.physics.PhysicsParams`."""
+_TYPES = {"int": int, "float": float, "bool": bool, "str": str}
 
-    sigma: float = 3.0
-    beta: float = 40.0
-    alpha: float = 40.0
-    zeta: float = 4.0
-    r_c: float = 0.1
-    v_h: float = 12.0
-    dt: float = 0.01
-    force_cap: float = 1000.0
-    min_distance: float = 1e-6
+
+def _derived(name: str, source: type, keep: tuple[str, ...] | None = None, extra: list | None = None,
+             doc: str = "") -> type:
+    """A mutable dataclass whose fields (name, type, default) are ``source``'s (those in ``keep``)."""
+    spec = [(f.name, _TYPES.get(f.type, f.type), field(default=f.default)) for f in fields(source)
+            if keep is None or f.name in keep]
+    cls = make_dataclass(name, spec + (extra or []))
+    cls.__doc__, cls.__module__ = doc, __name__
+    return cls
+
+
+PhysicsConfig = _derived("PhysicsConfig", PhysicsParams,
+                         doc="Model constants (paper Table A1), the fields of :class:`PhysicsParams`. Units: m, s.")
+_SCENARIO = ScenarioParams()
+LevelConfig = _derived(
+    "LevelConfig", ScenarioParams, ("n_herders", "n_targets", "horizon", "containment_time", "chi_star"),
+    extra=[("name", str, field(default="selection")),
+           ("target_success", float, field(default=0.99)),  # training: the validation success bar
+           ("stop_on_target", bool, field(default=True))],  # training: stop once the full validation meets the bar
+    doc="Which task: a level ``name`` (``shepherd.envs.LEVELS``), number of agents and episode rules "
+        "(:class:`ScenarioParams`), and the training success bar.")
 
 
 @dataclass
 class GoalConfig:
     """Goal disk: radius rho_G (m) and the trajectory of its centre."""
 
-    radius: float = 5.0
+    radius: float = _SCENARIO.goal_radius
     trajectory: str = "static"  # static | linear | sigmoid
     center: list[float] = field(default_factory=lambda: [0.0, 0.0])
     velocity: list[float] = field(default_factory=lambda: [0.0, 0.0])  # linear (m/s)
@@ -56,24 +70,10 @@ class GoalConfig:
 class EnvConfig:
     """Physics, goal and start geometry shared by all levels."""
 
-    start_radius: float = 25.0
+    start_radius: float = _SCENARIO.start_radius
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     goal: GoalConfig = field(default_factory=GoalConfig)
     compile: bool = False
-
-
-@dataclass
-class LevelConfig:
-    """Which task: number of agents and episode rules."""
-
-    name: str = "selection"
-    n_herders: int = 2
-    n_targets: int = 5
-    horizon: float = 150.0
-    containment_time: float = 10.0
-    chi_star: float = 0.99
-    target_success: float = 0.99  # training: the validation success bar
-    stop_on_target: bool = True  # training: stop once the full validation meets the bar
 
 
 @dataclass
@@ -82,11 +82,11 @@ class EvaluateConfig:
 
     level: LevelConfig = field(default_factory=LevelConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
-    controller: Any = None
+    controller: Any = None  # a controller schema node (controller=<name>), see shepherd.controllers
     episodes: int = 1000
     seed: int = 0
     batch_size: Optional[int] = None  # environments per batch; None = all episodes at once
-    baseline: Optional[str] = "p2p"
+    baseline: Any = None  # composed like controller (default p2p); a name; or null for no comparison
     compare: Optional[list[str]] = None
     save_trajectories: bool = False
     video: bool = True
@@ -111,12 +111,12 @@ class ValidationConfig:
 
 @dataclass
 class TrainConfig:
-    """Top-level schema of ``train.py``; ``algo`` and ``logger`` are checked by their builders."""
+    """Top-level schema of ``train.py``; ``algo`` is an algorithm's schema node (algo=<name>)."""
 
     level: LevelConfig = field(default_factory=LevelConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     eval_env: EnvConfig = field(default_factory=EnvConfig)
-    algo: Any = None
+    algo: Any = None  # shepherd.algorithms: the config dataclass of the chosen algorithm
     logger: Any = None
     validation: ValidationConfig = field(default_factory=ValidationConfig)
     seed: int = 0
@@ -125,12 +125,6 @@ class TrainConfig:
     progress: bool = True
     checkpoint_every_s: float = 60.0
     time_budget_s: Optional[float] = None  # stop after this much training time (s); None = total_frames only
-
-
-def register_configs() -> None:
-    cs = ConfigStore.instance()
-    cs.store(name="evaluate_schema", node=EvaluateConfig)
-    cs.store(name="train_schema", node=TrainConfig)
 
 
 def _check(ok: bool, key: str, value: Any, allowed: str) -> None:

@@ -5,7 +5,8 @@ Conventions. Episode ``b`` has states ``k = 0 .. L_b`` at times ``t_k = k dt`` (
 are padded to a common length; entries past ``L_b`` are ignored.
 
 - ``inside_all[b, k]``: chi(t_k) >= chi* (bool, ``[B, K+1]``).
-- ``path_increments[b, k]``: mean over herders of ``|H_j(t_{k+1}) - H_j(t_k)|`` (m, ``[B, K]``).
+- ``path_increments[b, k]``: mean over herders of ``|H_j(t_{k+1}) - H_j(t_k)|`` (m, ``[B, K]``),
+  accumulated step by step by the evaluator (``shepherd.experiment.evaluation``).
 - ``cooperation[b, k]``: ``(|S(t_k)| - 1) / (N - 1)`` for the selections applied during step k
   (``[B, K]``); undefined for N = 1.
 
@@ -36,11 +37,6 @@ METRIC_NAMES = (
     "cooperation_gathering",
     "cooperation_final",
 )
-
-
-def path_increments(herders: Tensor) -> Tensor:
-    """Per-step mean herder displacement (m) from positions ``[B, K+1, N, 2]``; returns ``[B, K]``."""
-    return (herders[:, 1:] - herders[:, :-1]).norm(dim=-1).mean(dim=-1)
 
 
 def cooperation_series(selections: Tensor) -> Tensor:

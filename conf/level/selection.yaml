@@ -5,5 +5,5 @@ n_targets: 5
 horizon: 150.0
 containment_time: 10.0
 chi_star: 0.99
-target_success: 0.995  # the selection issue's bar for MAPPO
+target_success: 0.995  # the bar MAPPO was trained to (docs/selection.md)
 stop_on_target: false  # a warm start meets the bar at once: train for total_frames, keep the fastest at the bar

@@ -1,15 +1,14 @@
-"""One file per algorithm. :data:`ALGORITHMS` maps ``algo.name`` to ``(class, config dataclass)``
-per level: the driving level trains one herder on one target, the selection level a target
-choice per herder over a frozen driver."""
+"""One file per algorithm, each a :class:`~shepherd.algorithms.base.Learner` registered under its
+``algo.name`` (:data:`ALGORITHMS`). Its ``family`` says which levels it trains: ``driving`` (a
+velocity policy: ppo, dqn, apg) or ``selection`` (a target choice over a frozen driver: mappo, dqn_ps)."""
 
+from shepherd.algorithms.base import (ALGORITHMS, CollectorLearner, GradientLearner, Learner, LearnerConfig,
+                                      register_algorithm)
 from shepherd.algorithms.apg import APG, APGConfig
-from shepherd.algorithms.dqn import DQN, DQNConfig, SelectionDQN
+from shepherd.algorithms.dqn import DQN, DQNConfig
+from shepherd.algorithms.dqn_ps import DQNPS, DQNPSConfig
 from shepherd.algorithms.mappo import MAPPO, MAPPOConfig
 from shepherd.algorithms.ppo import PPO, PPOConfig
 
-ALGORITHMS = {
-    "driving": {"ppo": (PPO, PPOConfig), "dqn": (DQN, DQNConfig), "apg": (APG, APGConfig)},
-    "selection": {"mappo": (MAPPO, MAPPOConfig), "dqn": (SelectionDQN, DQNConfig)},
-}
-
-__all__ = ["ALGORITHMS", "APG", "APGConfig", "PPO", "PPOConfig", "DQN", "DQNConfig", "SelectionDQN", "MAPPO", "MAPPOConfig"]
+__all__ = ["ALGORITHMS", "Learner", "CollectorLearner", "GradientLearner", "LearnerConfig", "register_algorithm",
+           "APG", "APGConfig", "PPO", "PPOConfig", "DQN", "DQNConfig", "DQNPS", "DQNPSConfig", "MAPPO", "MAPPOConfig"]

@@ -2,14 +2,15 @@
 batched physics.
 
 The simulator is pure torch and the target noise enters additively, so the team cost of a
-window of ``window`` steps is a differentiable function of the driver's parameters. Each
+window of ``rollout_steps`` steps is a differentiable function of the driver's parameters. Each
 iteration rolls ``num_envs`` herds forward by one window with the driver acting for every herder
 (targets chosen by P2P, as in ``level=herd_driving``), back-propagates the cost and takes one Adam
 step; the state is then detached and the rollout continues (truncated back-propagation through
 time). Episodes restart after ``episode_time`` seconds, staggered so that every phase of an
 episode (gathering, containment) is always in the batch.
 
-Cost per step, averaged over envs (units: m and m/s):
+Cost per step, averaged over envs (units: m and m/s; ``c`` the goal centre at that time, so a
+moving goal is followed):
 ``sum_i (|T_i - c| - rho_G)^+  +  k_depth sum_i |T_i - c|  +  k_u sum_j |u_j|``,
 i.e. the paper's selection reward (eq. reward_L2) with gain 1, a containment term that keeps
 paying for pushing targets deeper, and an effort term that rewards herders that rest.
@@ -23,85 +24,95 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import torch
+from torch import Tensor
 
-from shepherd.controllers.heuristics import P2PController
-from shepherd.controllers.learned import load_driving_policy, shipped_policy_path
-from shepherd.envs.herd_driving_env import p2p_targets
+from shepherd.algorithms.base import GradientLearner, LearnerConfig, register_algorithm
+from shepherd.controllers import P2PController, p2p_targets
 from shepherd.models.driving import DrivingPolicy
 from shepherd.physics.dynamics import dynamics_step
+from shepherd.physics.goal import StaticGoal
 from shepherd.physics.initial import uniform_disk
-from shepherd.physics.simulator import ScenarioParams
+from shepherd.policy_io import driving_arch, load_driving_policy, resolve_policy
 
 
 @dataclass
-class APGConfig:
+class APGConfig(LearnerConfig):
     name: str = "apg"
     preset: str = "herd"
     num_envs: int = 512
-    rollout_steps: int = 40  # the back-propagation window (steps)
+    rollout_steps: int = 40  # the back-propagation window (steps of dt)
     total_frames: int = 12_288_000  # envs x steps (600 iterations)
     lr: float = 5e-5
     gamma: float = 1.0  # unused: the window cost is undiscounted (kept for the common config checks)
     minibatch_size: int = 1  # unused
     max_grad_norm: float = 1.0
-    episode_time: float = 40.0  # s before an env restarts from fresh positions
-    reselect_interval: float = 0.3  # s between P2P target choices
-    k_depth: float = 0.1
-    k_u: float = 0.02
-    init_actor: str = "driving_herd_bc"
+    episode_time: float = 40.0  # s before an env restarts from fresh positions; episodes are staggered
+    decision_interval: float = 0.3  # s between P2P target choices, as P2P
+    k_depth: float = 0.1  # cost per m of every target's distance from the goal centre
+    k_u: float = 0.02  # cost per m/s of herder speed
+    init_actor: str = "driving_herd_bc"  # the driver distilled from P2P's polar driving
     hidden: list[int] = field(default_factory=lambda: [64] * 5)
     features: str = "relative"
 
 
-class APG:
+@register_algorithm("apg", "driving", APGConfig)
+class APG(GradientLearner):
     """Fine-tunes a driving actor by gradients through the physics; no collector, no replay."""
 
-    name = "apg"
-    level = "driving"
-    differentiable = True
 
-    def __init__(self, cfg: APGConfig, scenario: ScenarioParams, device: torch.device | str = "cpu",
-                 generator: torch.Generator | None = None):
-        self.cfg, self.s = cfg, scenario
-        self.device = torch.device(device)
-        self.g = generator if generator is not None else torch.Generator(device=self.device).manual_seed(0)
-        path = shipped_policy_path(cfg.init_actor)
-        policy = load_driving_policy(cfg.init_actor if not path.exists() else path)
+    def __init__(self, cfg: APGConfig, scenario, **kwargs):
+        super().__init__(cfg, scenario, **kwargs)
+        if self.generator is None:
+            self.generator = torch.Generator(device=self.device).manual_seed(0)
+        self.goal = self.goal if self.goal is not None else StaticGoal()
+        policy = load_driving_policy(resolve_policy(cfg.init_actor, key="algo.init_actor", prefix="driving_"))
         if policy.kind != "ppo":
             raise ValueError(f"algo.init_actor={cfg.init_actor!r} holds a {policy.kind} policy: APG tunes a ppo driver")
         self.actor_net = policy.net.to(self.device).train()
         self.optimizer = torch.optim.Adam(self.actor_net.net.parameters(), lr=cfg.lr)
         self.p2p = P2PController(scenario)
-        self.reselect_steps = max(1, round(cfg.reselect_interval / scenario.physics.dt))
+        self.decision_steps = max(1, round(cfg.decision_interval / scenario.physics.dt))
         self.episode_steps = max(1, round(cfg.episode_time / scenario.physics.dt))
         b, n, m = cfg.num_envs, scenario.n_herders, scenario.n_targets
         self.herders, self.targets, self.velocities = self._fresh(b)
-        self.age = torch.randint(0, self.episode_steps, (b,), generator=self.g, device=self.device)
-        self.selected = p2p_targets(self.p2p, self.herders, self.targets)
+        self.age = torch.randint(0, self.episode_steps, (b,), generator=self.generator, device=self.device)
+        self.selected = p2p_targets(self.p2p, *self._goal_frame(self.herders, self.targets))
         self.n, self.m = n, m
 
     def _fresh(self, b: int):
-        pts = uniform_disk((b, self.s.n_herders + self.s.n_targets), self.s.start_radius, self.g, self.device)
-        n = self.s.n_herders
-        return pts[:, :n], pts[:, n:], torch.zeros(b, self.s.n_targets, 2, device=self.device)
+        """Start positions in the start disk around the origin, as ``ShepherdSim.reset`` draws them (m)."""
+        s = self.scenario
+        pts = uniform_disk((b, s.n_herders + s.n_targets), s.start_radius, self.generator, self.device)
+        n = s.n_herders
+        return pts[:, :n], pts[:, n:], torch.zeros(b, s.n_targets, 2, device=self.device)
+
+    def _center(self) -> Tensor:
+        """Goal centre ``[B, 1, 2]`` (m) at each env's episode time."""
+        return self.goal(self.age.to(torch.float32) * self.scenario.physics.dt).unsqueeze(-2)
+
+    def _goal_frame(self, h: Tensor, t: Tensor) -> tuple[Tensor, Tensor]:
+        c = self._center()
+        return h - c, t - c
 
     def train_iteration(self) -> dict[str, float]:
         """One window forward, one backward, one Adam step. Returns the mean cost terms per step."""
-        cfg, p, rg = self.cfg, self.s.physics, self.s.goal_radius
+        cfg, p, rg = self.cfg, self.scenario.physics, self.scenario.goal_radius
         h, t, v = self.herders.detach(), self.targets.detach(), self.velocities.detach()
         b = h.shape[0]
         totals = {"excess": 0.0, "depth": 0.0, "effort": 0.0}
         cost = torch.zeros((), device=self.device)
         for _ in range(cfg.rollout_steps):
-            due = self.age % self.reselect_steps == 0
+            due = self.age % self.decision_steps == 0
+            c = self._center()
             if bool(due.any()):
-                self.selected = torch.where(due.unsqueeze(-1), p2p_targets(self.p2p, h.detach(), t.detach()),
+                self.selected = torch.where(due.unsqueeze(-1), p2p_targets(self.p2p, h.detach() - c, t.detach() - c),
                                             self.selected)
             chosen = t.gather(1, self.selected.unsqueeze(-1).expand(b, self.n, 2))
-            u = self.actor_net.mean(torch.cat([h, chosen], dim=-1))
-            noise = torch.randn(t.shape, generator=self.g, device=self.device)
+            u = self.actor_net.mean(torch.cat([h - c, chosen - c], dim=-1))
+            noise = torch.randn(t.shape, generator=self.generator, device=self.device)
             h, t, v = dynamics_step(h, t, v, u, noise, p)
-            r = t.norm(dim=-1)
+            self.age = self.age + 1
+            r = (t - self._center()).norm(dim=-1)
             excess = (r - rg).clamp_min(0.0).sum(-1).mean()
             depth = r.sum(-1).mean()
             effort = u.norm(dim=-1).sum(-1).mean()
@@ -109,7 +120,6 @@ class APG:
             totals["excess"] += float(excess.detach())
             totals["depth"] += float(depth.detach())
             totals["effort"] += float(effort.detach())
-            self.age = self.age + 1
         cost = cost / cfg.rollout_steps
         self.optimizer.zero_grad(set_to_none=True)
         cost.backward()
@@ -121,7 +131,8 @@ class APG:
             fh, ft, fv = self._fresh(int(done.sum()))
             self.herders[done], self.targets[done], self.velocities[done] = fh, ft, fv
             self.age = torch.where(done, torch.zeros_like(self.age), self.age)
-            self.selected = torch.where(done.unsqueeze(-1), p2p_targets(self.p2p, self.herders, self.targets),
+            self.selected = torch.where(done.unsqueeze(-1),
+                                        p2p_targets(self.p2p, *self._goal_frame(self.herders, self.targets)),
                                         self.selected)
         stats = {k: val / cfg.rollout_steps for k, val in totals.items()}
         stats.update(cost=float(cost.detach()), grad_norm=float(grad_norm), frames=b * cfg.rollout_steps,
@@ -131,14 +142,17 @@ class APG:
     def state_dict(self) -> dict:
         return {"actor": self.actor_net.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "herders": self.herders, "targets": self.targets, "velocities": self.velocities,
-                "age": self.age, "selected": self.selected, "generator": self.g.get_state()}
+                "age": self.age, "selected": self.selected, "generator": self.generator.get_state()}
 
     def load_state_dict(self, state: dict) -> None:
         self.actor_net.load_state_dict(state["actor"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.herders, self.targets, self.velocities = state["herders"], state["targets"], state["velocities"]
         self.age, self.selected = state["age"], state["selected"]
-        self.g.set_state(state["generator"])
+        self.generator.set_state(state["generator"])
 
     def deployment_policy(self) -> DrivingPolicy:
         return DrivingPolicy("ppo", self.actor_net)
+
+    def policy_arch(self) -> dict:
+        return driving_arch(self.cfg.hidden, self.cfg.features, self.scenario.physics.v_h, self.scenario.start_radius)

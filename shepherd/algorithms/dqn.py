@@ -2,13 +2,14 @@
 a replay buffer on ``LazyTensorStorage``, TorchRL's ``DQNLoss`` and a periodically copied
 target network (``HardUpdate``).
 
-Paper preset (Table A2): lr 5e-5, gamma 0.99, epsilon 1 -> 0.05 with decay 1e-3, target update
+Paper preset (Table A2, ``conf/algo/dqn_paper.yaml``): lr 5e-5, gamma 0.99, epsilon 1 -> 0.05 with decay 1e-3, target update
 every 1e4 steps, minibatch 64, hidden 256-128, raw absolute positions as input.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Optional
 
 import torch
 from tensordict import TensorDictBase
@@ -19,45 +20,39 @@ from torchrl.data.replay_buffers.samplers import RandomSampler
 from torchrl.modules import EGreedyModule, QValueModule
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
-from shepherd.algorithms.ppo import GROUP, _expand_done
+from shepherd.algorithms.base import GROUP, CollectorLearner, LearnerConfig, expand_done, register_algorithm
 from shepherd.models.driving import DrivingFeatures, DrivingPolicy, QDrivingNet
-from shepherd.models.selection import QSelectionNet, SelectionPolicy
-from shepherd.physics.simulator import ScenarioParams
+from shepherd.policy_io import driving_arch
 
 
 @dataclass
-class DQNConfig:
+class DQNConfig(LearnerConfig):
+    """Defaults: the ``fast`` preset for the batched env; what differs from the paper: docs/driving.md."""
+
     name: str = "dqn"
-    preset: str = "fast"
     num_envs: int = 256
     rollout_steps: int = 16
     total_frames: int = 20_000_000
     buffer_size: int = 1_000_000
-    minibatch_size: int = 1024
+    minibatch_size: int = 1024  # paper: 64
     updates_per_batch: int = 8
     warmup_frames: int = 50_000
-    lr: float = 2.5e-4
+    lr: float = 2.5e-4  # paper: 5e-5
     gamma: float = 0.99
     eps_init: float = 1.0
     eps_end: float = 0.05
     eps_anneal_frames: int = 2_000_000
-    target_update_interval: int = 500  # gradient steps between target-network copies (hard updates)
-    target_tau: float | None = 0.005  # if set, Polyak-average the target net by this much every step instead
+    target_update_interval: int = 500  # gradient steps between target-network copies (hard updates; paper: 1e4)
+    target_tau: Optional[float] = 0.005  # if set, Polyak-average the target net by this much every step instead
     loss_function: str = "smooth_l1"
     double_dqn: bool = True
-    max_grad_norm: float | None = 10.0
+    max_grad_norm: Optional[float] = 10.0
     hidden: list[int] = field(default_factory=lambda: [256, 128])
-    features: str = "relative"
-    feature_scale: float = 25.0
+    features: str = "relative"  # [T, T - H] / rho_0 as PPO; paper: absolute [T, H]
+    feature_scale: float = 25.0  # for features=absolute (paper: raw positions, 1.0)
     bins: int = 5
-    reward_scale: float = 0.01  # the loss sees reward * scale; the greedy policy is invariant to it
+    reward_scale: float = 0.01  # the loss sees reward * scale: Q-values of order 10, not 1000 (paper: 1)
     reward: dict = field(default_factory=lambda: {"k_a": 0.5, "k_s": 1.0, "k_c": 0.1, "k_h": 5.0})
-    # selection level only (level=selection algo=dqn); see MAPPOConfig
-    n_w: int = 5
-    driver: str = "driving_herd"
-    warm_start: str | None = None
-    warm_start_episodes: int = 256
-    warm_start_steps: int = 3000
 
 
 class _IndexToVelocity(nn.Module):
@@ -71,26 +66,32 @@ class _IndexToVelocity(nn.Module):
         return self.grid[one_hot.argmax(dim=-1)]
 
 
-class DQN:
-    """DQN with one Q-network; :meth:`update` adds a collected batch to the buffer and trains."""
+@register_algorithm("dqn", "driving", DQNConfig)
+class DQN(CollectorLearner):
+    """DQN with one Q-network; :meth:`update` adds a collected batch to the buffer and trains.
 
-    name = "dqn"
-    level = "driving"
+    Exploration and replay sampling draw from torch's global RNG, which the trainer seeds.
+    """
 
-    def __init__(self, cfg: DQNConfig, v_h: float, start_radius: float, device: torch.device | str = "cpu",
-                 generator: torch.Generator | None = None):
-        # exploration and replay sampling draw from torch's global RNG, which the trainer seeds;
-        # ``generator`` is accepted for the common algorithm signature
-        scale = cfg.feature_scale if cfg.features == "absolute" else start_radius
-        q_net = QDrivingNet(cfg.hidden, v_h, DrivingFeatures(cfg.features, scale), cfg.bins)
-        self._build(cfg, q_net, cfg.bins * cfg.bins, _IndexToVelocity(q_net.grid), device)
 
-    def _build(self, cfg: DQNConfig, q_net: nn.Module, n_actions: int, to_action: nn.Module,
-               device: torch.device | str) -> None:
+    def __init__(self, cfg: DQNConfig, scenario, **kwargs):
+        super().__init__(cfg, scenario, **kwargs)
+        self._build(*self._q_net())
+
+    def _q_net(self) -> tuple[nn.Module, int, nn.Module]:
+        """``(Q-network, number of actions, one-hot -> env action)``."""
+        cfg = self.cfg
+        q_net = QDrivingNet(cfg.hidden, self.scenario.physics.v_h, DrivingFeatures(cfg.features, self._feature_scale()),
+                            cfg.bins)
+        return q_net, cfg.bins * cfg.bins, _IndexToVelocity(q_net.grid)
+
+    def _feature_scale(self) -> float:
+        return self.cfg.feature_scale if self.cfg.features == "absolute" else self.scenario.start_radius
+
+    def _build(self, q_net: nn.Module, n_actions: int, to_action: nn.Module) -> None:
         """Wire ``q_net`` (observation -> ``n_actions`` Q-values per herder) into TorchRL's DQN parts;
         ``to_action`` maps the greedy one-hot to what the env takes as ``("herders", "action")``."""
-        self.cfg = cfg
-        self.device = torch.device(device)
+        cfg = self.cfg
         self.q_net = q_net.to(self.device)
         self.action_spec = OneHot(n_actions, device=self.device)  # per agent; group dims come from the data
         obs = (GROUP, "observation")
@@ -129,7 +130,7 @@ class DQN:
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         cfg = self.cfg
-        _expand_done(batch)
+        expand_done(batch)
         stored = batch.select(*self.store_keys).reshape(-1)
         if cfg.reward_scale != 1.0:
             # with Huber loss, Q-values in the thousands (paper gains) learn slowly: saturated gradients
@@ -169,38 +170,6 @@ class DQN:
         """Greedy policy for evaluation and export."""
         return DrivingPolicy("dqn", self.q_net)
 
-
-class _OneHotToIndex(nn.Module):
-    def forward(self, one_hot: torch.Tensor) -> torch.Tensor:
-        return one_hot.argmax(dim=-1)
-
-
-class SelectionDQN(DQN):
-    """DQN with parameter sharing for the selection level: one Q-network (``QSelectionNet``) scores
-    the M targets for every herder from its own observation; each buffer entry holds one decision
-    of all herders, so every herder's transition trains the same network. The reward is the
-    shared team reward."""
-
-    level = "selection"
-
-    def __init__(self, cfg: DQNConfig, scenario: ScenarioParams, device: torch.device | str = "cpu",
-                 generator: torch.Generator | None = None):
-        n, m = scenario.n_herders, scenario.n_targets
-        features = cfg.features if cfg.features in ("raw", "polar") else "raw"
-        self._build(cfg, QSelectionNet(n, m, cfg.hidden, scenario.start_radius, features), m, _OneHotToIndex(), device)
-
-    def warm_start_net(self):
-        """Behaviour cloning fits the Q-network's argmax to P2P's choices (logits = Q-values)."""
-        return self.q_net
-
-    def after_warm_start(self) -> None:
-        """The target network starts as a copy of the warm-started online network."""
-        self.loss.target_value_network_params.update_(self.loss.value_network_params.detach())
-
-    def deployment_policy(self) -> SelectionPolicy:
-        return SelectionPolicy("dqn", self.q_net)
-
-    def arch(self) -> dict:
-        q = self.q_net
-        return {"n_herders": q.n_herders, "n_targets": q.n_targets, "hidden": list(q.hidden), "scale": q.scale,
-                "features": q.features.mode}
+    def policy_arch(self) -> dict:
+        return driving_arch(self.cfg.hidden, self.cfg.features, self.scenario.physics.v_h, self._feature_scale(),
+                            self.cfg.bins)

@@ -1,15 +1,16 @@
 """PPO for the driving level: Gaussian actor with tanh-bounded mean, separate critic,
-TorchRL's ``GAE`` and ``ClipPPOLoss`` over the ``herders`` group (N = 1 here; the keys are the
-multi-agent ones so the same code path serves MAPPO later).
+TorchRL's ``GAE`` and ``ClipPPOLoss`` over the ``herders`` group. :class:`ClipPPOLearner` is the
+part MAPPO (``algorithms/mappo.py``) shares.
 
-Paper preset (Table A2): lr 5e-4, gamma 0.98, GAE 0.95, clip 0.2, value coeff 0.5, entropy
-coeff 0.1, 10 epochs, horizon 4096, minibatch 128, 8 actors. The ``fast`` preset is in
-``conf/algo/ppo.yaml`` with what differs and why in ``docs/driving.md``.
+Paper preset (Table A2, ``conf/algo/ppo_paper.yaml``): lr 5e-4, gamma 0.98, GAE 0.95, clip 0.2,
+value coeff 0.5, entropy coeff 0.1, 10 epochs, horizon 4096, minibatch 128, 8 actors. The
+defaults below are the ``fast`` preset; what differs and why is in ``docs/driving.md``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Optional
 
 import torch
 from tensordict import TensorDictBase
@@ -19,51 +20,29 @@ from torchrl.modules import IndependentNormal, ProbabilisticActor
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from shepherd.algorithms.base import GROUP, ClipPPOConfig, CollectorLearner, expand_done, register_algorithm
 from shepherd.models.driving import DrivingFeatures, DrivingPolicy, GaussianDrivingActor
 from shepherd.models.mlp import mlp
-
-GROUP = "herders"
+from shepherd.policy_io import driving_arch, load_driving_policy, resolve_policy
 
 
 @dataclass
-class PPOConfig:
+class PPOConfig(ClipPPOConfig):
     name: str = "ppo"
-    preset: str = "fast"
-    num_envs: int = 1024
-    rollout_steps: int = 64
+    num_envs: int = 1024  # paper: 8 actors
+    rollout_steps: int = 64  # paper: horizon 4096
     total_frames: int = 12_000_000
-    epochs: int = 4
-    minibatch_size: int = 4096
+    minibatch_size: int = 4096  # paper: 128
     lr: float = 5e-4
-    gamma: float = 0.98
-    gae_lambda: float = 0.95
-    clip_epsilon: float = 0.2
-    critic_coeff: float = 0.5
-    entropy_coeff: float = 0.02
-    log_std_init: float = 1.0
-    normalize_advantage: bool = True
-    max_grad_norm: float | None = None
+    entropy_coeff: float = 0.02  # paper: 0.1 (drives the std up without bound with clipped actions)
+    log_std_init: float = 1.0  # paper: not given
     hidden: list[int] = field(default_factory=lambda: [64] * 5)
-    features: str = "relative"
+    features: str = "relative"  # [T, T - H] / rho_0
     reward: dict = field(default_factory=lambda: {"k_a": 0.05, "k_s": 0.1, "k_c": 0.001, "k_h": 5.0})
-    init_actor: str | None = None  # fine-tune from a driving policy (.pt path or shipped name); None = from scratch
-    critic_warmup_iterations: int = 0  # critic-only updates first (useful with init_actor)
-    critic_state: bool = False  # the critic also reads the global "state" (herd driving: the team reward)
+    init_actor: Optional[str] = None  # fine-tune from a driving policy (.pt path or shipped name); None = from scratch
 
 
-class _Critic(nn.Module):
-    def __init__(self, hidden, features: DrivingFeatures, state_dim: int = 0):
-        super().__init__()
-        self.features, self.net = features, mlp(4 + state_dim, 1, hidden)
-
-    def forward(self, obs: torch.Tensor, state: torch.Tensor | None = None) -> torch.Tensor:
-        x = self.features(obs)
-        if state is not None:  # centralised: every herder's value also sees all positions [B, 2(N+M)]
-            x = torch.cat([x, (state / self.features.scale).unsqueeze(-2).expand(*x.shape[:-1], state.shape[-1])], -1)
-        return self.net(x)
-
-
-class ClipPPOLearner:
+class ClipPPOLearner(CollectorLearner):
     """What PPO (driving) and MAPPO (selection) share: ``ClipPPOLoss`` and ``GAE`` on the
     ``herders`` group keys, and the minibatch update with optional critic-only warm-up iterations.
 
@@ -71,7 +50,7 @@ class ClipPPOLearner:
     :meth:`_wire`; they may add stats in :meth:`_extra_stats`.
     """
 
-    def _wire(self, cfg, extra_loss_keys: tuple = ()) -> None:
+    def _wire(self, cfg: ClipPPOConfig) -> None:
         self.loss = ClipPPOLoss(self.actor, self.critic, clip_epsilon=cfg.clip_epsilon,
                                 entropy_coeff=cfg.entropy_coeff, critic_coeff=cfg.critic_coeff,
                                 normalize_advantage=cfg.normalize_advantage, loss_critic_type="l2")
@@ -83,7 +62,7 @@ class ClipPPOLearner:
         self.optimizer = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
         # minibatch indexing costs per key: keep only what the loss reads
         self.loss_keys = [(GROUP, "observation"), (GROUP, "action"), (GROUP, "action_log_prob"), "advantage",
-                          "value_target", *extra_loss_keys]
+                          "value_target"]
         self.updates = 0
 
     @property
@@ -95,7 +74,7 @@ class ClipPPOLearner:
         """GAE over the batch, then ``epochs`` passes of shuffled minibatches of ClipPPOLoss
         (the critic's loss only during the first ``critic_warmup_iterations`` updates)."""
         cfg = self.cfg
-        _expand_done(batch)
+        expand_done(batch)
         with torch.no_grad():
             self.gae(batch)
         flat = batch.select(*self.loss_keys).reshape(-1)
@@ -138,40 +117,39 @@ class ClipPPOLearner:
         self.updates = int(state.get("updates", 0))
 
 
+class _Critic(nn.Module):
+    def __init__(self, hidden, features: DrivingFeatures):
+        super().__init__()
+        self.features, self.net = features, mlp(4, 1, hidden)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(self.features(obs))
+
+
+@register_algorithm("ppo", "driving", PPOConfig)
 class PPO(ClipPPOLearner):
     """One PPO learner; :meth:`update` consumes one collected batch ``[B, T]``."""
 
-    name = "ppo"
-    level = "driving"
 
-    def __init__(self, cfg: PPOConfig, v_h: float, start_radius: float, device: torch.device | str = "cpu",
-                 generator: torch.Generator | None = None, state_dim: int = 0):
-        self.cfg = cfg
-        self.device = torch.device(device)
-        self.generator = generator
-        features = DrivingFeatures(cfg.features, start_radius)
-        self.actor_net = GaussianDrivingActor(cfg.hidden, v_h, features, cfg.log_std_init).to(self.device)
-        state_dim = state_dim if cfg.critic_state else 0
-        self.critic_net = _Critic(cfg.hidden, DrivingFeatures(cfg.features, start_radius), state_dim).to(self.device)
-        obs, loc, scale = (GROUP, "observation"), (GROUP, "loc"), (GROUP, "scale")
+    def __init__(self, cfg: PPOConfig, scenario, **kwargs):
+        super().__init__(cfg, scenario, **kwargs)
+        v_h, scale = scenario.physics.v_h, scenario.start_radius
+        self.actor_net = GaussianDrivingActor(cfg.hidden, v_h, DrivingFeatures(cfg.features, scale),
+                                              cfg.log_std_init).to(self.device)
+        self.critic_net = _Critic(cfg.hidden, DrivingFeatures(cfg.features, scale)).to(self.device)
+        obs, loc, scale_key = (GROUP, "observation"), (GROUP, "loc"), (GROUP, "scale")
         self.actor = ProbabilisticActor(
-            TensorDictModule(self.actor_net, in_keys=[obs], out_keys=[loc, scale]),
-            in_keys={"loc": loc, "scale": scale}, out_keys=[(GROUP, "action")],
+            TensorDictModule(self.actor_net, in_keys=[obs], out_keys=[loc, scale_key]),
+            in_keys={"loc": loc, "scale": scale_key}, out_keys=[(GROUP, "action")],
             distribution_class=IndependentNormal, return_log_prob=True, log_prob_key=(GROUP, "action_log_prob"))
-        critic_in = [obs, "state"] if state_dim else [obs]
-        self.critic = TensorDictModule(self.critic_net, in_keys=critic_in, out_keys=[(GROUP, "state_value")])
+        self.critic = TensorDictModule(self.critic_net, in_keys=[obs], out_keys=[(GROUP, "state_value")])
         if cfg.init_actor:
             self._load_actor(cfg.init_actor)
-        self._wire(cfg, ("state",) if state_dim else ())
+        self._wire(cfg)
 
     def _load_actor(self, name: str) -> None:
         """Start the actor's mean from a saved driving policy; the std restarts at ``log_std_init``."""
-        from pathlib import Path
-
-        from shepherd.controllers.learned import load_driving_policy, shipped_policy_path
-
-        path = Path(name) if Path(name).exists() else shipped_policy_path(name)
-        policy = load_driving_policy(path)
+        policy = load_driving_policy(resolve_policy(name, key="algo.init_actor", prefix="driving_"))
         if policy.kind != "ppo":
             raise ValueError(f"algo.init_actor={name!r} holds a {policy.kind} policy: PPO fine-tunes a ppo driver")
         state = {k: v for k, v in policy.net.state_dict().items() if k != "log_std"}
@@ -184,11 +162,5 @@ class PPO(ClipPPOLearner):
         """Deterministic mean policy for evaluation and export."""
         return DrivingPolicy("ppo", self.actor_net)
 
-
-def _expand_done(batch: TensorDictBase) -> None:
-    """Copy the env's root done flags into the herders group, as the group-level loss keys expect."""
-    nxt = batch.get("next")
-    n = nxt.get((GROUP, "reward")).shape[-2]
-    for key in ("done", "terminated"):
-        flag = nxt.get(key)
-        nxt.set((GROUP, key), flag.unsqueeze(-1).expand(*flag.shape[:-1], n, 1))
+    def policy_arch(self) -> dict:
+        return driving_arch(self.cfg.hidden, self.cfg.features, self.scenario.physics.v_h, self.scenario.start_radius)

@@ -1,4 +1,12 @@
-"""Controllers usable in the env and in ``evaluate.py``; :func:`make_controller` builds one from config."""
+"""Controllers usable in the env and in ``evaluate.py``, and their registry.
+
+Every controller is registered once, with :func:`register_controller`: a name, a constructor
+``(scenario, params) -> Controller`` and a frozen parameter dataclass whose defaults are the
+only home of its values. Registration also stores a Hydra schema ``controller/<name>`` (the
+dataclass plus a ``name`` field), so ``evaluate.py controller=<name>`` and ``baseline=<name>``
+compose it, ``controller.<key>=...`` / ``baseline.<key>=...`` override it, and unknown keys are
+rejected by Hydra.
+"""
 
 from __future__ import annotations
 
@@ -9,29 +17,19 @@ from omegaconf import DictConfig, OmegaConf
 
 from shepherd.config import ConfigError
 from shepherd.controllers.base import Controller
-from shepherd.controllers.heuristics import LamaController, LamaParams, P2PController, P2PParams
-from shepherd.controllers.learned import (DrivingController, HierarchicalController, load_driving_policy,
-                                          load_hierarchy, shipped_policy_path)
+from shepherd.controllers.heuristics import (LamaController, LamaParams, P2PController, P2PParams, chased_or_centroid,
+                                             p2p_targets, polar_driving)
+from shepherd.controllers.learned import DrivingController, HierarchicalController
 from shepherd.physics.simulator import ScenarioParams
+from shepherd.policy_io import PolicyFileError, load_driving_policy, load_hierarchy, resolve_policy
 
 
 @dataclasses.dataclass(frozen=True)
 class LearnedParams:
-    """A trained driving policy. ``checkpoint``: a policy ``.pt`` written by ``train.py``; None =
-    the policy shipped in ``shepherd/pretrained`` for this controller name."""
+    """A trained driving policy. ``checkpoint``: a policy ``.pt`` written by ``train.py`` or a
+    shipped name; None = the policy shipped in ``shepherd/pretrained`` for this controller."""
 
     checkpoint: str | None = None
-
-
-def _learned(kind: str) -> Callable[..., Controller]:
-    def build(scenario: ScenarioParams, params: LearnedParams) -> Controller:
-        path = params.checkpoint or shipped_policy_path(f"driving_{kind}")
-        policy = load_driving_policy(path)
-        if policy.kind != kind:
-            raise ConfigError(f"controller.checkpoint={str(path)!r} holds a {policy.kind} policy, not {kind}")
-        return DrivingController(scenario, policy, name=kind)
-
-    return build
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,18 +42,42 @@ class HierarchyParams:
     decision_interval: float = 0.0
 
 
-def _hierarchy(shipped: str, kind: str) -> Callable[..., Controller]:
+def _policy_path(params, shipped: str):
+    try:
+        return resolve_policy(params.checkpoint or shipped, key="controller.checkpoint")
+    except FileNotFoundError as err:
+        raise ConfigError(str(err)) from None
+
+
+def learned_driver(kind: str) -> Callable[..., Controller]:
+    """Constructor of a trained driving controller whose policy is of ``kind`` (``ppo`` or ``dqn``)."""
+    def build(scenario: ScenarioParams, params: LearnedParams) -> Controller:
+        path = _policy_path(params, f"driving_{kind}")
+        try:
+            policy = load_driving_policy(path)
+        except PolicyFileError as err:
+            raise ConfigError(f"{err}; a selection policy is evaluated with controller=mappo or dqn_ps") from None
+        if policy.kind != kind:
+            raise ConfigError(f"controller.checkpoint={str(path)!r} holds a {policy.kind} policy, not {kind}")
+        return DrivingController(scenario, policy, name=kind)
+
+    return build
+
+
+def learned_hierarchy(shipped: str, kind: str) -> Callable[..., Controller]:
+    """Constructor of a trained hierarchy (selector of ``kind`` over its driver), shipped as ``shipped``."""
     def build(scenario: ScenarioParams, params: HierarchyParams) -> Controller:
-        path = params.checkpoint or shipped_policy_path(shipped)
+        path = _policy_path(params, shipped)
         try:
             selector, driver = load_hierarchy(path)
-        except ValueError as err:
+        except PolicyFileError as err:
             raise ConfigError(f"controller.checkpoint: {err}") from None
         if selector.kind != kind:
             raise ConfigError(f"controller.checkpoint={str(path)!r} holds a {selector.kind} selection policy, not {kind}")
         steps = max(1, round(params.decision_interval / scenario.physics.dt))
         try:
-            return HierarchicalController(scenario, selector, driver, decision_steps=steps, name=shipped)
+            return HierarchicalController(scenario, selector, driver, decision_steps=steps,
+                                          name=shipped.removeprefix("selection_"))
         except ValueError as err:
             raise ConfigError(f"controller.checkpoint: {err} (use level=selection)") from None
 
@@ -63,46 +85,69 @@ def _hierarchy(shipped: str, kind: str) -> Callable[..., Controller]:
 
 
 # name -> (constructor, parameter dataclass)
-CONTROLLERS: dict[str, tuple[Callable[..., Controller], type]] = {
-    "p2p": (P2PController, P2PParams),
-    "lama": (LamaController, LamaParams),
-    "ppo": (_learned("ppo"), LearnedParams),
-    "dqn": (_learned("dqn"), LearnedParams),
-    "mappo": (_hierarchy("selection_mappo", "mappo"), HierarchyParams),
-    "dqn_ps": (_hierarchy("selection_dqn", "dqn"), HierarchyParams),
-    "mappo_paper": (_hierarchy("selection_mappo_paper", "mappo"), HierarchyParams),
-    "dqn_ps_paper": (_hierarchy("selection_dqn_paper", "dqn"), HierarchyParams),
-}
+CONTROLLERS: dict[str, tuple[Callable[..., Controller], type]] = {}
 
 
-def make_controller(cfg: DictConfig | dict[str, Any] | str, scenario: ScenarioParams) -> Controller:
-    """Build the controller described by ``cfg`` (``{"name": ..., <params>}`` or just a name)."""
+def controller_schema(name: str, params_cls: type) -> type:
+    """The Hydra schema of a controller: ``name`` plus the (mutable) fields of ``params_cls``."""
+    fields = [("name", str, dataclasses.field(default=name))]
+    fields += [(f.name, f.type, dataclasses.field(default=f.default)) for f in dataclasses.fields(params_cls)]
+    return dataclasses.make_dataclass(f"{params_cls.__name__}Config", fields)
+
+
+def register_controller(name: str, ctor: Callable[..., Controller], params_cls: type) -> None:
+    """Make ``name`` a controller of ``evaluate.py`` (``controller=<name>``, ``compare=[...,<name>]``)."""
+    from hydra.core.config_store import ConfigStore
+
+    CONTROLLERS[name] = (ctor, params_cls)
+    ConfigStore.instance().store(group="controller", name=name, node=controller_schema(name, params_cls))
+
+
+for _name, _ctor, _params in (
+        ("p2p", P2PController, P2PParams),
+        ("lama", LamaController, LamaParams),
+        ("ppo", learned_driver("ppo"), LearnedParams),
+        ("dqn", learned_driver("dqn"), LearnedParams),
+        ("mappo", learned_hierarchy("selection_mappo", "mappo"), HierarchyParams),
+        ("dqn_ps", learned_hierarchy("selection_dqn_ps", "dqn"), HierarchyParams),
+        ("mappo_paper", learned_hierarchy("selection_mappo_paper", "mappo"), HierarchyParams),
+        ("dqn_ps_paper", learned_hierarchy("selection_dqn_ps_paper", "dqn"), HierarchyParams)):
+    register_controller(_name, _ctor, _params)
+
+
+def controller_config(cfg: DictConfig | dict[str, Any] | str | None, key: str = "controller") -> dict[str, Any]:
+    """A controller's config as a plain dict: a composed node, a mapping, or just a name (its defaults)."""
     if isinstance(cfg, str):
+        if cfg not in CONTROLLERS:
+            raise ConfigError(f"{key}={cfg!r} is unknown: allowed one of {sorted(CONTROLLERS)}")
         cfg = {"name": cfg}
     if isinstance(cfg, DictConfig):
         cfg = OmegaConf.to_container(cfg, resolve=True)
     if not isinstance(cfg, dict) or "name" not in cfg:
-        raise ConfigError(f"controller must be a mapping with a 'name' key, got {cfg!r}")
-    cfg = dict(cfg)
-    name = cfg.pop("name")
+        raise ConfigError(f"{key} must be a controller name or a mapping with a 'name' key, got {cfg!r}")
+    return dict(cfg)
+
+
+def make_controller(cfg: DictConfig | dict[str, Any] | str, scenario: ScenarioParams, key: str = "controller"
+                    ) -> Controller:
+    """Build the controller described by ``cfg`` (``{"name": ..., <params>}`` or just a name)."""
+    values = controller_config(cfg, key)
+    name = values.pop("name")
     if name not in CONTROLLERS:
-        raise ConfigError(f"controller.name={name!r} is unknown: allowed one of {sorted(CONTROLLERS)}")
+        raise ConfigError(f"{key}.name={name!r} is unknown: allowed one of {sorted(CONTROLLERS)}")
     ctor, params_cls = CONTROLLERS[name]
-    allowed = {f.name for f in dataclasses.fields(params_cls)}
-    unknown = sorted(set(cfg) - allowed)
+    fields = {f.name: f for f in dataclasses.fields(params_cls)}
+    unknown = sorted(set(values) - set(fields))
     if unknown:
-        raise ConfigError(f"controller.{unknown[0]} is not a parameter of {name!r}: allowed {sorted(allowed)}")
-    numeric = {f.name for f in dataclasses.fields(params_cls) if f.type in ("float", float)}
-    values = {k: (float(v) if k in numeric else v) for k, v in cfg.items()}
-    params = params_cls(**values)
-    for key in numeric:
-        value = getattr(params, key)
-        if value < 0:
-            raise ConfigError(f"controller.{key}={value!r} is out of range: allowed >= 0")
-    try:
-        return ctor(scenario, params)
-    except FileNotFoundError as err:
-        raise ConfigError(f"controller.checkpoint: {err}") from None
+        raise ConfigError(f"{key}.{unknown[0]} is not a parameter of {name!r}: allowed {sorted(fields)}")
+    numeric = {k for k, f in fields.items() if f.type in ("float", float)}
+    values = {k: (float(v) if k in numeric else v) for k, v in values.items()}
+    for k in numeric & set(values):
+        if values[k] < 0:
+            raise ConfigError(f"{key}.{k}={values[k]!r} is out of range: allowed >= 0")
+    return ctor(scenario, params_cls(**values))
 
 
-__all__ = ["CONTROLLERS", "Controller", "HierarchyParams", "make_controller", "P2PController", "P2PParams", "LamaController", "LamaParams"]
+__all__ = ["CONTROLLERS", "Controller", "DrivingController", "HierarchicalController", "HierarchyParams",
+           "LamaController", "LamaParams", "LearnedParams", "P2PController", "P2PParams", "chased_or_centroid",
+           "controller_config", "make_controller", "p2p_targets", "polar_driving", "register_controller"]

@@ -13,6 +13,8 @@ import torch
 from tensordict import TensorDictBase
 from torch import Tensor
 
+from shepherd.tasks.decisions import DecisionSchedule
+
 
 class Controller:
     """Base class: subclasses implement :meth:`act` on batched tensors."""
@@ -35,6 +37,15 @@ class Controller:
         td.set(("herders", "action"), u)
         td.set(("herders", "selected"), selected)
         return td
+
+
+class ScheduledController(Controller):
+    """A controller whose target choices are held between decisions by :attr:`schedule`."""
+
+    schedule: DecisionSchedule
+
+    def reset(self, mask: Tensor | None = None) -> None:
+        self.schedule.reset(mask)
 
 
 def polar(x: Tensor) -> tuple[Tensor, Tensor]:

@@ -13,68 +13,27 @@ import torch
 from tensordict import TensorDictBase
 from torch import Tensor
 
-from shepherd.controllers.base import Controller, polar, saturate, unit, wrap_angle
+from shepherd.controllers.base import Controller, ScheduledController, polar, saturate, unit, wrap_angle
 from shepherd.physics.simulator import ScenarioParams
-
-
-class _PeriodicSelection:
-    """Keeps each environment's selection and re-decides it every ``interval_steps`` steps."""
-
-    def __init__(self, interval_steps: int):
-        self.interval = max(1, int(interval_steps))
-        self.selected: Tensor | None = None
-        self.age: Tensor | None = None
-
-    def reset(self, mask: Tensor | None) -> None:
-        if self.age is None:
-            return
-        if mask is None:
-            self.selected, self.age = None, None
-        else:
-            self.age[mask] = self.interval  # forces a fresh decision at the next step
-
-    def due(self, batch: int, n: int, device: torch.device) -> Tensor:
-        if self.age is None or self.age.shape[0] != batch:
-            self.age = torch.full((batch,), self.interval, dtype=torch.long, device=device)
-            self.selected = torch.full((batch, n), -1, dtype=torch.long, device=device)
-        return self.age >= self.interval
-
-    def decide(self, mask: Tensor, fresh: Tensor) -> Tensor:
-        """Take ``fresh`` choices where ``mask`` ``[B]`` is true (a reset), restarting their
-        interval; other environments keep their choice and age."""
-        b, n = fresh.shape
-        self.due(b, n, fresh.device)
-        self.selected = torch.where(mask.unsqueeze(-1), fresh, self.selected)
-        self.age = torch.where(mask, torch.ones_like(self.age), self.age)
-        return self.selected
-
-    def update(self, due: Tensor, fresh: Tensor) -> Tensor:
-        self.selected = torch.where(due.unsqueeze(-1), fresh, self.selected)
-        self.age = torch.where(due, torch.ones_like(self.age), self.age + 1)
-        return self.selected
+from shepherd.tasks.decisions import DecisionSchedule
 
 
 @dataclass(frozen=True)
 class P2PParams:
     """Dynamic peer-to-peer selection with polar driving (Auletta et al. 2022).
 
-    Attributes:
-        behind_distance: the herder aims this far behind its target on the goal->target ray (m).
-        park_margin: with its target already inside the goal, the herder parks at radius
-            ``rho_G + park_margin`` on the target's ray (m), pushing it inwards without entering.
-        reselect_interval: time between target re-selections (s); Auletta et al. use 0.3 s.
-        k_radial: radial tracking gain (1/s).
-        k_angular: angular tracking gain (1/s); the tangential speed is ``k_angular * r * dtheta``.
-        align_angle: while the herder is more than this angle (rad) from its aim point it keeps
-            outside ``rho_G + park_margin``, so it goes round the goal instead of through it.
+    With its target already inside the goal, the herder parks at radius ``rho_G + park_margin`` on
+    the target's ray, pushing it inwards without entering. While the herder is more than
+    ``align_angle`` from its aim point it keeps outside ``rho_G + park_margin``, so it goes round
+    the goal instead of through it.
     """
 
-    behind_distance: float = 1.5
-    park_margin: float = 2.0
-    reselect_interval: float = 0.3
-    k_radial: float = 8.0
-    k_angular: float = 8.0
-    align_angle: float = 0.5
+    behind_distance: float = 1.5  # the herder aims this far behind its target on the goal->target ray (m)
+    park_margin: float = 2.0  # park this far outside the goal when the target is inside (m)
+    decision_interval: float = 0.3  # time between target re-selections (s); Auletta et al. use 0.3 s
+    k_radial: float = 8.0  # radial tracking gain (1/s)
+    k_angular: float = 8.0  # angular tracking gain (1/s): tangential speed k_angular * r * dtheta
+    align_angle: float = 0.5  # angle to the aim point below which the herder may cut inside (rad)
 
 
 def polar_drive(herders: Tensor, aim: Tensor, v_max: float, min_transit_radius: float, k_r: float, k_t: float,
@@ -96,7 +55,7 @@ def polar_drive(herders: Tensor, aim: Tensor, v_max: float, min_transit_radius: 
     return saturate(v, v_max)
 
 
-class P2PController(Controller):
+class P2PController(ScheduledController):
     """Each herder owns the angular sector around the goal bounded by the bisectors to its
     angular neighbours (equivalently: the targets angularly closest to it), chases the target of
     its sector farthest from the goal, and, with an empty sector, goes behind the herd's centre
@@ -105,12 +64,9 @@ class P2PController(Controller):
     name = "p2p"
 
     def __init__(self, scenario: ScenarioParams, params: P2PParams | None = None):
-        self.s = scenario
-        self.p = params if params is not None else P2PParams()
-        self.selection = _PeriodicSelection(round(self.p.reselect_interval / scenario.physics.dt))
-
-    def reset(self, mask: Tensor | None = None) -> None:
-        self.selection.reset(mask)
+        self.scenario = scenario
+        self.params = params if params is not None else P2PParams()
+        self.schedule = DecisionSchedule(round(self.params.decision_interval / scenario.physics.dt))
 
     def select(self, herders: Tensor, targets: Tensor) -> Tensor:
         """Farthest target in each herder's sector, ``-1`` for an empty sector; ``[B, N]``."""
@@ -127,15 +83,34 @@ class P2PController(Controller):
 
     def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
         b, n, _ = herders.shape
-        due = self.selection.due(b, n, herders.device)
-        selected = self.selection.update(due, self.select(herders, targets))
-        com = targets.mean(dim=-2, keepdim=True).expand(b, n, 2)
-        chased = torch.where((selected >= 0).unsqueeze(-1),
-                             targets.gather(1, selected.clamp_min(0).unsqueeze(-1).expand(b, n, 2)), com)
-        aim = aim_points(chased, self.s.goal_radius, self.p.behind_distance, self.p.park_margin)
-        u = polar_drive(herders, aim, self.s.physics.v_h, self.s.goal_radius + self.p.park_margin,
-                        self.p.k_radial, self.p.k_angular, self.p.align_angle)
-        return u, selected
+        due = self.schedule.due(b, n, herders.device)
+        selected = self.schedule.update(due, self.select(herders, targets))
+        chased = chased_or_centroid(targets, selected)
+        return polar_driving(herders, chased, self.scenario, self.params), selected
+
+
+def p2p_targets(p2p: P2PController, herders: Tensor, targets: Tensor) -> Tensor:
+    """P2P's choice per herder ``[B, N]`` with no empty sector: an empty sector falls back to the
+    farthest target overall, which is where P2P's own fallback (the herd's centre of mass) leads."""
+    sel = p2p.select(herders, targets)
+    far = targets.norm(dim=-1).argmax(dim=-1, keepdim=True).expand_as(sel)
+    return torch.where(sel >= 0, sel, far)
+
+
+def chased_or_centroid(targets: Tensor, selected: Tensor) -> Tensor:
+    """``targets[selected]`` ``[B, N, 2]``, and the herd's centre of mass where ``selected`` is -1."""
+    b, n = selected.shape
+    chosen = targets.gather(1, selected.clamp_min(0).unsqueeze(-1).expand(b, n, 2))
+    com = targets.mean(dim=-2, keepdim=True).expand(b, n, 2)
+    return torch.where((selected >= 0).unsqueeze(-1), chosen, com)
+
+
+def polar_driving(herders: Tensor, chased: Tensor, scenario: ScenarioParams, params: P2PParams | None = None) -> Tensor:
+    """P2P's velocity (m/s) for herders ``[..., 2]`` pushing ``chased [..., 2]`` (goal-centred)."""
+    p = params or P2PParams()
+    aim = aim_points(chased, scenario.goal_radius, p.behind_distance, p.park_margin)
+    return polar_drive(herders, aim, scenario.physics.v_h, scenario.goal_radius + p.park_margin,
+                       p.k_radial, p.k_angular, p.align_angle)
 
 
 def aim_points(chased: Tensor, goal_radius: float, behind: float, park_margin: float) -> Tensor:
@@ -153,20 +128,14 @@ def aim_points(chased: Tensor, goal_radius: float, behind: float, park_margin: f
 
 @dataclass(frozen=True)
 class LamaParams:
-    """Lama & di Bernardo 2024 rule.
+    """Lama & di Bernardo 2024 rule: ``u = -k (H - (T + delta * unit(T - c_G)))``; with no target
+    in view the herder returns towards the goal, stopping at radius ``rho_G + rest_margin`` so that
+    it does not walk through contained targets."""
 
-    Attributes:
-        gain: proportional gain k of ``u = -k (H - (T + delta * unit(T - c_G)))`` (1/s).
-        delta: offset behind the target (m).
-        sensing_radius: a herder only sees targets within this distance (m); ``inf`` = all.
-        rest_margin: with no target in view the herder returns towards the goal, stopping at
-            radius ``rho_G + rest_margin`` (m) so that it does not walk through contained targets.
-    """
-
-    gain: float = 8.0
-    delta: float = 1.5
-    sensing_radius: float = math.inf
-    rest_margin: float = 2.0
+    gain: float = 8.0  # proportional gain k (1/s)
+    delta: float = 1.5  # offset behind the target (m)
+    sensing_radius: float = math.inf  # a herder only sees targets within this distance (m); inf = all
+    rest_margin: float = 2.0  # wait this far outside the goal with no target in view (m)
 
 
 class LamaController(Controller):
@@ -176,8 +145,8 @@ class LamaController(Controller):
     name = "lama"
 
     def __init__(self, scenario: ScenarioParams, params: LamaParams | None = None):
-        self.s = scenario
-        self.p = params if params is not None else LamaParams()
+        self.scenario = scenario
+        self.params = params if params is not None else LamaParams()
 
     def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
         b, n, _ = herders.shape
@@ -185,12 +154,12 @@ class LamaController(Controller):
         owner = dist.argmin(dim=-1)  # [B, M]
         r_t = targets.norm(dim=-1)
         mine = owner.unsqueeze(-2) == torch.arange(n, device=herders.device).view(1, n, 1)  # [B, N, M]
-        visible = mine & (dist.transpose(-1, -2) <= self.p.sensing_radius) & (r_t > self.s.goal_radius).unsqueeze(-2)
+        visible = mine & (dist.transpose(-1, -2) <= self.params.sensing_radius) & (r_t > self.scenario.goal_radius).unsqueeze(-2)
         score = torch.where(visible, r_t.unsqueeze(-2), torch.full_like(r_t.unsqueeze(-2).expand_as(dist.transpose(-1, -2)), -1.0))
         best, idx = score.max(dim=-1)
         selected = torch.where(best >= 0, idx, torch.full_like(idx, -1))
         chased = targets.gather(1, selected.clamp_min(0).unsqueeze(-1).expand(b, n, 2))
-        aim = chased + self.p.delta * unit(chased)
-        rest = (self.s.goal_radius + self.p.rest_margin) * unit(herders)
+        aim = chased + self.params.delta * unit(chased)
+        rest = (self.scenario.goal_radius + self.params.rest_margin) * unit(herders)
         aim = torch.where((selected >= 0).unsqueeze(-1), aim, rest)
-        return saturate(-self.p.gain * (herders - aim), self.s.physics.v_h), selected
+        return saturate(-self.params.gain * (herders - aim), self.scenario.physics.v_h), selected

@@ -1,8 +1,9 @@
-"""Environments over :mod:`shepherd.physics`: TorchRL ``EnvBase`` (low level and the hierarchical
-selection env) and a PettingZoo adapter."""
+"""Environments over :mod:`shepherd.tasks`: the TorchRL ``EnvBase`` (any level's task, batched),
+the level registry and a PettingZoo adapter."""
 
+from shepherd.envs.levels import LEVELS, Level, get_level, register_level
 from shepherd.envs.pettingzoo_env import ShepherdParallelEnv
-from shepherd.envs.selection_env import SelectionEnv
-from shepherd.envs.shepherd_env import ShepherdEnv
+from shepherd.envs.shepherd_env import HerdDrivingEnv, SelectionEnv, ShepherdEnv
 
-__all__ = ["ShepherdEnv", "SelectionEnv", "ShepherdParallelEnv"]
+__all__ = ["ShepherdEnv", "SelectionEnv", "HerdDrivingEnv", "ShepherdParallelEnv", "LEVELS", "Level", "get_level",
+           "register_level"]

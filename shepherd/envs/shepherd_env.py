@@ -1,10 +1,13 @@
-"""TorchRL environment over :class:`~shepherd.physics.simulator.ShepherdSim`.
+"""TorchRL environment over :class:`~shepherd.physics.simulator.ShepherdSim` running one
+:class:`~shepherd.tasks.Task` (the level's rules).
 
 Keys (``B`` = batch, ``N`` herders, ``M`` targets):
 
-- ``("herders", "observation")`` ``[B, N, 2(N+M)]``: herder j sees ``[H_j, H_others..., T_1..T_M]``,
-  positions relative to the goal centre (m), so a moving goal is handled by a frame shift.
-- ``("herders", "action")`` ``[B, N, 2]``: requested velocity (m/s), bounded to ``[-v_H, v_H]``.
+- ``("herders", "observation")`` ``[B, N, D]``: the task's observation; for the plain task herder j
+  sees ``[H_j, H_others..., T_1..T_M]``, positions relative to the goal centre (m), so a moving
+  goal is handled by a frame shift.
+- ``("herders", "action")``: ``[B, N, 2]`` requested velocity (m/s), bounded to ``[-v_H, v_H]``, or
+  ``[B, N]`` target indices for a ``"target"`` task (``level=selection``).
 - ``("herders", "selected")`` (optional input) ``[B, N]``: the target each herder drives, used by the
   driving reward and recorded by the evaluator; ``-1`` for none.
 - ``("herders", "reward")`` ``[B, N, 1]``.
@@ -24,47 +27,41 @@ from typing import Callable
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import Tensor
-from torchrl.data import Bounded, Composite, Unbounded, Categorical
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from shepherd.envs.rewards import RewardParams, herder_rewards
+from shepherd.models.driving import DrivingPolicy
 from shepherd.physics.simulator import ScenarioParams, ShepherdSim
-
-
-def observation_permutation(n: int, device: torch.device | str = "cpu") -> Tensor:
-    """``[N, N]`` index rows: row j lists herder j first, then the others in increasing order."""
-    return torch.tensor([[j] + [i for i in range(n) if i != j] for j in range(n)], device=device)
-
-
-def herder_observations(herders_rel: Tensor, targets_rel: Tensor, perm: Tensor) -> Tensor:
-    """Per-herder observation ``[B, N, 2(N+M)]`` from goal-relative positions ``[B, N, 2]``, ``[B, M, 2]``."""
-    b, n, _ = herders_rel.shape
-    own_first = herders_rel[:, perm].reshape(b, n, -1)
-    return torch.cat([own_first, targets_rel.reshape(b, 1, -1).expand(b, n, -1)], dim=-1)
+from shepherd.tasks import HerdDrivingTask, HerdingTask, RewardParams, SelectionTask, Task
+from shepherd.tasks.herd_driving import Chooser
 
 
 class ShepherdEnv(EnvBase):
-    """``B`` batched shepherding environments with a multi-agent ``"herders"`` group."""
+    """``B`` batched shepherding environments with a multi-agent ``"herders"`` group.
+
+    ``task`` defaults to :class:`~shepherd.tasks.HerdingTask` with ``reward``.
+    """
 
     batch_locked = True
 
     def __init__(self, scenario: ScenarioParams | None = None, batch_size: int = 1, *,
                  reward: RewardParams | None = None, goal: Callable[[Tensor], Tensor] | None = None,
-                 device: torch.device | str = "cpu", seed: int | None = None, compile_physics: bool = False):
+                 device: torch.device | str = "cpu", seed: int | None = None, compile_physics: bool = False,
+                 task: Task | None = None):
         super().__init__(device=device, batch_size=torch.Size([batch_size]))
         self.scenario = scenario if scenario is not None else ScenarioParams()
-        self.reward_params = reward if reward is not None else RewardParams()
-        self.sim = ShepherdSim(self.scenario, batch_size, goal=goal, device=self.device, seed=seed, compile_physics=compile_physics)
-        n, m = self.scenario.n_herders, self.scenario.n_targets
-        self._perm = observation_permutation(n, self.device)
-        self._make_specs(batch_size, n, m)
+        self.task = (task if task is not None else HerdingTask(self.scenario, reward)).to(self.device)
+        self.reward_params = self.task.reward_params
+        self.sim = ShepherdSim(self.scenario, batch_size, goal=goal, device=self.device, seed=seed,
+                               compile_physics=compile_physics)
+        self._make_specs(batch_size, self.scenario.n_herders, self.scenario.n_targets)
 
     def _make_specs(self, b: int, n: int, m: int) -> None:
         v = self.scenario.physics.v_h
         dev = self.device
         obs_dim = 2 * (n + m)
         self.observation_spec = Composite(
-            herders=Composite(observation=Unbounded(shape=(b, n, obs_dim), device=dev), shape=(b, n)),
+            herders=Composite(observation=Unbounded(shape=(b, n, self.task.observation_dim), device=dev), shape=(b, n)),
             state=Unbounded(shape=(b, obs_dim), device=dev),
             herder_pos=Unbounded(shape=(b, n, 2), device=dev),
             target_pos=Unbounded(shape=(b, m, 2), device=dev),
@@ -74,8 +71,9 @@ class ShepherdEnv(EnvBase):
             chi=Unbounded(shape=(b, 1), device=dev),
             shape=(b,),
         )
-        self.action_spec = Composite(
-            herders=Composite(action=Bounded(-v, v, shape=(b, n, 2), device=dev), shape=(b, n)), shape=(b,))
+        action = (Categorical(m, shape=(b, n), device=dev) if self.task.action_kind == "target"
+                  else Bounded(-v, v, shape=(b, n, 2), device=dev))
+        self.action_spec = Composite(herders=Composite(action=action, shape=(b, n)), shape=(b,))
         self.reward_spec = Composite(
             herders=Composite(reward=Unbounded(shape=(b, n, 1), device=dev), shape=(b, n)), shape=(b,))
         self.done_spec = Composite(
@@ -101,31 +99,25 @@ class ShepherdEnv(EnvBase):
             herders = herders[mask] if herders is not None else None
             targets = targets[mask] if targets is not None else None
         self.sim.reset(mask, herders=herders, targets=targets)
-        return self._observe(reward=None)
+        everywhere = torch.ones(self.batch_size, dtype=torch.bool, device=self.device)
+        self.task.reset(self.sim, mask if mask is not None else everywhere)
+        return self._observe(None, self.sim.terminated, self.sim.truncated)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        u = tensordict.get(("herders", "action"))
+        action = tensordict.get(("herders", "action"))
         selected = tensordict.get(("herders", "selected"), None)
-        sim = self.sim
-        sim.step(u)
-        reward = self._reward(sim, selected)
-        return self._observe(reward=reward)
+        reward, terminated, truncated = self.task.step(self.sim, action, selected)
+        return self._observe(reward, terminated, truncated)
 
     # ------------------------------------------------------------------ helpers
-    def _reward(self, sim: ShepherdSim, selected: Tensor | None) -> Tensor:
-        return herder_rewards(sim, self.reward_params, selected)
-
-    def _observe(self, reward: Tensor | None) -> TensorDictBase:
+    def _observe(self, reward: Tensor | None, terminated: Tensor, truncated: Tensor) -> TensorDictBase:
         sim = self.sim
         b = self.batch_size[0]
         n = self.scenario.n_herders
         center = sim.goal_center()
         h_rel = sim.herders - center.unsqueeze(-2)
         t_rel = sim.targets - center.unsqueeze(-2)
-        obs = herder_observations(h_rel, t_rel, self._perm)
-        terminated = sim.terminated.unsqueeze(-1)
-        truncated = sim.truncated.unsqueeze(-1)
-        herders = {"observation": obs}
+        herders = {"observation": self.task.observe(sim)}
         if reward is not None:
             herders["reward"] = reward.unsqueeze(-1)
         out = {
@@ -137,8 +129,26 @@ class ShepherdEnv(EnvBase):
             "goal_center": center.clone(),
             "time": sim.time.unsqueeze(-1),
             "chi": sim.chi().unsqueeze(-1),
-            "terminated": terminated,
-            "truncated": truncated,
-            "done": terminated | truncated,
+            "terminated": terminated.unsqueeze(-1),
+            "truncated": truncated.unsqueeze(-1),
+            "done": (terminated | truncated).unsqueeze(-1),
         }
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
+
+
+class SelectionEnv(ShepherdEnv):
+    """``ShepherdEnv`` over :class:`~shepherd.tasks.SelectionTask`: ``("herders", "action")`` is a
+    target index per herder ``[B, N]``, ``decision_steps`` physics steps per env step."""
+
+    def __init__(self, scenario: ScenarioParams, batch_size: int, driver: DrivingPolicy, *, decision_steps: int = 1,
+                 reward: RewardParams | None = None, **kwargs):
+        super().__init__(scenario, batch_size, task=SelectionTask(scenario, driver, decision_steps, reward), **kwargs)
+
+
+class HerdDrivingEnv(ShepherdEnv):
+    """``ShepherdEnv`` over :class:`~shepherd.tasks.HerdDrivingTask`: herders see ``[H_j, T_sel(j)]``."""
+
+    def __init__(self, scenario: ScenarioParams, batch_size: int, chooser: Chooser, *, decision_steps: int,
+                 reward: RewardParams | None = None, **kwargs):
+        task = HerdDrivingTask(scenario, chooser, decision_steps, reward)
+        super().__init__(scenario, batch_size, task=task, **kwargs)

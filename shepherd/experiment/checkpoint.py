@@ -1,33 +1,95 @@
-"""Atomic checkpoints: written to a temp file in the same directory, then renamed, so a crash
-mid-write never leaves a truncated file where the last good one was. Loaded with
-``weights_only=True``: checkpoints hold only tensors and plain containers."""
+"""A training run's checkpoint: everything needed to resume it, written atomically
+(:func:`shepherd.policy_io.save_torch`) and loaded with ``weights_only=True``.
+
+``checkpoint.pt`` holds the learner's state, the counters, the resolved config, the seed and
+commit, torch's global RNG, the minibatch and env generators, and the best validation so far.
+Resuming truncates ``progress.csv`` and ``validation.csv`` to the checkpoint's frame count, so
+rows logged after it (training that is now redone) are never duplicated.
+"""
 
 from __future__ import annotations
 
-import os
-import tempfile
+import csv
+import io
+import logging
 from pathlib import Path
 from typing import Any
 
 import torch
+from omegaconf import DictConfig, OmegaConf
 
+from shepherd.config import ConfigError, TrainConfig
+from shepherd.experiment.run_info import json_restore, json_safe
+from shepherd.policy_io import load_torch, save_torch, write_text
 
-def save_atomic(obj: Any, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(obj, tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-    return path
+log = logging.getLogger(__name__)
+NAME = "checkpoint.pt"
 
 
 def load(path: str | Path) -> Any:
+    """A checkpoint's content (``weights_only=True``); ``FileNotFoundError`` naming a missing file."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no checkpoint at {path}")
-    return torch.load(path, map_location="cpu", weights_only=True)
+    return load_torch(path)
+
+
+def save(trainer, path: Path) -> None:
+    """Write ``trainer``'s resumable state to ``path`` atomically."""
+    s = trainer.setup
+    state = {"algo": s.learner.state_dict(), "counters": dict(trainer.counters),
+             "config": json_safe(OmegaConf.to_container(trainer.cfg, resolve=True)),
+             "seed": int(trainer.cfg.seed), "git_commit": trainer.commit,
+             "torch_rng": torch.get_rng_state(), "generator": s.generator.get_state(),
+             "env_generator": s.base_env.sim.generator.get_state() if s.base_env is not None else None,
+             **trainer.ranking.state_dict()}
+    save_torch(state, path)
+
+
+def restore(trainer, path: Path) -> None:
+    """Load ``path`` into ``trainer`` (its run directory's CSVs are truncated to the checkpoint)."""
+    s, state = trainer.setup, load(path)
+    s.learner.load_state_dict(state["algo"])
+    trainer.counters.update(state["counters"])
+    torch.set_rng_state(state["torch_rng"])
+    s.generator.set_state(state["generator"])
+    if s.base_env is not None:
+        s.base_env.sim.generator.set_state(state["env_generator"])
+    trainer.ranking.load_state_dict(state)
+    for name in ("progress.csv", "validation.csv"):
+        truncate_csv(trainer.run_dir / name, trainer.counters["frames"])
+    log.info("resumed from %s at %d frames", path, trainer.counters["frames"])
+
+
+def truncate_csv(path: Path, max_frames: int) -> None:
+    """Keep the rows of ``path`` whose ``frames`` is at most ``max_frames``."""
+    if not path.exists():
+        return
+    with open(path) as f:
+        reader = csv.DictReader(f)
+        fields, rows = reader.fieldnames or [], [r for r in reader if int(float(r["frames"])) <= max_frames]
+    text = io.StringIO(newline="")
+    w = csv.DictWriter(text, fieldnames=fields)
+    w.writeheader()
+    w.writerows(rows)
+    write_text(path, text.getvalue())  # atomic: a crash here must not lose the rows before the checkpoint
+
+
+def resume_config(resume: str, overrides: DictConfig) -> DictConfig:
+    """The config of the run in directory ``resume``; only ``overrides`` typed on this command line change it."""
+    ckpt = Path(resume) / NAME
+    if not ckpt.exists():
+        raise ConfigError(f"resume={resume!r}: no {NAME} in that directory")
+    saved = json_restore(load(ckpt)["config"])
+    return OmegaConf.merge(OmegaConf.structured(TrainConfig), saved, overrides, {"resume": str(resume)})
+
+
+def cli_overrides() -> DictConfig:
+    """Overrides typed on the command line of a ``resume=`` run (empty outside Hydra)."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        task = [o for o in HydraConfig.get().overrides.task if not o.startswith("resume=")]
+    except Exception:  # not launched by Hydra (tests, notebooks)
+        return OmegaConf.create({})
+    return OmegaConf.from_dotlist([o.lstrip("+") for o in task if "=" in o and not o.split("=")[0].startswith("~")])

@@ -5,7 +5,8 @@ Outputs in the run directory: ``metrics.json``, ``episodes.csv``, ``boxplots.png
 (``save_trajectories=true``) and ``run_info.json`` (config, seed, git commit, versions). With
 ``compare=[a,b,...]`` each controller gets a subdirectory and the top level gets
 ``comparison.json`` (summaries and Mann-Whitney p-values), ``comparison.png`` and ``comparison.txt``.
-By default (``baseline=p2p``) the controller is compared with the P2P heuristic in this way.
+By default (``baseline`` composed from ``controller/p2p``) the controller is compared with the
+P2P heuristic in this way; ``baseline.<key>=...`` overrides its parameters.
 """
 
 from __future__ import annotations
@@ -16,30 +17,44 @@ from typing import Any
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from shepherd.config import ConfigError, build_goal, build_scenario
-from shepherd.controllers import CONTROLLERS, make_controller
+from shepherd.controllers import controller_config, make_controller
+from shepherd.envs import get_level
 from shepherd.experiment.evaluation import EvaluationResult, evaluate_controller
 from shepherd.experiment.plots import boxplots, trajectory_plot
-from shepherd.experiment.report import (format_table, metrics_json, write_episode_table, write_json,
-                                        write_trajectories)
+from shepherd.experiment.report import format_table, metrics_json, write_episode_table, write_trajectories
 from shepherd.experiment.run_info import run_info
 from shepherd.experiment.statistics import mann_whitney
+from shepherd.policy_io import write_json
 
 log = logging.getLogger(__name__)
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 
 
-def controller_config(name: str, cfg: DictConfig) -> DictConfig:
-    """The config of controller ``name``: the composed one if it is the selected controller
-    (so command-line overrides apply), else ``conf/controller/<name>.yaml``."""
-    if cfg.controller is not None and cfg.controller.get("name") == name:
-        return cfg.controller
-    path = CONF_DIR / "controller" / f"{name}.yaml"
-    if not path.exists():
-        raise ConfigError(f"controller {name!r} (compare or baseline entry) is unknown: allowed one of {sorted(CONTROLLERS)}")
-    return OmegaConf.load(path)
+def controller_configs(cfg: DictConfig) -> dict[str, tuple[str, dict]]:
+    """``name -> (config key, controller config)`` of every controller this run evaluates, in order.
+
+    ``compare=[a,b,...]`` lists names: each is the composed ``controller`` or ``baseline`` when
+    that has the name (so their command-line overrides apply), else the controller's defaults.
+    """
+    composed = {}
+    for key in ("baseline", "controller"):  # the controller wins a tie
+        node = cfg.get(key)
+        if node is not None:
+            values = controller_config(node, key)
+            composed[values["name"]] = (key, values)
+    if cfg.compare:
+        names = list(cfg.compare)
+        if len(set(names)) != len(names):
+            raise ConfigError(f"compare={names} lists a controller twice")
+        return {n: composed.get(n, ("compare", controller_config(n, "compare"))) for n in names}
+    main = controller_config(cfg.controller, "controller")
+    out = {main["name"]: ("controller", main)}
+    if cfg.get("baseline") is not None:
+        base = controller_config(cfg.baseline, "baseline")
+        out.setdefault(base["name"], ("baseline", base))
+    return out
 
 
 def run(cfg: DictConfig, out_dir: Path) -> list[EvaluationResult]:
@@ -50,15 +65,10 @@ def run(cfg: DictConfig, out_dir: Path) -> list[EvaluationResult]:
         raise ConfigError(f"episodes={cfg.episodes} is out of range: allowed an integer >= 1")
     if cfg.batch_size is not None and cfg.batch_size < 1:
         raise ConfigError(f"batch_size={cfg.batch_size} is out of range: allowed an integer >= 1 or null")
-    if cfg.compare:
-        names = list(cfg.compare)
-    elif cfg.get("baseline") and cfg.baseline != cfg.controller.name:
-        names = [cfg.controller.name, cfg.baseline]
-    else:
-        names = [cfg.controller.name]
-    if len(set(names)) != len(names):
-        raise ConfigError(f"compare={names} lists a controller twice")
-    controllers = {n: make_controller(controller_config(n, cfg), scenario) for n in names}
+    configs = controller_configs(cfg)
+    names = list(configs)
+    controllers = {n: make_controller(values, scenario, key) for n, (key, values) in configs.items()}
+    eval_task = get_level(cfg.level.name).eval_task
     torch.manual_seed(int(cfg.seed))  # nothing should use the global RNG; this makes sure of it
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json(out_dir / "run_info.json", run_info(cfg))
@@ -68,7 +78,7 @@ def run(cfg: DictConfig, out_dir: Path) -> list[EvaluationResult]:
         res = evaluate_controller(ctrl, scenario, int(cfg.episodes), int(cfg.seed), batch_size=cfg.batch_size,
                                   goal=goal, device=cfg.device, compile_physics=bool(cfg.env.compile),
                                   save_trajectories=bool(cfg.save_trajectories), progress=bool(cfg.progress),
-                                  name=name)
+                                  name=name, task=eval_task)
         target = out_dir / name if len(names) > 1 else out_dir
         _write_single(res, target, scenario.goal_radius, cfg)
         results.append(res)
@@ -105,7 +115,7 @@ def _write_single(res: EvaluationResult, out: Path, goal_radius: float, cfg: Dic
         boxplots([res], out / "boxplots.png", title=f"{res.name}: {res.summary['episodes']} episodes")
         trajectory_plot(res, goal_radius, out / "trajectory.png")
     if cfg.video:
-        from shepherd.envs.render import write_animation
+        from shepherd.viz.render import write_animation
 
         ex = res.example
         # one selection per state: the last state keeps the last step's choice

@@ -21,6 +21,7 @@ from shepherd.envs.shepherd_env import ShepherdEnv
 from shepherd.metrics import cooperation_series, episode_metrics, summarize
 from shepherd.physics.initial import episode_initial_conditions
 from shepherd.physics.simulator import ScenarioParams
+from shepherd.tasks import HerdingTask, Task
 
 Policy = Callable[[TensorDictBase], TensorDictBase]
 
@@ -39,13 +40,15 @@ class EvaluationResult:
 
 def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: int = 1000, seed: int = 0, *,
                         batch_size: int | None = None, goal=None, device: str = "cpu", compile_physics: bool = False,
-                        save_trajectories: bool = False, progress: bool = True, name: str = "controller") -> EvaluationResult:
+                        save_trajectories: bool = False, progress: bool = True, name: str = "controller",
+                        task: Callable[[ScenarioParams], Task] = HerdingTask) -> EvaluationResult:
     """Run ``episodes`` seeded episodes of ``controller`` and compute the paper's metrics.
 
     Each batch runs until every episode in it has terminated or reached the horizon; an
     episode's records stop at its own end. ``controller`` maps the env TensorDict to one holding
     ``("herders", "action")`` and optionally ``("herders", "selected")``; if it has a ``reset``
-    method it is called at the start of each batch.
+    method it is called at the start of each batch. ``task`` builds the task the env runs (the
+    level's evaluation task; controllers act with velocities).
     """
     if episodes < 1:
         raise ValueError(f"episodes={episodes} is out of range: allowed >= 1")
@@ -58,7 +61,7 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
     for i in range(n_batches):
         ids = torch.arange(i * batch_size, min((i + 1) * batch_size, episodes))
         env = ShepherdEnv(scenario, len(ids), goal=goal, device=device, seed=seed * 7919 + i,
-                          compile_physics=compile_physics)
+                          compile_physics=compile_physics, task=task(scenario))
         keep = "all" if save_trajectories else ("first" if i == 0 else None)
         rec = _rollout(env, controller, ids, seed, keep, progress, desc=f"{name} [{i + 1}/{n_batches}]")
         chunks.append(episode_metrics(rec["inside"], rec["lengths"], scenario.physics.dt,

@@ -35,7 +35,7 @@ COLORS = {"ppo": "tab:blue", "dqn": "tab:orange"}
 
 def driving_example(out: Path, episode_seed: int = 0, checkpoints: dict[str, str | None] | None = None) -> Path:
     """Trajectories of the PPO and DQN drivers on the same episode, and their velocities."""
-    from shepherd.envs.render import plot_trajectory
+    from shepherd.viz.render import plot_trajectory
 
     scenario = ScenarioParams(n_herders=1, n_targets=1, horizon=60.0)
     fig = Figure(figsize=(12, 8), constrained_layout=True)

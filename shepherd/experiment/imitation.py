@@ -1,7 +1,7 @@
 """Warm starts by behaviour cloning the P2P heuristic (Auletta et al. 2022).
 
 Both layers of the hierarchy can start from the heuristic before reinforcement learning
-fine-tunes them (the issue allows warm starts; docs/selection.md says what each bought):
+fine-tunes them (docs/selection.md says what each warm start bought):
 
 - the driver imitates P2P's polar driving, which is a function of exactly the driver's input
   ``(H, T)`` (goal-centred, m): labels are drawn for synthetic pairs, no rollouts needed;
@@ -12,23 +12,18 @@ fine-tunes them (the issue allows warm starts; docs/selection.md says what each 
 
 from __future__ import annotations
 
+import time
+from typing import Any
+
 import torch
 from torch import Tensor, nn
 
-from shepherd.controllers.heuristics import P2PController, P2PParams, aim_points, polar_drive
-from shepherd.envs.herd_driving_env import p2p_targets
-from shepherd.envs.shepherd_env import ShepherdEnv
+from shepherd.controllers import P2PController, p2p_targets, polar_driving
+from shepherd.envs import ShepherdEnv
 from shepherd.physics.initial import uniform_disk
 from shepherd.physics.simulator import ScenarioParams
 
-
-def polar_driving_labels(herders: Tensor, targets: Tensor, scenario: ScenarioParams,
-                         params: P2PParams | None = None) -> Tensor:
-    """P2P's velocity (m/s) for herders ``[..., 2]`` pushing ``targets [..., 2]`` (goal-centred)."""
-    p = params or P2PParams()
-    aim = aim_points(targets, scenario.goal_radius, p.behind_distance, p.park_margin)
-    return polar_drive(herders, aim, scenario.physics.v_h, scenario.goal_radius + p.park_margin,
-                       p.k_radial, p.k_angular, p.align_angle)
+polar_driving_labels = polar_driving  # P2P's velocity for (H, T): the driver's imitation label
 
 
 def driving_pairs(n: int, scenario: ScenarioParams, generator: torch.Generator) -> tuple[Tensor, Tensor]:
@@ -122,6 +117,19 @@ def distill_selector(logits_fn: nn.Module, obs: Tensor, labels: Tensor, *, steps
     return fit(logits_fn, loss_fn, obs.shape[0], lambda n: (obs, labels), steps, batch=batch, lr=lr, generator=g)
 
 
+def warm_start_selector(learner, scenario: ScenarioParams, algo_cfg, seed: int) -> dict[str, Any]:
+    """Behaviour-clone P2P's choices into ``learner.warm_start_net()`` (a selection learner) from
+    ``algo_cfg.warm_start_episodes`` P2P rollouts on ``scenario``; returns what ``warm_start.json`` records."""
+    t0 = time.perf_counter()
+    obs, labels = p2p_selection_states(scenario, int(algo_cfg.warm_start_episodes), seed=seed + 17)
+    obs, labels = obs.to(learner.device), labels.to(learner.device)
+    net = learner.warm_start_net()
+    history = distill_selector(net, obs, labels, steps=int(algo_cfg.warm_start_steps), seed=seed)
+    learner.after_warm_start()
+    return {"states": int(obs.shape[0]), "final_cross_entropy": history[-1],
+            "agreement_with_p2p": agreement(net, obs, labels), "seconds": time.perf_counter() - t0}
+
+
 def agreement(logits_fn: nn.Module, obs: Tensor, labels: Tensor) -> float:
     """Fraction of herder decisions where the argmax equals P2P's choice."""
     with torch.no_grad():
@@ -129,10 +137,11 @@ def agreement(logits_fn: nn.Module, obs: Tensor, labels: Tensor) -> float:
 
 
 __all__ = ["polar_driving_labels", "driving_pairs", "distill_driver", "p2p_selection_states", "distill_selector",
-           "agreement"]
+           "agreement", "warm_start_selector", "make_herd_driver"]
 
 
-def make_herd_driver(out: str, *, steps: int = 3000, seed: int = 0, episodes: int = 1000) -> dict:
+def make_herd_driver(out: str, *, steps: int = 3000, seed: int = 0, episodes: int = 1000,
+                     overwrite_shipped: bool = False) -> dict:
     """Distill P2P's polar driving into the PPO driver network and write it as a shipped driver.
 
     The JSON beside the ``.pt`` records the command and the validation of P2P selection over
@@ -143,12 +152,13 @@ def make_herd_driver(out: str, *, steps: int = 3000, seed: int = 0, episodes: in
 
     from omegaconf import OmegaConf
 
-    from shepherd.controllers.learned import DrivingController, save_driving_policy
+    from shepherd.controllers import DrivingController
     from shepherd.experiment.evaluation import evaluate_controller
-    from shepherd.experiment.report import metrics_json, write_json
+    from shepherd.experiment.report import metrics_json
     from shepherd.experiment.run_info import json_safe, run_info
     from shepherd.models.driving import DrivingFeatures, DrivingPolicy, GaussianDrivingActor
     from shepherd.physics.dynamics import PhysicsParams
+    from shepherd.policy_io import save_driving_policy, write_json
 
     torch.manual_seed(seed)
     scenario = ScenarioParams(n_herders=2, n_targets=5, physics=PhysicsParams())
@@ -157,26 +167,36 @@ def make_herd_driver(out: str, *, steps: int = 3000, seed: int = 0, episodes: in
     actor = GaussianDrivingActor(arch["hidden"], arch["v_h"], DrivingFeatures("relative", scenario.start_radius))
     history = distill_driver(actor, scenario, steps=steps, seed=seed)
     policy = DrivingPolicy("ppo", actor.eval())
-    path = save_driving_policy(policy, arch, out)
+    path = save_driving_policy(policy, arch, out, overwrite_shipped=overwrite_shipped)
     res = evaluate_controller(DrivingController(scenario, policy, "herd_driver"), scenario, episodes, 0, progress=False)
     meta = {"algo": "ppo", "preset": "distilled from P2P polar driving", "arch": arch,
             "made_by": "python -m shepherd.experiment.imitation " + " ".join(sys.argv[1:]),
             "distill_mse_m2_s2": history[-1], "validation_p2p_selection_n2_m5": metrics_json(res),
             **{k: v for k, v in run_info(OmegaConf.create({"seed": seed})).items() if k != "config"}}
-    write_json(Path(path).with_suffix(".json"), json_safe(meta))
+    write_json(Path(path).with_suffix(".json"), json_safe(meta), overwrite_shipped=overwrite_shipped)
     return meta
 
 
-if __name__ == "__main__":
+def parser():
     import argparse
 
     ap = argparse.ArgumentParser(description="Distill P2P's polar driving into a driver network (warm start).")
-    ap.add_argument("--out", default="shepherd/pretrained/driving_herd.pt")
+    ap.add_argument("--out", required=True, help="the .pt to write, e.g. outputs/driving_herd_bc.pt")
+    ap.add_argument("--overwrite-shipped", action="store_true", help="allow writing under shepherd/pretrained")
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--episodes", type=int, default=1000)
-    args = ap.parse_args()
-    m = make_herd_driver(args.out, steps=args.steps, seed=args.seed, episodes=args.episodes)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parser().parse_args(argv)
+    m = make_herd_driver(args.out, steps=args.steps, seed=args.seed, episodes=args.episodes,
+                         overwrite_shipped=args.overwrite_shipped)
     v = m["validation_p2p_selection_n2_m5"]
     print(f"wrote {args.out}: distill MSE {m['distill_mse_m2_s2']:.3f} (m/s)^2; P2P selection over it: "
           f"{100 * v['success_rate']:.1f}% success, t* median {v['settling_time']['median']:.2f} s")
+
+
+if __name__ == "__main__":
+    main()

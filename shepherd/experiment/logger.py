@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import csv
+import io
 import os
 from pathlib import Path
 from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from shepherd.policy_io import write_atomic
 
 
 class CSVLogger:
@@ -14,6 +19,8 @@ class CSVLogger:
     Rows are streamed to disk, not kept in memory (the paper presets log millions of iterations);
     the file is rewritten only when a new column appears.
     """
+
+    wants_video = False  # whether log_video is worth rendering an episode for
 
     def __init__(self, path: Path):
         self.path = Path(path)
@@ -29,12 +36,11 @@ class CSVLogger:
             with open(self.path) as f:
                 old = list(csv.DictReader(f))
             self.fields += new
-            tmp = self.path.with_suffix(".tmp")
-            with open(tmp, "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=self.fields)
-                w.writeheader()
-                w.writerows(old)
-            os.replace(tmp, self.path)
+            text = io.StringIO(newline="")
+            w = csv.DictWriter(text, fieldnames=self.fields)
+            w.writeheader()
+            w.writerows(old)
+            write_atomic(self.path, lambda f: f.write(text.getvalue().encode()))
         elif new:
             self.fields += new
             with open(self.path, "w", newline="") as f:
@@ -52,6 +58,8 @@ class CSVLogger:
 class WandbLogger(CSVLogger):
     """CSV plus wandb. ``mode`` defaults to ``WANDB_MODE`` or ``offline``, so no network is needed."""
 
+    wants_video = True
+
     def __init__(self, run_dir: Path, config: dict, project: str = "shepherd", name: str | None = None,
                  mode: str | None = None, group: str | None = None):
         super().__init__(Path(run_dir) / "progress.csv")
@@ -68,5 +76,25 @@ class WandbLogger(CSVLogger):
     def log_video(self, path: Path, step: int) -> None:
         self.run.log({"episode": self._wandb.Video(str(path), format="gif")}, step=step)
 
+    def log_episode(self, controller, scenario, seed: int, step: int) -> None:
+        """Render one validation episode of ``controller`` to ``episode.gif`` and log it as a video."""
+        from shepherd.experiment.evaluation import evaluate_controller
+        from shepherd.viz.render import write_animation
+
+        ex = evaluate_controller(controller, scenario, 1, seed, progress=False).example
+        path = write_animation(self.path.parent / "episode.gif", ex["herders"], ex["targets"], ex["centers"],
+                               scenario.goal_radius, dt=float(ex["dt"]))
+        self.log_video(path, step)
+
     def close(self) -> None:
         self.run.finish()
+
+
+def make_logger(cfg: DictConfig, run_dir: Path, name: str) -> CSVLogger:
+    """The ``logger`` config group's logger for a run in ``run_dir`` (``progress.csv`` either way)."""
+    if cfg.logger.name == "wandb":
+        from shepherd.experiment.run_info import json_safe
+
+        return WandbLogger(run_dir, json_safe(OmegaConf.to_container(cfg, resolve=True)), name=name,
+                           mode=cfg.logger.get("mode"), project=cfg.logger.get("project", "shepherd"))
+    return CSVLogger(Path(run_dir) / "progress.csv")

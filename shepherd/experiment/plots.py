@@ -55,7 +55,7 @@ def boxplots(results: list[EvaluationResult], path: Path, p_values: dict[str, fl
 
 def trajectory_plot(result: EvaluationResult, goal_radius: float, path: Path) -> Path:
     """Episode 0's trajectory (colour gradient over time) and the agents' distance from the goal."""
-    from shepherd.envs.render import plot_trajectory
+    from shepherd.viz.render import plot_trajectory
 
     ex = result.example
     fig = Figure(figsize=(10, 4.5), constrained_layout=True)
@@ -135,3 +135,13 @@ def learning_curves(run_dirs: list[Path], path: Path, labels: list[str] | None =
             ax.legend(loc="best", fontsize=8)
     fig.savefig(path, dpi=120)
     return Path(path)
+
+
+def learning_curve_or_warn(run_dir: Path) -> None:
+    """``run_dir/learning_curve.png``; a failed plot is logged, never raised: it must not lose a trained policy."""
+    import logging
+
+    try:
+        learning_curves([run_dir], Path(run_dir) / "learning_curve.png")
+    except Exception as err:
+        logging.getLogger(__name__).warning("learning curve plot failed: %s", err)

@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import csv
-import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +10,7 @@ import numpy as np
 
 from shepherd.experiment.evaluation import EvaluationResult
 from shepherd.metrics import METRIC_NAMES
+from shepherd.policy_io import write_json  # noqa: F401  (the project's one atomic writer, re-exported)
 
 LABELS = {
     "gathering_time": "t_g (s)",
@@ -22,17 +20,6 @@ LABELS = {
     "cooperation_gathering": "Psi_g",
     "cooperation_final": "Psi_f",
 }
-
-
-def write_json(path: Path, data: Any) -> None:
-    """Write JSON atomically (temp file then rename); NaN is refused, never written."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=2, allow_nan=False)
-        f.write("\n")
-    os.replace(tmp, path)
 
 
 def metrics_json(result: EvaluationResult) -> dict[str, Any]:

@@ -22,29 +22,20 @@ from torch import Tensor
 class PhysicsParams:
     """Constants of the model. Defaults are the paper's validation values (Table A1).
 
-    Attributes:
-        sigma: target noise strength (m/s^{3/2}).
-        beta: herder->target long-range repulsion strength (m^3/s^2).
-        alpha: short-range repulsion strength between all agents (m^3/s^2; m^3/s for herders).
-        zeta: target velocity damping (1/s).
-        r_c: short-range repulsion cut-off radius (m).
-        v_h: bound on each component of the herder control (m/s).
-        dt: integration step (s).
-        force_cap: upper bound on the magnitude of every pairwise interaction term
-            (same units as the term). The authors' simulator caps at 1000; ``inf`` disables it.
-        min_distance: distances are floored at this value (m) before dividing, so that the
-            1/r^3 terms stay finite when two agents coincide.
+    ``force_cap`` bounds the magnitude of every pairwise interaction term (same units as the
+    term), as the authors' simulator does at 1000; ``inf`` disables it. ``min_distance`` floors
+    distances before dividing, so that the 1/r^3 terms stay finite when two agents coincide.
     """
 
-    sigma: float = 3.0
-    beta: float = 40.0
-    alpha: float = 40.0
-    zeta: float = 4.0
-    r_c: float = 0.1
-    v_h: float = 12.0
-    dt: float = 0.01
-    force_cap: float = 1000.0
-    min_distance: float = 1e-6
+    sigma: float = 3.0  # target noise strength (m/s^{3/2})
+    beta: float = 40.0  # herder->target long-range repulsion strength (m^3/s^2)
+    alpha: float = 40.0  # short-range repulsion strength between all agents (m^3/s^2; m^3/s for herders)
+    zeta: float = 4.0  # target velocity damping (1/s)
+    r_c: float = 0.1  # short-range repulsion cut-off radius (m)
+    v_h: float = 12.0  # bound on each component of the herder control (m/s)
+    dt: float = 0.01  # integration step (s)
+    force_cap: float = 1000.0  # cap on every pairwise term's magnitude (its units)
+    min_distance: float = 1e-6  # distance floor before dividing (m)
 
 
 def _inverse_square_push(diff: Tensor, strength: float, cap: float, min_distance: float) -> tuple[Tensor, Tensor]:

@@ -21,24 +21,15 @@ from shepherd.physics.initial import uniform_disk
 
 @dataclass(frozen=True)
 class ScenarioParams:
-    """Everything about an episode that is not a physical constant.
+    """Everything about an episode that is not a physical constant."""
 
-    Attributes:
-        n_herders, n_targets: N and M.
-        start_radius: rho_0, radius of the disk agents start in (m).
-        goal_radius: rho_G (m).
-        horizon: t_h, episode time limit (s).
-        containment_time: Delta t_c, time all targets must stay inside to terminate (s).
-        chi_star: fraction of targets that counts as "all inside".
-    """
-
-    n_herders: int = 2
-    n_targets: int = 5
-    start_radius: float = 25.0
-    goal_radius: float = 5.0
-    horizon: float = 150.0
-    containment_time: float = 10.0
-    chi_star: float = 0.99
+    n_herders: int = 2  # N
+    n_targets: int = 5  # M
+    start_radius: float = 25.0  # rho_0, radius of the disk agents start in (m)
+    goal_radius: float = 5.0  # rho_G (m)
+    horizon: float = 150.0  # t_h, episode time limit (s)
+    containment_time: float = 10.0  # Delta t_c, time all targets must stay inside to terminate (s)
+    chi_star: float = 0.99  # fraction of targets that counts as "all inside"
     physics: PhysicsParams = field(default_factory=PhysicsParams)
 
     @property
@@ -61,7 +52,7 @@ class ShepherdSim:
     def __init__(self, scenario: ScenarioParams, batch_size: int, *, goal: Callable[[Tensor], Tensor] | None = None,
                  device: torch.device | str = "cpu", seed: int | None = None, compile_physics: bool = False):
         self.scenario = scenario
-        self.p = scenario.physics
+        self.physics = scenario.physics
         self.batch_size = int(batch_size)
         self.device = torch.device(device)
         self.goal = goal if goal is not None else StaticGoal()
@@ -85,7 +76,7 @@ class ShepherdSim:
     @property
     def time(self) -> Tensor:
         """Episode time of each environment (s), ``[B]``."""
-        return self.step_count.to(torch.float32) * self.p.dt
+        return self.step_count.to(torch.float32) * self.physics.dt
 
     def goal_center(self) -> Tensor:
         """Goal centre ``[B, 2]`` (m) at the current time (cached per step)."""
@@ -140,8 +131,8 @@ class ShepherdSim:
         """Apply herder velocities ``u [B, N, 2]`` (m/s, clipped to v_h) for one step of ``dt``."""
         noise = torch.randn(self.targets.shape, generator=self.generator, device=self.device)
         self.herders, self.targets, self.velocities = self._step_fn(
-            self.herders, self.targets, self.velocities, u, noise, self.p)
-        self.last_u = u.clamp(-self.p.v_h, self.p.v_h)
+            self.herders, self.targets, self.velocities, u, noise, self.physics)
+        self.last_u = u.clamp(-self.physics.v_h, self.physics.v_h)
         self.step_count += 1
         self._refresh()
         self.streak = torch.where(self._inside_all(), self.streak + 1, torch.zeros_like(self.streak))

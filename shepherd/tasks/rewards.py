@@ -1,5 +1,7 @@
 """Reward functions of the paper, batched.
 
+``RewardParams.objective`` picks the equation:
+
 - ``driving`` (eq. reward_1H1T), one value per herder, w.r.t. the target it drives:
   ``-k_a |T - H| - k_s (|T - c| - rho_G) 1[T outside] - k_c |u| - k_h 1[H inside]``, and, when
   ``k_d > 0`` (not in the paper), ``- k_d |T - c|``: a containment term that keeps paying for
@@ -20,7 +22,7 @@ from torch import Tensor
 
 @dataclass(frozen=True)
 class RewardParams:
-    kind: str = "selection"  # "driving" | "selection"
+    objective: str = "selection"  # "driving" (eq. reward_1H1T) | "selection" (eq. reward_L2)
     k_a: float = 0.05
     k_s: float = 0.1
     k_c: float = 0.001
@@ -29,8 +31,12 @@ class RewardParams:
     k_d: float = 0.0  # driving only, not in the paper: per m of the driven target's distance from the centre
     k_u: float = 0.0  # selection only, not in the paper: per-herder speed penalty (per m/s), off by default
 
+    def __post_init__(self):
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"reward objective={self.objective!r} is unknown: allowed one of {OBJECTIVES}")
 
-REWARD_KINDS = ("driving", "selection")
+
+OBJECTIVES = ("driving", "selection")
 
 
 def driving_reward(herders: Tensor, driven: Tensor, u: Tensor, center: Tensor, goal_radius: float,
@@ -62,7 +68,7 @@ def herder_rewards(sim, r: RewardParams, selected: Tensor | None) -> Tensor:
     center = sim.goal_center()
     n, m = sim.herders.shape[1], sim.targets.shape[1]
     goal_radius = sim.scenario.goal_radius
-    if r.kind == "driving":
+    if r.objective == "driving":
         if selected is None:
             idx = (sim.targets.unsqueeze(-3) - sim.herders.unsqueeze(-2)).norm(dim=-1).argmin(dim=-1)  # [B, N]
         else:

@@ -1,0 +1,162 @@
+"""The written contract between the trainer and an algorithm, and the configs they share.
+
+Every algorithm is a :class:`Learner` built as ``cls(cfg, scenario, device=..., generator=...,
+goal=...)``, whatever it needs from them. It is one of two kinds:
+
+- :class:`CollectorLearner`: TorchRL's ``Collector`` runs :attr:`~CollectorLearner.policy` on
+  the level's env and :meth:`~CollectorLearner.update` consumes each batch ``[B, T]``;
+- :class:`GradientLearner`: it rolls the differentiable physics forward itself, and
+  :meth:`~GradientLearner.train_iteration` does one window and one optimiser step.
+
+Both export a deterministic :meth:`~Learner.deployment_policy` with the :meth:`~Learner.policy_arch`
+needed to rebuild it (:mod:`shepherd.policy_io`), and save everything needed to resume in
+:meth:`~Learner.state_dict`. Selection learners also expose :meth:`~Learner.warm_start_net`.
+
+:func:`register_algorithm` makes ``algo=<name>`` a Hydra option whose schema is the config
+dataclass, so unknown keys are rejected when the config is composed.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, Callable, ClassVar, Optional
+
+import torch
+from tensordict import TensorDictBase
+from torch import Tensor, nn
+
+from shepherd.physics.simulator import ScenarioParams
+
+GROUP = "herders"  # the TorchRL group every key of the envs lives under
+
+
+@dataclass
+class LearnerConfig:
+    """What every algorithm has. Frames count env steps x envs (decisions x envs at the selection level)."""
+
+    name: str = "learner"  # the registered algorithm (algo=<name>)
+    preset: str = "fast"  # "fast" (the defaults) or "paper" (conf/algo/<name>_paper.yaml)
+    num_envs: int = 256  # environments stepped together
+    rollout_steps: int = 64  # env steps per env per iteration
+    total_frames: int = 1_000_000  # training budget (env steps x envs)
+    minibatch_size: int = 1024  # samples per gradient step
+    lr: float = 1e-4  # Adam learning rate
+    gamma: float = 0.99  # discount per env step
+
+
+@dataclass
+class ClipPPOConfig(LearnerConfig):
+    """What PPO (driving) and MAPPO (selection) share; defaults are the paper's (Table A2)."""
+
+    epochs: int = 4
+    gamma: float = 0.98
+    gae_lambda: float = 0.95
+    clip_epsilon: float = 0.2
+    critic_coeff: float = 0.5
+    entropy_coeff: float = 0.0
+    normalize_advantage: bool = True
+    max_grad_norm: Optional[float] = None
+    critic_warmup_iterations: int = 0  # critic-only updates first, so that a warm-started actor meets sane advantages
+
+
+@dataclass
+class SelectionOptions:
+    """What a selection-level algorithm needs beyond its own hyperparameters."""
+
+    decision_steps: int = 5  # physics steps per decision during training (the paper's n_w; 0.25 s at dt = 0.05)
+    driver: str = "driving_herd"  # the frozen driver: shipped name or a policy .pt path (paper: driving_ppo)
+    warm_start: Optional[str] = None  # "p2p": behaviour-clone P2P's choices before RL; None = from scratch
+    warm_start_episodes: int = 256
+    warm_start_steps: int = 3000
+    reward: dict = field(default_factory=lambda: {"k_t": 0.01, "k_u": 0.0})
+
+
+class Learner(ABC):
+    """An algorithm as the trainer sees it. :func:`register_algorithm` sets :attr:`name`,
+    :attr:`family` and :attr:`config_class`; subclasses take ``(cfg, scenario, *, device, generator, goal)``."""
+
+    name: ClassVar[str]
+    family: ClassVar[str]  # "driving": a velocity policy; "selection": a target choice over a frozen driver
+    config_class: ClassVar[type]
+
+    def __init__(self, cfg: Any, scenario: ScenarioParams, *, device: torch.device | str = "cpu",
+                 generator: torch.Generator | None = None, goal: Callable[[Tensor], Tensor] | None = None):
+        self.cfg, self.scenario = cfg, scenario
+        self.device = torch.device(device)
+        self.generator = generator  # None: torch's global RNG
+        self.goal = goal
+
+    @abstractmethod
+    def deployment_policy(self) -> nn.Module:
+        """The deterministic policy that is validated and exported (a ``DrivingPolicy`` or ``SelectionPolicy``)."""
+
+    @abstractmethod
+    def policy_arch(self) -> dict[str, Any]:
+        """What :mod:`shepherd.policy_io` needs to rebuild :meth:`deployment_policy`'s network."""
+
+    @abstractmethod
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to resume (networks, optimisers, schedules), as plain types and tensors."""
+
+    @abstractmethod
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...
+
+    def warm_start_net(self) -> nn.Module:
+        """The network a behaviour-cloning warm start fits (its output is read as logits over targets)."""
+        raise NotImplementedError(f"{self.name} has no warm start")
+
+    def after_warm_start(self) -> None:
+        """Called after the warm start has fitted :meth:`warm_start_net` (e.g. to sync a target network)."""
+
+
+class CollectorLearner(Learner):
+    """A learner fed by TorchRL's ``Collector`` over the level's env."""
+
+    @property
+    @abstractmethod
+    def policy(self) -> nn.Module:
+        """The exploring TensorDict policy the collector runs."""
+
+    @abstractmethod
+    def update(self, batch: TensorDictBase) -> dict[str, float]:
+        """Learn from one collected batch ``[B, T]``; returns scalars for ``progress.csv``."""
+
+
+class GradientLearner(Learner):
+    """A learner that differentiates through the physics itself: no env, no collector."""
+
+    @abstractmethod
+    def train_iteration(self) -> dict[str, float]:
+        """One rollout window and one optimiser step. Returns scalars for ``progress.csv``, with
+        ``frames`` (env steps x envs simulated) and ``episodes_ended``."""
+
+
+# name -> learner class
+ALGORITHMS: dict[str, type[Learner]] = {}
+
+
+def register_algorithm(name: str, family: str, config: type) -> Callable[[type[Learner]], type[Learner]]:
+    """Class decorator: the learner becomes ``algo=<name>``, trains levels of ``family``
+    (``driving`` or ``selection``) and composes the dataclass ``config`` (docs/architecture.md)."""
+    from hydra.core.config_store import ConfigStore
+
+    if family not in ("driving", "selection"):
+        raise ValueError(f"family={family!r} is unknown: allowed 'driving' or 'selection'")
+
+    def register(cls: type[Learner]) -> type[Learner]:
+        cls.name, cls.family, cls.config_class = name, family, config
+        ALGORITHMS[name] = cls
+        ConfigStore.instance().store(group="algo", name=name, node=config)
+        return cls
+
+    return register
+
+
+def expand_done(batch: TensorDictBase) -> None:
+    """Copy the env's root done flags into the herders group, as the group-level loss keys expect."""
+    nxt = batch.get("next")
+    n = nxt.get((GROUP, "reward")).shape[-2]
+    for key in ("done", "terminated"):
+        flag = nxt.get(key)
+        nxt.set((GROUP, key), flag.unsqueeze(-1).expand(*flag.shape[:-1], n, 1))

@@ -1,0 +1,128 @@
+"""From a composed ``train.py`` config to the things a run is made of: the algorithm's config,
+the level's training env, the learner, and the controller that validates it.
+
+Nothing here branches on an algorithm's name: a learner's :class:`~shepherd.algorithms.Learner`
+kind says whether it needs an env, and the level's :class:`~shepherd.envs.Level` builds the task.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torchrl.envs import EnvBase, RewardSum, TransformedEnv
+
+from shepherd.algorithms import ALGORITHMS, CollectorLearner, Learner
+from shepherd.algorithms.base import GROUP, SelectionOptions
+from shepherd.config import ConfigError, build_goal, build_scenario
+from shepherd.controllers import Controller, DrivingController, HierarchicalController
+from shepherd.envs import ShepherdEnv, get_level
+from shepherd.models.driving import DrivingPolicy
+from shepherd.physics.simulator import ScenarioParams
+from shepherd.policy_io import load_driving_policy, resolve_policy
+from shepherd.tasks import RewardParams
+
+EPISODE_RETURN = (GROUP, "episode_reward")  # RewardSum's running return, per herder
+
+
+def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
+    """The learner class and its config dataclass from ``cfg.algo``, checked against the level."""
+    name, level = cfg.algo.name, get_level(cfg.level.name)
+    if name not in ALGORITHMS:
+        raise ConfigError(f"algo.name={name!r} is unknown: allowed one of {sorted(ALGORITHMS)}")
+    cls = ALGORITHMS[name]
+    if cls.family != level.family:
+        allowed = sorted(n for n, c in ALGORITHMS.items() if c.family == level.family)
+        raise ConfigError(f"algo.name={name!r} is not available at level={cfg.level.name!r} "
+                          f"({name} trains {cls.family} levels): allowed one of {allowed}")
+    values = OmegaConf.to_container(cfg.algo, resolve=True)
+    allowed_keys = {f.name for f in dataclasses.fields(cls.config_class)}
+    unknown = sorted(set(values) - allowed_keys)
+    if unknown:
+        raise ConfigError(f"algo.{unknown[0]} is not a parameter of {name!r}: allowed {sorted(allowed_keys)}")
+    a = cls.config_class(**values)
+    for key in ("num_envs", "rollout_steps", "total_frames", "minibatch_size"):
+        if getattr(a, key) < 1:
+            raise ConfigError(f"algo.{key}={getattr(a, key)} is out of range: allowed an integer >= 1")
+    if a.lr <= 0:
+        raise ConfigError(f"algo.lr={a.lr} is out of range: allowed > 0")
+    if not 0 < a.gamma <= 1:
+        raise ConfigError(f"algo.gamma={a.gamma} is out of range: allowed in (0, 1]")
+    if isinstance(a, SelectionOptions):
+        if a.decision_steps < 1:
+            raise ConfigError(f"algo.decision_steps={a.decision_steps} is out of range: allowed an integer >= 1 "
+                              f"(physics steps per decision)")
+        if a.warm_start not in (None, "p2p"):
+            raise ConfigError(f"algo.warm_start={a.warm_start!r} is unknown: allowed 'p2p' or null")
+    return cls, a
+
+
+def resolve_driver(name: str) -> tuple[DrivingPolicy, Path]:
+    """A frozen driving policy: a shipped name (``driving_ppo``, ``driving_herd``...) or a ``.pt`` path."""
+    try:
+        path = resolve_policy(name, key="algo.driver", prefix="driving_")
+    except FileNotFoundError as err:
+        raise ConfigError(str(err)) from None
+    return load_driving_policy(path), path
+
+
+@dataclass
+class TrainingSetup:
+    """What :class:`~shepherd.experiment.train_job.Trainer` runs."""
+
+    algo_cfg: Any
+    learner: Learner
+    env: EnvBase | None  # None for a gradient learner
+    scenario: ScenarioParams  # training physics
+    val_scenario: ScenarioParams  # validation physics
+    driver: DrivingPolicy | None  # the frozen driver of a selection level
+    driver_path: Path | None
+    generator: torch.Generator  # minibatch shuffling
+
+    @property
+    def family(self) -> str:
+        return self.learner.family
+
+    @property
+    def base_env(self) -> ShepherdEnv | None:
+        return None if self.env is None else self.env.base_env
+
+
+def build_training(cfg: DictConfig) -> TrainingSetup:
+    """Seed torch, then build the level's env (with ``RewardSum`` for episode returns) and the learner."""
+    cls, a = algo_config(cfg)
+    level = get_level(cfg.level.name)
+    scenario, val_scenario = build_scenario(cfg.level, cfg.env), build_scenario(cfg.level, cfg.eval_env)
+    seed, device = int(cfg.seed), torch.device(cfg.device)
+    torch.manual_seed(seed)
+    generator = torch.Generator(device=device).manual_seed(seed)
+    goal = build_goal(cfg.env)
+    driver = driver_path = None
+    env = None
+    if issubclass(cls, CollectorLearner):
+        options: dict[str, Any] = {}
+        if level.family == "selection":
+            driver, driver_path = resolve_driver(a.driver)
+            options = {"driver": driver, "decision_steps": a.decision_steps}
+            reward = RewardParams(objective="selection", **{k: v for k, v in a.reward.items() if k in ("k_t", "k_u")})
+        else:
+            reward = RewardParams(objective="driving", **a.reward)
+        task = level.train_task(scenario, reward, options)
+        base = ShepherdEnv(scenario, a.num_envs, task=task, goal=goal, seed=seed, device=device,
+                           compile_physics=bool(cfg.env.compile))
+        env = TransformedEnv(base, RewardSum(in_keys=[(GROUP, "reward")], out_keys=[EPISODE_RETURN],
+                                             reset_keys=["_reset"]))
+    learner = cls(a, scenario, device=device, generator=generator, goal=goal)
+    return TrainingSetup(a, learner, env, scenario, val_scenario, driver, driver_path, generator)
+
+
+def validation_controller(setup: TrainingSetup) -> Controller:
+    """The learner's deterministic policy as the controller ``evaluate.py`` would run."""
+    policy, name = setup.learner.deployment_policy(), setup.algo_cfg.name
+    if setup.family == "selection":
+        return HierarchicalController(setup.val_scenario, policy, setup.driver, decision_steps=1, name=name)
+    return DrivingController(setup.val_scenario, policy, name=name)

@@ -1,0 +1,79 @@
+"""What one training iteration is, for each kind of learner: a ``Collector`` batch and an
+``update`` (:class:`CollectorRunner`), or one differentiable window (:class:`GradientRunner`).
+Both yield :class:`Iteration` records, so the trainer's loop is the same for every algorithm."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Iterator
+
+from tensordict import TensorDictBase
+from torchrl.collectors import Collector
+
+from shepherd.algorithms import CollectorLearner, GradientLearner
+from shepherd.experiment.builders import EPISODE_RETURN
+
+
+@dataclass
+class Iteration:
+    frames: int
+    episodes: dict[str, float] = field(default_factory=dict)  # returns and outcomes of episodes that ended
+    stats: dict[str, float] = field(default_factory=dict)  # the learner's scalars
+    collect_s: float = 0.0
+    update_s: float = 0.0
+
+
+def episode_stats(batch: TensorDictBase, containment_time: float) -> dict[str, float]:
+    """Returns (``RewardSum``'s running return at each done step, summed over herders) and
+    outcomes of the training episodes that ended in ``batch [B, T]``."""
+    done = batch.get(("next", "done")).squeeze(-1)
+    if not bool(done.any()):
+        return {}
+    returns = batch.get(("next", *EPISODE_RETURN)).sum(dim=(-2, -1))[done]
+    terminated = batch.get(("next", "terminated")).squeeze(-1)
+    settle = batch.get(("next", "time")).squeeze(-1)[done & terminated] - containment_time
+    out = {"episode_return": float(returns.mean()), "train_success": float(terminated[done].float().mean()),
+           "episodes_ended": int(returns.numel())}
+    if settle.numel():
+        out["train_settling_time"] = float(settle.mean())
+    return out
+
+
+class CollectorRunner:
+    """TorchRL's ``Collector`` over the env feeds the learner's ``update``."""
+
+    def __init__(self, env, learner: CollectorLearner, frames_per_batch: int, containment_time: float):
+        self.learner, self.containment_time = learner, containment_time
+        self.collector = Collector(env, learner.policy, frames_per_batch=frames_per_batch, total_frames=-1)
+
+    def __iter__(self) -> Iterator[Iteration]:
+        t_last = time.perf_counter()
+        for batch in self.collector:
+            t_collect = time.perf_counter() - t_last
+            episodes = episode_stats(batch, self.containment_time)
+            t0 = time.perf_counter()
+            stats = self.learner.update(batch)
+            t_update = time.perf_counter() - t0
+            yield Iteration(batch.numel(), episodes, stats, t_collect, t_update)
+            t_last = time.perf_counter()  # the trainer's validation and checkpoints are not collection time
+
+    def close(self) -> None:
+        self.collector.shutdown()
+
+
+class GradientRunner:
+    """Iterations of a learner that rolls the differentiable physics itself."""
+
+    def __init__(self, learner: GradientLearner):
+        self.learner = learner
+
+    def __iter__(self) -> Iterator[Iteration]:
+        while True:
+            t0 = time.perf_counter()
+            stats = self.learner.train_iteration()
+            frames, ended = stats.pop("frames"), stats.pop("episodes_ended")
+            yield Iteration(frames, {"episodes_ended": ended}, stats, 0.0, time.perf_counter() - t0)
+
+    def close(self) -> None:
+        pass

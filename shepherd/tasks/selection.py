@@ -1,0 +1,75 @@
+"""The target-selection level (paper section "Multiple Herders - Multiple Targets"): the action
+of each herder is the index of the target it pursues, and a frozen driving policy turns (own
+position, chosen target) into velocities for every herder of every environment in one batched
+call (:func:`drive_selected`, which the deployed hierarchy calls too).
+
+One step is ``decision_steps`` physics steps with the choice held (the paper's ``n_w``; 1 is
+the validation setting). The reward is the selection reward (eq. reward_L2) summed over those
+physics steps while the episode runs. Termination and truncation are latched within the
+window: an episode that ended on an inner step stays ended even if a target leaves the goal on
+a later inner step.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from shepherd.models.driving import DrivingPolicy
+from shepherd.physics.simulator import ScenarioParams, ShepherdSim
+from shepherd.tasks.base import HerdingTask, goal_frame
+from shepherd.tasks.rewards import RewardParams, herder_rewards
+
+
+def drive_selected(driver: DrivingPolicy, herders: Tensor, targets: Tensor, selected: Tensor) -> Tensor:
+    """Velocities ``[B, N, 2]`` (m/s) for goal-centred herders ``[B, N, 2]`` chasing ``targets[selected]``.
+
+    One call of ``driver`` for all herders and environments (the driver is batched over leading dims).
+    """
+    b, n, _ = herders.shape
+    chosen = targets.gather(1, selected.long().unsqueeze(-1).expand(b, n, 2))
+    return driver(herders, chosen)
+
+
+class SelectionTask(HerdingTask):
+    """Observation as :class:`HerdingTask`; action ``[B, N]`` target indices over a frozen driver."""
+
+    name = "selection"
+    action_kind = "target"
+
+    def __init__(self, scenario: ScenarioParams, driver: DrivingPolicy, decision_steps: int = 1,
+                 reward: RewardParams | None = None):
+        if decision_steps < 1:
+            raise ValueError(f"decision_steps={decision_steps} is out of range: allowed an integer >= 1 "
+                             f"(physics steps per decision)")
+        reward = reward if reward is not None else RewardParams(objective="selection")
+        if reward.objective != "selection":
+            raise ValueError(f"reward.objective={reward.objective!r}: the selection task uses the 'selection' reward")
+        super().__init__(scenario, reward)
+        self.driver = driver.eval()
+        for p in self.driver.parameters():
+            p.requires_grad_(False)
+        self.decision_steps = int(decision_steps)
+
+    def to(self, device: torch.device | str) -> "SelectionTask":
+        super().to(device)
+        self.driver = self.driver.to(device)
+        return self
+
+    @torch.no_grad()
+    def step(self, sim: ShepherdSim, action: Tensor, selected: Tensor | None = None
+             ) -> tuple[Tensor, Tensor, Tensor]:
+        selected = action.long()
+        b, n = selected.shape
+        total = torch.zeros(b, n, device=sim.device)
+        terminated = torch.zeros(b, dtype=torch.bool, device=sim.device)
+        truncated = torch.zeros_like(terminated)
+        for _ in range(self.decision_steps):  # time steps of one decision; environments and herders stay batched
+            running = ~(terminated | truncated)
+            herders, targets = goal_frame(sim)
+            sim.step(drive_selected(self.driver, herders, targets, selected))
+            total += torch.where(running.unsqueeze(-1), herder_rewards(sim, self.reward_params, None),
+                                 torch.zeros_like(total))
+            terminated |= running & sim.terminated
+            truncated |= running & sim.truncated
+        return total, terminated, truncated & ~terminated

@@ -1,0 +1,1 @@
+"""Pictures of shepherding states: frames, animations, trajectory plots (matplotlib only, no env code)."""
