@@ -1,10 +1,171 @@
-"""Shared test settings: headless plotting, no network logging, few threads."""
+"""Shared test settings and helpers.
 
+Settings: headless plotting, no network logging, one torch thread (the tests' tensors are small;
+intra-op threading on a shared 2-core machine only adds overhead).
+
+Helpers are fixtures, so test modules never import each other:
+
+- ``compose(name, overrides)``: ``conf/<name>.yaml`` composed as ``train.py``/``evaluate.py`` do;
+- ``train_cfg(algo, *extra)``: a tiny ``train.py`` config for ``algo`` (a few iterations);
+- ``run_script(*argv)``: a repository script or ``-m module`` in a subprocess, from the repo root;
+- ``read_json`` (strict: NaN/Infinity rejected) and ``read_csv`` (rows as dicts);
+- ``shipped_driver(name)``: a shipped driving policy, loaded once per session;
+- ``shipped_probe``: a path inside shepherd/pretrained that a guarded write must refuse (removed
+  afterwards, should a broken guard write it), and ``pretrained_listing()`` of that directory.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
 import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+from typing import Callable, Sequence
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("WANDB_MODE", "disabled")
 
+import pytest  # noqa: E402
 import torch  # noqa: E402
 
-torch.set_num_threads(1)  # tests are small; one thread avoids oversubscription on 2-core CI
+torch.set_num_threads(1)
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF_DIR = ROOT / "conf"
+
+
+# --------------------------------------------------------------------------- Hydra configs
+def _compose(name: str, overrides: Sequence[str] = ()):
+    import hydra
+    from hydra.core.global_hydra import GlobalHydra
+
+    from shepherd.experiment.hydra_setup import register_configs
+
+    register_configs()
+    GlobalHydra.instance().clear()
+    with hydra.initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return hydra.compose(name, overrides=list(overrides))
+
+
+@pytest.fixture(scope="session")
+def compose() -> Callable:
+    """``compose(name, overrides) -> DictConfig``: ``conf/<name>.yaml`` with ``overrides``."""
+    return _compose
+
+
+# A few iterations of each algorithm and preset: validation on a handful of short episodes.
+TINY = {
+    "driving": ["progress=false", "validation.episodes=4", "validation.final_episodes=4", "validation.every_frames=1",
+                "level.horizon=3", "eval_env.physics.dt=0.05", "checkpoint_every_s=0"],
+    "selection": ["level=selection", "progress=false", "validation.episodes=3", "validation.final_episodes=3",
+                  "validation.every_frames=1", "level.horizon=2", "level.containment_time=0.5",
+                  "eval_env.physics.dt=0.05", "checkpoint_every_s=0", "algo.warm_start_episodes=4",
+                  "algo.warm_start_steps=5"],
+}
+SMALL = {
+    "ppo": ["algo.num_envs=16", "algo.rollout_steps=8", "algo.total_frames=256", "algo.minibatch_size=64"],
+    "ppo_paper": ["algo.num_envs=8", "algo.rollout_steps=16", "algo.total_frames=128"],
+    "dqn": ["algo.num_envs=16", "algo.rollout_steps=4", "algo.total_frames=256", "algo.warmup_frames=64",
+            "algo.minibatch_size=32", "algo.updates_per_batch=2"],
+    "dqn_paper": ["algo.total_frames=64", "algo.warmup_frames=16"],
+    "mappo": ["algo.num_envs=8", "algo.rollout_steps=4", "algo.total_frames=64", "algo.minibatch_size=16",
+              "algo.critic_warmup_iterations=1"],
+    "mappo_paper": ["algo.num_envs=4", "algo.rollout_steps=4", "algo.total_frames=32", "algo.minibatch_size=16"],
+    "dqn_ps": ["algo.num_envs=8", "algo.rollout_steps=4", "algo.total_frames=64", "algo.warmup_frames=16",
+               "algo.minibatch_size=16", "algo.updates_per_batch=2"],
+    "dqn_ps_paper": ["algo.total_frames=24", "algo.warmup_frames=8"],
+}
+SELECTION_ALGOS = ("mappo", "mappo_paper", "dqn_ps", "dqn_ps_paper")
+
+
+@pytest.fixture(scope="session")
+def train_cfg(compose) -> Callable:
+    """``train_cfg(algo, *extra) -> DictConfig``: a tiny ``train.py`` run of ``algo`` at its level."""
+    def make(algo: str, *extra: str):
+        level = "selection" if algo in SELECTION_ALGOS else "driving"
+        return compose("train", [f"algo={algo}", *TINY[level], *SMALL.get(algo, []), *extra])
+
+    return make
+
+
+# --------------------------------------------------------------------------- subprocesses and files
+@pytest.fixture(scope="session")
+def repo_root() -> Path:
+    return ROOT
+
+
+@pytest.fixture(scope="session")
+def run_script() -> Callable[..., subprocess.CompletedProcess]:
+    """``run_script(*argv, timeout=300)``: ``python *argv`` from the repository root, headless, offline."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env.update(MPLBACKEND="Agg", OMP_NUM_THREADS="1")
+    env.setdefault("WANDB_MODE", "disabled")
+
+    def run(*argv: str, timeout: float = 300) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, *map(str, argv)], cwd=ROOT, env=env, capture_output=True, text=True,
+                              timeout=timeout)
+
+    return run
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"non-finite number {name} in JSON")
+
+
+@pytest.fixture(scope="session")
+def read_json() -> Callable:
+    """Strict JSON: NaN / Infinity are rejected."""
+    return lambda path: json.loads(Path(path).read_text(), parse_constant=_reject_constant)
+
+
+@pytest.fixture(scope="session")
+def read_csv() -> Callable[[Path], list[dict[str, str]]]:
+    def read(path: Path) -> list[dict[str, str]]:
+        with open(path, newline="") as f:
+            return list(csv.DictReader(f))
+
+    return read
+
+
+# --------------------------------------------------------------------------- shipped policies
+@pytest.fixture(scope="session")
+def shipped_driver() -> Callable:
+    """``shipped_driver(name="driving_ppo")``: the shipped driving policy ``name`` (loaded once; do not train it)."""
+    from shepherd.policy_io import load_driving_policy, shipped_policy_path
+
+    cache: dict = {}
+
+    def load(name: str = "driving_ppo"):
+        if name not in cache:
+            cache[name] = load_driving_policy(shipped_policy_path(name))
+        return cache[name]
+
+    return load
+
+
+def _pretrained_listing() -> dict[str, int]:
+    from shepherd.policy_io import PRETRAINED
+
+    return {p.name: p.stat().st_mtime_ns for p in PRETRAINED.iterdir()}
+
+
+@pytest.fixture(scope="session")
+def pretrained_listing() -> Callable[[], dict[str, int]]:
+    """``pretrained_listing()``: name -> modification time of everything in shepherd/pretrained."""
+    return _pretrained_listing
+
+
+@pytest.fixture
+def shipped_probe(request):
+    """A ``.pt`` path inside shepherd/pretrained that no test may write; it and its ``.json`` are
+    removed afterwards should a write go through anyway."""
+    from shepherd.policy_io import PRETRAINED
+
+    probe = PRETRAINED / f"test_probe_{re.sub(r'[^A-Za-z0-9_]', '_', request.node.name)}.pt"
+    yield probe
+    probe.unlink(missing_ok=True)
+    probe.with_suffix(".json").unlink(missing_ok=True)

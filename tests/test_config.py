@@ -10,34 +10,26 @@ one-line message and a non-zero exit status, without a traceback.
 from __future__ import annotations
 
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
-from hydra_helpers import compose_config
 import pytest
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import OmegaConf
 
 from shepherd.config import ConfigError, build_goal, build_scenario, validate_scenario
 from shepherd.controllers import LamaController, P2PController, make_controller
 from shepherd.physics.goal import LinearGoal, SigmoidGoal, StaticGoal
 
-ROOT = Path(__file__).resolve().parents[1]
+
+@pytest.fixture
+def compose(compose):
+    """``compose(*overrides)``: the ``evaluate`` config with ``overrides``, composed as ``evaluate.py`` would."""
+    return lambda *overrides: compose("evaluate", list(overrides))
 
 
-def compose(*overrides: str) -> DictConfig:
-    """The ``evaluate`` config with ``overrides``, composed as ``evaluate.py`` would."""
-    return compose_config("evaluate", list(overrides))
-
-
-def _subprocess_env() -> dict[str, str]:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    env.setdefault("MPLBACKEND", "Agg")
-    env.setdefault("WANDB_MODE", "disabled")
-    env.setdefault("OMP_NUM_THREADS", "1")
-    return env
+@pytest.fixture
+def scenario(compose):
+    """The scenario of the default ``evaluate`` config."""
+    cfg = compose()
+    return build_scenario(cfg.level, cfg.env)
 
 
 # --------------------------------------------------------------------------- composition
@@ -50,7 +42,7 @@ CONTROLLER_TYPES = {"p2p": P2PController, "lama": LamaController}
 @pytest.mark.parametrize("controller", sorted(CONTROLLER_TYPES))
 @pytest.mark.parametrize("env", sorted(ENVS))
 @pytest.mark.parametrize("level", sorted(LEVELS))
-def test_every_config_composes_and_builds(level, env, controller):
+def test_every_config_composes_and_builds(level, env, controller, compose):
     cfg = compose(f"level={level}", f"env={env}", f"controller={controller}")
 
     n, m, horizon = LEVELS[level]
@@ -75,6 +67,7 @@ def test_every_config_composes_and_builds(level, env, controller):
     assert list(cfg.env.goal.center) == [0.0, 0.0]
 
     assert cfg.controller.name == controller
+    assert cfg.baseline.name == "p2p"  # composed from controller/p2p
     # top-level defaults of evaluate.yaml
     assert cfg.episodes == 1000
     assert cfg.seed == 0
@@ -96,18 +89,18 @@ def test_every_config_composes_and_builds(level, env, controller):
     assert isinstance(build_goal(cfg.env), StaticGoal)
 
 
-def test_controller_parameters_from_yaml():
-    p2p = make_controller(compose("controller=p2p").controller, build_scenario(*_level_env()))
-    assert p2p.p.reselect_interval == pytest.approx(0.3)
-    assert p2p.p.behind_distance == pytest.approx(1.5)
-    assert p2p.p.park_margin == pytest.approx(2.0)
-    lama = make_controller(compose("controller=lama").controller, build_scenario(*_level_env()))
-    assert lama.p.gain == pytest.approx(8.0)
-    assert lama.p.delta == pytest.approx(1.5)
-    assert math.isinf(lama.p.sensing_radius)
+def test_controller_parameters_from_the_schema(compose, scenario):
+    p2p = make_controller(compose("controller=p2p").controller, scenario)
+    assert p2p.params.decision_interval == pytest.approx(0.3)
+    assert p2p.params.behind_distance == pytest.approx(1.5)
+    assert p2p.params.park_margin == pytest.approx(2.0)
+    lama = make_controller(compose("controller=lama").controller, scenario)
+    assert lama.params.gain == pytest.approx(8.0)
+    assert lama.params.delta == pytest.approx(1.5)
+    assert math.isinf(lama.params.sensing_radius)
 
 
-def test_command_line_overrides_reach_the_scenario_and_controller():
+def test_command_line_overrides_reach_the_scenario_and_controller(compose):
     cfg = compose("level=driving", "env=training", "level.horizon=3", "env.goal.radius=7.5",
                   "controller=lama", "controller.gain=2.0", "episodes=5", "batch_size=2")
     scenario = build_scenario(cfg.level, cfg.env)
@@ -115,11 +108,11 @@ def test_command_line_overrides_reach_the_scenario_and_controller():
     assert scenario.goal_radius == pytest.approx(7.5)
     assert scenario.physics.dt == pytest.approx(0.05)
     assert scenario.horizon_steps == 60
-    assert make_controller(cfg.controller, scenario).p.gain == pytest.approx(2.0)
+    assert make_controller(cfg.controller, scenario).params.gain == pytest.approx(2.0)
     assert cfg.episodes == 5 and cfg.batch_size == 2
 
 
-def test_moving_goal_configs_build():
+def test_moving_goal_configs_build(compose):
     cfg = compose("env.goal.trajectory=linear", "env.goal.velocity=[0.1,0.0]")
     goal = build_goal(cfg.env)
     assert isinstance(goal, LinearGoal)
@@ -127,11 +120,6 @@ def test_moving_goal_configs_build():
     cfg = compose("env.goal.trajectory=sigmoid")
     assert isinstance(build_goal(cfg.env), SigmoidGoal)
     build_scenario(cfg.level, cfg.env)
-
-
-def _level_env():
-    cfg = compose()
-    return cfg.level, cfg.env
 
 
 # --------------------------------------------------------------------------- range errors
@@ -160,7 +148,7 @@ SCENARIO_ERRORS = [
 
 
 @pytest.mark.parametrize("overrides, key, allowed", SCENARIO_ERRORS, ids=lambda x: str(x))
-def test_out_of_range_scenario_raises_config_error(overrides, key, allowed):
+def test_out_of_range_scenario_raises_config_error(overrides, key, allowed, compose):
     cfg = compose(*overrides)
     with pytest.raises(ConfigError) as info:
         build_scenario(cfg.level, cfg.env)
@@ -171,14 +159,14 @@ def test_out_of_range_scenario_raises_config_error(overrides, key, allowed):
         validate_scenario(cfg.level, cfg.env)
 
 
-def test_goal_radius_equal_to_start_radius_names_both():
+def test_goal_radius_equal_to_start_radius_names_both(compose):
     cfg = compose("env.start_radius=10", "env.goal.radius=10")
     with pytest.raises(ConfigError, match=r"env\.goal\.radius") as info:
         build_scenario(cfg.level, cfg.env)
     assert "10" in str(info.value)
 
 
-def test_unknown_goal_trajectory_lists_the_allowed_ones():
+def test_unknown_goal_trajectory_lists_the_allowed_ones(compose):
     cfg = compose("env.goal.trajectory=circle")
     with pytest.raises(ConfigError) as info:
         build_scenario(cfg.level, cfg.env)
@@ -190,69 +178,67 @@ def test_unknown_goal_trajectory_lists_the_allowed_ones():
         build_goal(cfg.env)
 
 
-def _scenario():
-    level, env = _level_env()
-    return build_scenario(level, env)
-
-
-def test_unknown_controller_name_raises_config_error():
-    scenario = _scenario()
-    for bad in ("foo", {"name": "foo"}):
+def test_unknown_controller_name_raises_config_error(compose, scenario):
+    # a plain name is reported under the key it was given as, a mapping under its ``name``
+    for bad, key in (("foo", "controller="), ({"name": "foo"}, "controller.name"), ("foo", "baseline=")):
         with pytest.raises(ConfigError) as info:
-            make_controller(bad, scenario)
+            make_controller(bad, scenario, key=key.rstrip("="))
         msg = str(info.value)
-        assert "controller.name" in msg and "'foo'" in msg, msg
+        assert key in msg and "'foo'" in msg, msg
         assert "lama" in msg and "p2p" in msg, msg
     cfg = compose("controller.name=foo")
     with pytest.raises(ConfigError, match=r"controller\.name"):
         make_controller(cfg.controller, scenario)
 
 
-def test_unknown_controller_group_fails_at_compose():
+def test_unknown_controller_group_fails_at_compose(compose):
     with pytest.raises(Exception, match="controller/foo"):
         compose("controller=foo")
 
 
 @pytest.mark.parametrize("controller, param", [("p2p", "gain"), ("lama", "foo"), ("p2p", "foo")])
-def test_unknown_controller_parameter_raises_config_error(controller, param):
+def test_unknown_controller_parameter_raises_config_error(controller, param, compose, scenario):
+    # without "+", Hydra rejects the key against the controller's schema when it composes
+    with pytest.raises(Exception, match=rf"controller\.{param}"):
+        compose(f"controller={controller}", f"controller.{param}=1.0")
+    # an appended key ("+") composes; the controller's parameter check names it
     cfg = compose(f"controller={controller}", f"+controller.{param}=1.0")
     with pytest.raises(ConfigError) as info:
-        make_controller(cfg.controller, _scenario())
+        make_controller(cfg.controller, scenario)
     msg = str(info.value)
     assert f"controller.{param}" in msg, msg
     assert "allowed" in msg, msg
     # the allowed list names the real parameters
-    assert ("reselect_interval" if controller == "p2p" else "sensing_radius") in msg, msg
+    assert ("decision_interval" if controller == "p2p" else "sensing_radius") in msg, msg
 
 
 @pytest.mark.parametrize("controller, param", [("p2p", "k_radial"), ("lama", "gain"), ("lama", "delta")])
-def test_negative_controller_parameter_raises_config_error(controller, param):
+def test_negative_controller_parameter_raises_config_error(controller, param, compose, scenario):
     cfg = compose(f"controller={controller}", f"controller.{param}=-1")
     with pytest.raises(ConfigError) as info:
-        make_controller(cfg.controller, _scenario())
+        make_controller(cfg.controller, scenario)
     msg = str(info.value)
     assert f"controller.{param}" in msg and ">= 0" in msg, msg
 
 
-@pytest.mark.parametrize("overrides, key", [
-    (["env.physics.dt=-1"], "env.physics.dt"),
-    (["level.n_targets=0"], "level.n_targets"),
-    (["level.chi_star=2"], "level.chi_star"),
-    (["+controller.foo=1"], "controller.foo"),
-    (["controller.name=foo"], "controller.name"),
-    (["episodes=0"], "episodes"),
-    (["batch_size=0"], "batch_size"),
-    (["compare=[p2p,foo]"], "foo"),
-    (["compare=[p2p,p2p]"], "compare"),
-])
-def test_job_fails_at_start_before_writing_anything(tmp_path, overrides, key):
+# override -> what the error names
+JOB_ERRORS = {"env.physics.dt=-1": "env.physics.dt", "level.n_targets=0": "level.n_targets",
+              "level.chi_star=2": "level.chi_star", "+controller.foo=1": "controller.foo",
+              "controller.name=foo": "controller.name", "baseline=foo": "baseline", "+baseline.foo=1": "baseline.foo",
+              "baseline.k_radial=-1": "baseline.k_radial", "episodes=0": "episodes", "batch_size=0": "batch_size",
+              "compare=[p2p,foo]": "foo", "compare=[p2p,p2p]": "compare"}
+
+
+@pytest.mark.parametrize("override", sorted(JOB_ERRORS))
+def test_job_fails_at_start_before_writing_anything(tmp_path, override, compose):
     """``evaluate.py``'s job validates everything before it creates the run directory."""
     from shepherd.experiment.evaluate_job import run
 
+    key = JOB_ERRORS[override]
     base = ["progress=false", "video=false", "plots=false", "level.horizon=0.05"]
-    if not any(o.startswith("episodes=") for o in overrides):
+    if not override.startswith("episodes="):
         base.append("episodes=2")
-    cfg = compose(*overrides, *base)
+    cfg = compose(override, *base)
     out = tmp_path / "run"
     with pytest.raises(ConfigError) as info:
         run(cfg, out)
@@ -264,8 +250,9 @@ def test_job_fails_at_start_before_writing_anything(tmp_path, overrides, key):
 
 
 @pytest.mark.parametrize("override", ["env.physics.dt=abc", "level.n_herders=two", "level.n_targets=1.5",
-                                      "episodes=many", "video=maybe", "level.nonexistent=1"])
-def test_type_errors_fail_at_compose(override):
+                                      "episodes=many", "video=maybe", "level.nonexistent=1", "controller.foo=1",
+                                      "baseline.foo=1", "baseline.decision_interval=soon"])
+def test_type_errors_fail_at_compose(override, compose):
     with pytest.raises(Exception) as info:
         compose(override)
     # Hydra wraps OmegaConf's validation error; either way it names the offending override
@@ -279,12 +266,10 @@ def test_config_error_is_a_value_error():
 # --------------------------------------------------------------------------- command line
 
 
-def test_cli_config_error_is_one_line_without_traceback(tmp_path):
+def test_cli_config_error_is_one_line_without_traceback(tmp_path, run_script):
     run_dir = tmp_path / "run"
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "evaluate.py"), "env.physics.dt=-1", "episodes=2", "progress=false",
-         "video=false", f"hydra.run.dir={run_dir}"],
-        cwd=ROOT, env=_subprocess_env(), capture_output=True, text=True, timeout=300)
+    proc = run_script("evaluate.py", "env.physics.dt=-1", "episodes=2", "progress=false", "video=false",
+                      f"hydra.run.dir={run_dir}")
     assert proc.returncode != 0, proc.stdout + proc.stderr
     assert "Traceback" not in proc.stderr, proc.stderr
     assert "Traceback" not in proc.stdout, proc.stdout
@@ -295,8 +280,34 @@ def test_cli_config_error_is_one_line_without_traceback(tmp_path):
     assert not (run_dir / "metrics.json").exists()
 
 
-def test_omegaconf_schema_is_structured():
+def test_omegaconf_schema_is_structured(compose):
     """Composed configs are typed by the dataclass schema (so wrong types cannot slip through)."""
     cfg = compose()
     assert OmegaConf.is_struct(cfg) or OmegaConf.get_type(cfg.level).__name__ == "LevelConfig"
     assert OmegaConf.get_type(cfg.env.physics).__name__ == "PhysicsConfig"
+
+
+# --------------------------------------------------------------------------- the baseline
+
+
+def test_baseline_is_composed_like_a_controller(compose, scenario):
+    """``baseline`` is ``controller/p2p`` by default: its keys override, a plain name or null replaces it."""
+    from shepherd.experiment.evaluate_job import controller_configs
+
+    def built(*overrides):
+        configs = controller_configs(compose(*overrides))
+        return {name: make_controller(values, scenario, key) for name, (key, values) in configs.items()}
+
+    default = built()
+    assert list(default) == ["mappo", "p2p"]
+    assert default["p2p"].params.decision_interval == pytest.approx(0.3)
+    tuned = built("baseline.decision_interval=0.5", "baseline.k_radial=4")
+    assert tuned["p2p"].params.decision_interval == pytest.approx(0.5) and tuned["p2p"].params.k_radial == 4.0
+    assert tuned["p2p"].schedule.decision_steps == 50  # 0.5 s at the validation dt = 0.01 s
+    assert list(built("baseline=null")) == ["mappo"]
+    assert isinstance(built("baseline=lama")["lama"], LamaController)
+    assert isinstance(built("controller@baseline=lama")["lama"], LamaController)
+    # the controller wins a tie with the baseline; compare= names take each one's composed overrides
+    assert list(built("controller=p2p", "controller.k_radial=2")) == ["p2p"]
+    compared = built("compare=[lama,p2p]", "baseline.k_radial=3")
+    assert list(compared) == ["lama", "p2p"] and compared["p2p"].params.k_radial == 3.0

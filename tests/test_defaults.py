@@ -1,5 +1,6 @@
-"""Defaults written in two places must agree: config schemas vs physics dataclasses, and the
-algorithm dataclasses vs their fast presets in conf/algo."""
+"""Defaults have one home each: the config schemas are derived from the physics dataclasses, an
+algorithm's fast preset (``algo=<name>``) is its config dataclass's defaults, and the paper presets
+in conf/algo only set fields of the algorithm they extend."""
 
 from __future__ import annotations
 
@@ -9,11 +10,12 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from shepherd.algorithms import ALGORITHMS
+from shepherd.algorithms import ALGORITHMS, Learner
 from shepherd.config import LevelConfig, PhysicsConfig
 from shepherd.physics import PhysicsParams, ScenarioParams
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
+PAPER_PRESETS = sorted(p.stem for p in (CONF / "algo").glob("*.yaml"))
 
 
 def test_physics_config_defaults_match_physics_params() -> None:
@@ -26,23 +28,28 @@ def test_level_config_defaults_match_scenario_params() -> None:
         assert getattr(level, key) == getattr(scenario, key), key
 
 
-PRESETS = [(level, name) for level, algos in ALGORITHMS.items() for name in algos
-           if not (level == "selection" and name == "dqn")]  # selection DQN: conf/level_algo overlays the driving one
+def test_algorithm_registry_is_flat() -> None:
+    assert set(ALGORITHMS) == {"ppo", "dqn", "apg", "mappo", "dqn_ps"}
+    for name, cls in ALGORITHMS.items():
+        assert issubclass(cls, Learner) and cls.name == name
+        assert cls.family == ("selection" if name in ("mappo", "dqn_ps") else "driving"), name
+        assert cls.config_class().name == name
 
 
-@pytest.mark.parametrize(("level", "name"), PRESETS)
-def test_algorithm_dataclass_defaults_are_the_fast_preset(level: str, name: str) -> None:
-    _, cfg_cls = ALGORITHMS[level][name]
-    preset = OmegaConf.to_container(OmegaConf.load(CONF / "algo" / f"{name}.yaml"), resolve=True)
-    defaults = dataclasses.asdict(cfg_cls())
-    assert set(preset) <= set(defaults), f"unknown keys in conf/algo/{name}.yaml: {set(preset) - set(defaults)}"
-    for key, value in preset.items():
-        assert defaults[key] == pytest.approx(value) if isinstance(value, float) else defaults[key] == value, key
+@pytest.mark.parametrize("name", sorted(ALGORITHMS))
+def test_composed_fast_preset_is_the_dataclass_defaults(name: str, compose) -> None:
+    composed = OmegaConf.to_container(compose("train", [f"algo={name}"]).algo, resolve=True)
+    assert composed == dataclasses.asdict(ALGORITHMS[name].config_class())
 
 
-@pytest.mark.parametrize("overlay", sorted((CONF / "level_algo").glob("*.yaml")))
-def test_level_specific_overlays_only_set_known_keys(overlay: Path) -> None:
-    level, name = overlay.stem.split("_", 1)
-    _, cfg_cls = ALGORITHMS[level][name.replace("_paper", "")]
-    keys = set(OmegaConf.load(overlay))
-    assert keys <= {f.name for f in dataclasses.fields(cfg_cls)}, overlay.name
+@pytest.mark.parametrize("preset", PAPER_PRESETS)
+def test_paper_presets_only_set_fields_of_their_algorithm(preset: str, compose) -> None:
+    raw = OmegaConf.to_container(OmegaConf.load(CONF / "algo" / f"{preset}.yaml"))
+    base = raw.pop("defaults")[0]
+    assert preset == f"{base}_paper", "a paper preset extends the algorithm it is named after"
+    fields = {f.name for f in dataclasses.fields(ALGORITHMS[base].config_class)}
+    assert set(raw) <= fields, f"unknown keys in conf/algo/{preset}.yaml: {set(raw) - fields}"
+    composed = compose("train", [f"algo={preset}"]).algo
+    assert composed.name == base and composed.preset == "paper"
+    for key, value in raw.items():
+        assert composed[key] == (pytest.approx(value) if isinstance(value, float) else value), key

@@ -14,28 +14,16 @@ import pytest
 import torch
 
 from shepherd import metrics
-from shepherd.metrics import (
-    METRIC_NAMES,
-    chi,
-    cooperation_series,
-    episode_metrics,
-    path_increments,
-    summarize,
-)
+from shepherd.metrics import METRIC_NAMES, chi, cooperation_series, episode_metrics, summarize
 
 DT = 0.5
 C_STEPS = 2
 H_STEPS = 10
 K = 10  # steps per padded episode, K + 1 = 11 states
 
-SIX = (
-    "gathering_time",
-    "settling_time",
-    "path_length_gathering",
-    "path_length_final",
-    "cooperation_gathering",
-    "cooperation_final",
-)
+# the paper's six metrics, in its order
+SIX = ("gathering_time", "settling_time", "path_length_gathering", "path_length_final", "cooperation_gathering",
+       "cooperation_final")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -48,6 +36,12 @@ def states(*rows: str) -> torch.Tensor:
 
 def lens(*values: int) -> torch.Tensor:
     return torch.tensor(values, dtype=torch.long)
+
+
+def path_increments(herders: torch.Tensor) -> torch.Tensor:
+    """``mean over herders of |H(t_{k+1}) - H(t_k)|`` ``[B, K]`` from positions ``[B, K+1, N, 2]`` (m):
+    the per-step increments of d(t) that ``episode_metrics`` takes."""
+    return (herders[:, 1:] - herders[:, :-1]).norm(dim=-1).mean(dim=-1)
 
 
 def run(inside, lengths, increments=None, cooperation=None):

@@ -11,11 +11,10 @@ import torch
 from pettingzoo.test import parallel_api_test
 from tensordict import TensorDict
 
-from shepherd.envs.pettingzoo_env import ShepherdParallelEnv
-from shepherd.envs.rewards import RewardParams
-from shepherd.envs.shepherd_env import ShepherdEnv
+from shepherd.envs import LEVELS, SelectionEnv, ShepherdEnv, ShepherdParallelEnv
 from shepherd.physics.dynamics import PhysicsParams
 from shepherd.physics.simulator import ScenarioParams
+from shepherd.tasks.rewards import RewardParams
 
 # Messages parallel_api_test emits as warnings (not failures) when the API is misused.
 API_WARNINGS = ("Live agent was not given", "but was dead last turn", "No agents present",
@@ -37,9 +36,12 @@ def rollout(env: ShepherdParallelEnv, seed: int | None, actions: list[np.ndarray
     return out
 
 
-@pytest.mark.parametrize("n,m", [(2, 5), (1, 1)])
-def test_parallel_api(n: int, m: int) -> None:
-    env = ShepherdParallelEnv(short_scenario(n, m), seed=0)
+@pytest.mark.parametrize("n,m,level", [(2, 5, None), (1, 1, None), (2, 3, "selection")])
+def test_parallel_api(n: int, m: int, level: str | None, shipped_driver) -> None:
+    if level is None:
+        env = ShepherdParallelEnv(short_scenario(n, m), seed=0)
+    else:  # Discrete(M) actions over the frozen driver, one physics step per decision
+        env = ShepherdParallelEnv.from_level(level, short_scenario(n, m), driver=shipped_driver(), seed=0)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         parallel_api_test(env, num_cycles=60)  # horizon is 30 steps: episodes end inside the test
@@ -86,19 +88,33 @@ def test_seeding_is_deterministic() -> None:
     assert not np.array_equal(c[0]["herder_0"], e[0]["herder_0"])
 
 
-@pytest.mark.parametrize("kind", ["selection", "driving"])
-def test_matches_torchrl_env(kind: str) -> None:
+def paired_envs(level: str, objective: str | None, scenario: ScenarioParams, seed: int, driver
+                ) -> tuple[ShepherdEnv, ShepherdParallelEnv]:
+    """The TorchRL env (batch 1) and the PettingZoo env of the same task, seeded alike."""
+    if level == "driving":  # the plain task, through the constructors
+        reward = RewardParams(objective=objective)
+        return (ShepherdEnv(scenario, batch_size=1, reward=reward, seed=seed),
+                ShepherdParallelEnv(scenario, reward=reward, seed=seed))
+    if level == "selection":
+        return (SelectionEnv(scenario, 1, driver, decision_steps=3, seed=seed),
+                ShepherdParallelEnv.from_level("selection", scenario, driver=driver, decision_steps=3, seed=seed))
+    task = LEVELS[level].train_task(scenario, RewardParams(objective="driving"), {})
+    return (ShepherdEnv(scenario, batch_size=1, task=task, seed=seed),
+            ShepherdParallelEnv.from_level(level, scenario, seed=seed))
+
+
+@pytest.mark.parametrize("level, objective", [("driving", "selection"), ("driving", "driving"),
+                                              ("selection", None), ("herd_driving", None)])
+def test_matches_torchrl_env(level: str, objective: str | None, shipped_driver) -> None:
     n, m, seed = 3, 4, 7
     scenario = ScenarioParams(n_herders=n, n_targets=m)
-    reward = RewardParams(kind=kind)
     gen = torch.Generator().manual_seed(0)
     h0 = (torch.rand(n, 2, generator=gen) - 0.5) * 30.0
     t0 = (torch.rand(m, 2, generator=gen) - 0.5) * 30.0
 
-    trl = ShepherdEnv(scenario, batch_size=1, reward=reward, seed=seed)
+    trl, pz = paired_envs(level, objective, scenario, seed, shipped_driver())
     td = trl.reset(TensorDict({"init_herder_pos": h0.unsqueeze(0), "init_target_pos": t0.unsqueeze(0)},
                               batch_size=[1]))
-    pz = ShepherdParallelEnv(scenario, reward=reward, seed=seed)
     obs, _ = pz.reset(options={"init_herder_pos": h0.numpy(), "init_target_pos": t0.numpy()})
 
     def check(td_obs: TensorDict, pz_obs: dict[str, np.ndarray]) -> None:
@@ -108,20 +124,55 @@ def test_matches_torchrl_env(kind: str) -> None:
         np.testing.assert_allclose(pz.state(), td_obs.get("state")[0].numpy(), rtol=0, atol=1e-6)
 
     check(td, obs)
-    # Herder 0 first, then the others in order, then all targets, all goal-relative.
     np.testing.assert_allclose(obs["herder_1"][:2], h0[1].numpy(), atol=1e-6)
-    np.testing.assert_allclose(obs["herder_1"][2:4], h0[0].numpy(), atol=1e-6)
-    np.testing.assert_allclose(obs["herder_1"][2 * n:], t0.reshape(-1).numpy(), atol=1e-6)
+    if level != "herd_driving":  # herder 0 first, then the others in order, then all targets, all goal-relative
+        np.testing.assert_allclose(obs["herder_1"][2:4], h0[0].numpy(), atol=1e-6)
+        np.testing.assert_allclose(obs["herder_1"][2 * n:], t0.reshape(-1).numpy(), atol=1e-6)
 
     for _ in range(3):  # same seed and start: the noise and hence every later step agree too
-        u = (torch.rand(1, n, 2, generator=gen) - 0.5) * 30.0  # beyond v_h on purpose: both clip
+        if level == "selection":
+            u = torch.randint(0, m, (1, n), generator=gen)
+            actions = {a: int(u[0, j]) for j, a in enumerate(pz.possible_agents)}
+        else:
+            u = (torch.rand(1, n, 2, generator=gen) - 0.5) * 30.0  # beyond v_h on purpose: both clip
+            actions = {a: u[0, j].numpy() for j, a in enumerate(pz.possible_agents)}
         td.set(("herders", "action"), u)
         td = trl.step(td).get("next")
-        obs, rew, *_ = pz.step({a: u[0, j].numpy() for j, a in enumerate(pz.possible_agents)})
+        obs, rew, *_ = pz.step(actions)
         check(td, obs)
         ref_rew = td.get(("herders", "reward"))[0, :, 0].numpy()
         np.testing.assert_allclose([rew[a] for a in pz.possible_agents], ref_rew, rtol=1e-6, atol=1e-6)
+        assert np.abs(ref_rew).max() > 0, "rewards that are all zero would compare nothing"
         td = td.exclude(("herders", "reward"))
+
+
+def test_driving_reward_selection_none_is_nearest_target_and_minus_one_is_target_0() -> None:
+    """``selected=None`` scores each herder against its nearest target, as the TorchRL env without
+    a ``selected`` key does; ``-1`` (no target) is scored against target 0, in both envs."""
+    scenario, reward = ScenarioParams(n_herders=2, n_targets=3), RewardParams(objective="driving")
+    herders = np.array([[10.0, 0.0], [-10.0, 0.0]], dtype=np.float32)
+    targets = np.array([[0.0, 20.0], [-12.0, 0.0], [11.0, 1.0]], dtype=np.float32)
+
+    def petting_zoo(selected) -> list[float]:
+        env = ShepherdParallelEnv(scenario, reward=reward, seed=0)
+        env.reset(options={"init_herder_pos": herders, "init_target_pos": targets})
+        env.selected = None if selected is None else np.array(selected)
+        return list(env.step({a: np.zeros(2, dtype=np.float32) for a in env.agents})[1].values())
+
+    def torchrl(selected) -> list[float]:
+        env = ShepherdEnv(scenario, 1, reward=reward, seed=0)
+        td = env.reset(TensorDict({"init_herder_pos": torch.from_numpy(herders)[None],
+                                   "init_target_pos": torch.from_numpy(targets)[None]}, batch_size=[1]))
+        td.set(("herders", "action"), torch.zeros(1, 2, 2))
+        if selected is not None:
+            td.set(("herders", "selected"), torch.tensor([selected]))
+        return env.step(td)["next", "herders", "reward"][0, :, 0].tolist()
+
+    nearest = [2, 1]  # herder 0 is nearest to target 2, herder 1 to target 1
+    for selected, same_as in ((None, nearest), ([-1, -1], [0, 0])):
+        assert petting_zoo(selected) == pytest.approx(torchrl(selected), abs=1e-6)
+        assert torchrl(selected) == pytest.approx(torchrl(same_as), abs=1e-6)
+    assert torchrl(None) != pytest.approx(torchrl([0, 0]), abs=1e-3)
 
 
 def test_episode_terminates_when_targets_held_in_goal() -> None:
@@ -178,9 +229,9 @@ def test_render() -> None:
     env = ShepherdParallelEnv(ScenarioParams(n_herders=2, n_targets=3), render_mode="rgb_array")
     env.reset(seed=0)
     try:
-        import shepherd.envs.render  # noqa: F401
+        import shepherd.viz.render  # noqa: F401
     except ImportError:
-        with pytest.raises(ImportError, match="shepherd.envs.render"):
+        with pytest.raises(ImportError, match="shepherd.viz.render"):
             env.render()
         return
     frame = env.render()

@@ -1,5 +1,5 @@
 """The hierarchical selection env: batched driving agrees with per-herder calls, rewards add up
-over the n_w physics steps of a decision, episode ends are latched, specs check."""
+over the decision_steps physics steps of a decision, episode ends are latched, specs check."""
 
 from __future__ import annotations
 
@@ -7,38 +7,25 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from shepherd.controllers.learned import load_driving_policy, shipped_policy_path
-from shepherd.envs import ShepherdEnv
-from shepherd.envs.rewards import RewardParams
-from shepherd.envs.selection_env import SelectionEnv, drive_selected
+from shepherd.envs import SelectionEnv, ShepherdEnv
 from shepherd.physics import PhysicsParams, ScenarioParams
+from shepherd.tasks import RewardParams, drive_selected
 
 
-@pytest.fixture(scope="module")
-def driver():
-    return load_driving_policy(shipped_policy_path("driving_ppo"))
+@pytest.fixture
+def driver(shipped_driver):
+    return shipped_driver("driving_ppo")
 
 
-def test_batched_driving_matches_per_herder_calls(driver) -> None:
-    g = torch.Generator().manual_seed(0)
-    herders, targets = torch.randn(6, 3, 2, generator=g) * 10, torch.randn(6, 5, 2, generator=g) * 10
-    selected = torch.randint(0, 5, (6, 3), generator=g)
-    batched = drive_selected(driver, herders, targets, selected)
-    for b in range(6):
-        for j in range(3):
-            single = driver(herders[b, j].unsqueeze(0), targets[b, selected[b, j]].unsqueeze(0))[0]
-            torch.testing.assert_close(batched[b, j], single)
+@pytest.mark.parametrize("decision_steps", [1, 4])
+def test_specs(driver, decision_steps: int) -> None:
+    check_env_specs(SelectionEnv(ScenarioParams(), 4, driver, decision_steps=decision_steps, seed=0))
 
 
-@pytest.mark.parametrize("n_w", [1, 4])
-def test_specs(driver, n_w: int) -> None:
-    check_env_specs(SelectionEnv(ScenarioParams(), 4, driver, n_w=n_w, seed=0))
-
-
-def test_one_decision_is_n_w_physics_steps_with_summed_reward(driver) -> None:
+def test_one_decision_is_decision_steps_physics_steps_with_summed_reward(driver) -> None:
     scenario = ScenarioParams(physics=PhysicsParams(dt=0.05, alpha=0.0))
-    sel_env = SelectionEnv(scenario, 3, driver, n_w=4, seed=7)
-    twin = ShepherdEnv(scenario, 3, reward=RewardParams(kind="selection"), seed=7)
+    sel_env = SelectionEnv(scenario, 3, driver, decision_steps=4, seed=7)
+    twin = ShepherdEnv(scenario, 3, reward=RewardParams(objective="selection"), seed=7)
     td_sel, td_twin = sel_env.reset(), twin.reset()
     torch.testing.assert_close(td_sel["target_pos"], td_twin["target_pos"])
     choice = torch.tensor([[0, 1], [4, 4], [2, 3]])
@@ -65,7 +52,7 @@ def test_episode_end_inside_a_decision_is_latched(driver) -> None:
 
     scenario = ScenarioParams(n_herders=2, n_targets=2, containment_time=0.1,
                               physics=PhysicsParams(dt=0.05, alpha=0.0, sigma=0.0))
-    env = SelectionEnv(scenario, 2, driver, n_w=10, seed=0, goal=LinearGoal((0.0, 0.0), (20.0, 0.0)))
+    env = SelectionEnv(scenario, 2, driver, decision_steps=10, seed=0, goal=LinearGoal((0.0, 0.0), (20.0, 0.0)))
     td = env.reset(env.full_done_spec.zero().update({
         "init_herder_pos": torch.tensor([[[0.0, 300.0], [0.0, -300.0]]] * 2),
         "init_target_pos": torch.zeros(2, 2, 2)}))
@@ -77,7 +64,7 @@ def test_episode_end_inside_a_decision_is_latched(driver) -> None:
 
 
 def test_bad_arguments(driver) -> None:
-    with pytest.raises(ValueError, match="n_w"):
-        SelectionEnv(ScenarioParams(), 2, driver, n_w=0)
-    with pytest.raises(ValueError, match="reward.kind"):
-        SelectionEnv(ScenarioParams(), 2, driver, reward=RewardParams(kind="driving"))
+    with pytest.raises(ValueError, match="decision_steps"):
+        SelectionEnv(ScenarioParams(), 2, driver, decision_steps=0)
+    with pytest.raises(ValueError, match="reward.objective"):
+        SelectionEnv(ScenarioParams(), 2, driver, reward=RewardParams(objective="driving"))

@@ -17,21 +17,12 @@ from tensordict.nn import TensorDictModule
 from torchrl.envs.utils import check_env_specs, step_mdp
 
 from shepherd.envs import ShepherdEnv
-from shepherd.envs.rewards import RewardParams
+from shepherd.tasks.rewards import RewardParams
 from shepherd.physics.dynamics import PhysicsParams
 from shepherd.physics.goal import LinearGoal
 from shepherd.physics.simulator import ScenarioParams, ShepherdSim
 
 FAR = 1000.0  # m: a herder this far away accelerates targets by beta/r^2 = 4e-5 m/s^2
-
-
-@pytest.fixture(autouse=True)
-def single_thread():
-    """Small tensors: intra-op threading on a shared 2-core machine only adds overhead."""
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
 
 
 def make_env(n=2, m=5, batch=4, *, seed=0, reward=None, goal=None, **scenario_kw) -> ShepherdEnv:
@@ -66,11 +57,11 @@ def zero_action(env: ShepherdEnv, td: TensorDict | None = None):
 
 # --------------------------------------------------------------------------- specs
 @pytest.mark.parametrize(
-    "n, m, kind",
+    "n, m, objective",
     [(2, 5, "selection"), (1, 1, "selection"), (1, 1, "driving"), (2, 5, "driving")],
 )
-def test_check_env_specs(n, m, kind):
-    env = make_env(n, m, batch=3, reward=RewardParams(kind=kind))
+def test_check_env_specs(n, m, objective):
+    env = make_env(n, m, batch=3, reward=RewardParams(objective=objective))
     check_env_specs(env, seed=0)
 
 
@@ -276,7 +267,7 @@ def test_rollout_stops_when_done():
 
 # --------------------------------------------------------------------------- rewards
 def test_selection_reward_is_global_excess_distance():
-    r = RewardParams(kind="selection", k_t=0.37)
+    r = RewardParams(objective="selection", k_t=0.37)
     env = make_env(2, 5, batch=2, reward=r, physics=QUIET)
     targets = torch.tensor([[0.0, 0.0], [3.0, 4.0], [6.0, 8.0], [-12.0, 0.0], [0.0, -5.5]])
     herders = torch.tensor([[FAR, 0.0], [-FAR, 0.0]])
@@ -298,7 +289,7 @@ def test_selection_reward_is_global_excess_distance():
 
 def test_selection_reward_uses_goal_centre_at_time_of_the_next_state():
     goal = LinearGoal(start=(2.0, 1.0), velocity=(10.0, 0.0))
-    env = make_env(2, 3, batch=1, reward=RewardParams(kind="selection", k_t=1.0), goal=goal, physics=QUIET)
+    env = make_env(2, 3, batch=1, reward=RewardParams(objective="selection", k_t=1.0), goal=goal, physics=QUIET)
     targets = torch.tensor([[2.0, 1.0], [12.0, 1.0], [2.0, -9.0]])
     td = reset_at(env, torch.tensor([[FAR, 0.0], [-FAR, 0.0]]), targets)
     out = env.step(zero_action(env, td))
@@ -326,7 +317,7 @@ def driving_formula(h, t, u, c, rho, r: RewardParams) -> float:
     ],
 )
 def test_driving_reward_matches_paper(h0, t0, u):
-    r = RewardParams(kind="driving", k_a=0.5, k_s=1.0, k_c=0.1, k_h=5.0)  # the DQN gains
+    r = RewardParams(objective="driving", k_a=0.5, k_s=1.0, k_c=0.1, k_h=5.0)  # the DQN gains
     env = make_env(1, 1, batch=1, reward=r, physics=QUIET)
     td = reset_at(env, torch.tensor([h0]), torch.tensor([t0]))
     u = torch.tensor([u])
@@ -346,7 +337,7 @@ def test_driving_reward_matches_paper(h0, t0, u):
 
 
 def test_driving_reward_hand_computed_value():
-    r = RewardParams(kind="driving")  # PPO gains: k_a 0.05, k_s 0.1, k_c 0.001, k_h 5
+    r = RewardParams(objective="driving")  # PPO gains: k_a 0.05, k_s 0.1, k_c 0.001, k_h 5
     env = make_env(1, 1, batch=1, reward=r, physics=QUIET)
     td = reset_at(env, torch.tensor([[0.0, 0.0]]), torch.tensor([[6.0, 8.0]]))
     out = env.step(action(env, torch.tensor([[1200.0, 0.0]]), td))
@@ -357,7 +348,7 @@ def test_driving_reward_hand_computed_value():
 
 
 def test_driving_reward_uses_each_herders_selected_target():
-    r = RewardParams(kind="driving", k_a=0.5, k_s=1.0, k_c=0.1, k_h=5.0)
+    r = RewardParams(objective="driving", k_a=0.5, k_s=1.0, k_c=0.1, k_h=5.0)
     env = make_env(2, 5, batch=1, reward=r, physics=QUIET)
     targets = torch.tensor([[20.0, 0.0], [0.0, 15.0], [-8.0, -6.0], [1.0, 1.0], [0.0, -30.0]])
     herders = torch.tensor([[10.0, 10.0], [-3.0, 0.0]])

@@ -1,5 +1,6 @@
 """The selection level: training smoke tests for MAPPO and DQN with parameter sharing (each
-preset), the hierarchy's file format and controller, the warm start, and the shipped policies."""
+preset), the hierarchy's file format and controller, the warm start, and the shipped policies;
+the herd-driving level's training (PPO and APG fine-tuning of the shipped driver)."""
 
 from __future__ import annotations
 
@@ -9,39 +10,21 @@ from pathlib import Path
 
 import pytest
 import torch
-from hydra_helpers import compose_config
 
 from shepherd.config import ConfigError
-from shepherd.controllers import make_controller
-from shepherd.controllers.learned import (HierarchicalController, load_driving_policy, load_hierarchy,
-                                          save_hierarchy, shipped_policy_path)
-from shepherd.envs.selection_env import drive_selected
-from shepherd.envs.shepherd_env import ShepherdEnv
+from shepherd.controllers import HierarchicalController, make_controller
+from shepherd.envs import ShepherdEnv
 from shepherd.experiment.imitation import agreement, distill_selector, p2p_selection_states, polar_driving_labels
 from shepherd.experiment.train_job import run
 from shepherd.models.selection import SelectionActor, SelectionPolicy, make_selection_net
 from shepherd.physics import ScenarioParams
-
-TINY = ["level=selection", "progress=false", "validation.episodes=3", "validation.final_episodes=3",
-        "validation.every_frames=1", "level.horizon=2", "level.containment_time=0.5", "eval_env.physics.dt=0.05",
-        "checkpoint_every_s=0", "algo.warm_start_episodes=4", "algo.warm_start_steps=5"]
-SMALL = {
-    "mappo": ["algo.num_envs=8", "algo.rollout_steps=4", "algo.total_frames=64", "algo.minibatch_size=16",
-              "algo.critic_warmup_iterations=1"],
-    "mappo_paper": ["algo.num_envs=4", "algo.rollout_steps=4", "algo.total_frames=32", "algo.minibatch_size=16"],
-    "dqn": ["algo.num_envs=8", "algo.rollout_steps=4", "algo.total_frames=64", "algo.warmup_frames=16",
-            "algo.minibatch_size=16", "algo.updates_per_batch=2"],
-    "dqn_paper": ["algo.total_frames=24", "algo.warmup_frames=8"],
-}
+from shepherd.policy_io import PolicyFileError, load_driving_policy, load_hierarchy, save_hierarchy, shipped_policy_path
+from shepherd.tasks import drive_selected
 
 
-def cfg_for(algo: str, *extra: str):
-    return compose_config("train", [f"algo={algo}", *TINY, *SMALL[algo], *extra])
-
-
-@pytest.mark.parametrize("algo", ["mappo", "mappo_paper", "dqn", "dqn_paper"])
-def test_selection_training_smoke_each_algo_and_preset(algo: str, tmp_path: Path) -> None:
-    cfg = cfg_for(algo)
+@pytest.mark.parametrize("algo", ["mappo", "mappo_paper", "dqn_ps", "dqn_ps_paper"])
+def test_selection_training_smoke_each_algo_and_preset(algo: str, tmp_path: Path, train_cfg) -> None:
+    cfg = train_cfg(algo)
     summary = run(cfg, tmp_path)
     assert summary["frames"] >= cfg.algo.total_frames
     for name in ("checkpoint.pt", "policy.pt", "policy.json", "progress.csv", "validation.csv", "run_info.json"):
@@ -57,39 +40,43 @@ def test_selection_training_smoke_each_algo_and_preset(algo: str, tmp_path: Path
     assert torch.isfinite(driver(torch.zeros(3, 2), torch.ones(3, 2))).all()
 
 
-def test_selection_presets_follow_the_paper() -> None:
-    mappo = compose_config("train", ["level=selection", "algo=mappo_paper"]).algo
+def test_selection_presets_follow_the_paper(compose) -> None:
+    mappo = compose("train", ["level=selection", "algo=mappo_paper"]).algo
     assert (mappo.lr, mappo.gamma, mappo.gae_lambda, mappo.clip_epsilon, mappo.entropy_coeff) == (5e-4, 0.98, 0.95, 0.2, 0.0)
     assert (mappo.epochs, mappo.rollout_steps, mappo.num_envs) == (10, 32, 32)
     assert mappo.minibatch_size == mappo.num_envs * mappo.rollout_steps, "no minibatching"
     assert list(mappo.hidden) == [256, 128] and mappo.warm_start is None and mappo.driver == "driving_ppo"
-    dqn = compose_config("train", ["level=selection", "algo=dqn_paper"]).algo
+    dqn = compose("train", ["level=selection", "algo=dqn_ps_paper"]).algo
+    assert dqn.name == "dqn_ps" and dqn.driver == "driving_ppo" and dqn.warm_start is None
     assert list(dqn.hidden) == [512, 256]
     assert (dqn.lr, dqn.minibatch_size, dqn.gamma, dqn.target_update_interval) == (1e-4, 64, 0.99, 1000)
     # epsilon decays by 5e-5 per step from 1 to 0.05
     assert dqn.eps_anneal_frames == pytest.approx((1.0 - 0.05) / 5e-5)
     assert dqn.reward.k_t == 1.0 and mappo.reward.k_t == 0.01
     # the driving level keeps its own DQN
-    assert list(compose_config("train", ["algo=dqn"]).algo.hidden) == [256, 128]
+    assert list(compose("train", ["algo=dqn"]).algo.hidden) == [256, 128]
 
 
 @pytest.mark.parametrize(("overrides", "key"), [
     (["level=selection", "algo=ppo"], "algo.name"),
     (["algo=mappo"], "algo.name"),  # MAPPO at the driving level (N = M = 1)
-    (["level=selection", "algo=mappo", "algo.n_w=0"], "algo.n_w"),
+    (["level=selection", "algo=mappo", "algo.decision_steps=0"], "algo.decision_steps"),
+    (["level=selection", "algo=dqn_ps", "algo.decision_steps=-1"], "algo.decision_steps"),
+    (["level=selection", "algo=dqn"], "algo.name"),  # the driving DQN: the selection one is dqn_ps
+    (["algo=dqn_ps"], "algo.name"),
     (["level=selection", "algo=mappo", "algo.warm_start=lama"], "algo.warm_start"),
     (["level=selection", "algo=mappo", "algo.driver=nope"], "algo.driver"),
 ])
-def test_bad_selection_configs_fail_clearly(overrides, key, tmp_path: Path) -> None:
+def test_bad_selection_configs_fail_clearly(overrides, key, tmp_path: Path, compose) -> None:
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
-        run(compose_config("train", [*overrides, "progress=false"]), tmp_path)
+        run(compose("train", [*overrides, "progress=false"]), tmp_path)
 
 
-def test_hierarchy_batched_driving_equals_per_herder_calls() -> None:
+def test_hierarchy_batched_driving_equals_per_herder_calls(shipped_driver) -> None:
     """The controller's one batched driver call gives what calling the driver herder by herder gives."""
     torch.manual_seed(0)
     scenario = ScenarioParams()
-    driver = load_driving_policy(shipped_policy_path("driving_herd"))
+    driver = shipped_driver("driving_herd")
     selector = SelectionPolicy("mappo", SelectionActor(2, 5, [32, 16], 25.0))
     ctrl = HierarchicalController(scenario, selector, driver)
     env = ShepherdEnv(scenario, 6, seed=3)
@@ -105,9 +92,9 @@ def test_hierarchy_batched_driving_equals_per_herder_calls() -> None:
     torch.testing.assert_close(drive_selected(driver, h, t, sel), u)
 
 
-def test_hierarchy_holds_its_choice_between_decisions() -> None:
+def test_hierarchy_holds_its_choice_between_decisions(shipped_driver) -> None:
     scenario = ScenarioParams()
-    driver = load_driving_policy(shipped_policy_path("driving_herd"))
+    driver = shipped_driver("driving_herd")
     selector = SelectionPolicy("mappo", SelectionActor(2, 5, [8], 25.0))
     ctrl = HierarchicalController(scenario, selector, driver, decision_steps=3)
     env = ShepherdEnv(scenario, 4, seed=0)
@@ -123,7 +110,7 @@ def test_hierarchy_holds_its_choice_between_decisions() -> None:
     assert torch.equal(picks[3], picks[4]) and torch.equal(picks[4], picks[5])
 
 
-def test_hierarchy_file_round_trip_and_mismatched_scenario(tmp_path: Path) -> None:
+def test_hierarchy_file_round_trip_and_mismatched_scenario(tmp_path: Path, shipped_driver) -> None:
     net = make_selection_net("dqn", 2, 5, [16], 25.0)
     blob = torch.load(shipped_policy_path("driving_herd"), weights_only=True)
     path = save_hierarchy(SelectionPolicy("dqn", net), {"n_herders": 2, "n_targets": 5, "hidden": [16], "scale": 25.0},
@@ -132,16 +119,19 @@ def test_hierarchy_file_round_trip_and_mismatched_scenario(tmp_path: Path) -> No
     obs = torch.randn(5, 2, 14)
     assert torch.equal(selector(obs), net(obs).argmax(-1))
     with pytest.raises(ValueError, match="N=2, M=5"):
-        HierarchicalController(ScenarioParams(n_herders=3, n_targets=5), selector, load_driving_policy(
-            shipped_policy_path("driving_herd")))
-    with pytest.raises(ValueError, match="format"):
+        HierarchicalController(ScenarioParams(n_herders=3, n_targets=5), selector, shipped_driver("driving_herd"))
+    # a driving file is not a hierarchy, and the other way round: the format is checked, not guessed
+    assert issubclass(PolicyFileError, ValueError)
+    with pytest.raises(PolicyFileError, match=r"selection\.v1.*found 'shepherd\.driving\.v1'"):
         load_hierarchy(shipped_policy_path("driving_herd"))
+    with pytest.raises(PolicyFileError, match=r"driving\.v1.*found 'shepherd\.selection\.v1'"):
+        load_driving_policy(path)
 
 
-def test_polar_labels_and_distilled_herd_driver_agree() -> None:
+def test_polar_labels_and_distilled_herd_driver_agree(shipped_driver) -> None:
     """The shipped warm-start driver is P2P's polar driving distilled: it pushes the way P2P does."""
     scenario = ScenarioParams()
-    driver = load_driving_policy(shipped_policy_path("driving_herd_bc"))
+    driver = shipped_driver("driving_herd_bc")
     g = torch.Generator().manual_seed(0)
     t = torch.randn(2000, 2, generator=g) * 12
     h = t + torch.randn(2000, 2, generator=g) * 4
@@ -152,7 +142,7 @@ def test_polar_labels_and_distilled_herd_driver_agree() -> None:
     # a herder just outside a target (on the goal->target ray) pushes it towards the goal, and so
     # does the fine-tuned driver that the hierarchy ships with
     for name in ("driving_herd_bc", "driving_herd"):
-        push = load_driving_policy(shipped_policy_path(name))(torch.tensor([[0.0, 16.0]]), torch.tensor([[0.0, 14.0]]))
+        push = shipped_driver(name)(torch.tensor([[0.0, 16.0]]), torch.tensor([[0.0, 14.0]]))
         assert push[0, 1] < -2.0 and push[0, 0].abs() < push[0, 1].abs(), name
 
 
@@ -171,13 +161,13 @@ def test_warm_start_learns_p2p_choices() -> None:
 @pytest.mark.parametrize("name", ["mappo", "dqn_ps"])
 def test_shipped_selection_policies_load_and_act(name: str) -> None:
     ctrl = make_controller(name, ScenarioParams())
-    assert isinstance(ctrl, HierarchicalController)
+    assert isinstance(ctrl, HierarchicalController) and ctrl.name == name
     env = ShepherdEnv(ScenarioParams(), 3, seed=0)
     td = ctrl(env.reset())
     u, sel = td[("herders", "action")], td[("herders", "selected")]
     assert u.shape == (3, 2, 2) and torch.isfinite(u).all() and u.abs().max() <= 12.0 + 1e-5
     assert sel.shape == (3, 2) and sel.min() >= 0 and sel.max() < 5
-    meta = json.loads(shipped_policy_path(ctrl.name).with_suffix(".json").read_text())
+    meta = json.loads(shipped_policy_path(f"selection_{name}").with_suffix(".json").read_text())
     assert meta["validation"]["success_rate"] >= 0.99 and "made_by" in meta
     assert math.isfinite(meta["validation"]["settling_time"]["median"])
 
@@ -187,78 +177,25 @@ def test_hierarchy_controller_refuses_the_driving_level() -> None:
         make_controller("mappo", ScenarioParams(n_herders=1, n_targets=1, horizon=60.0))
 
 
-def test_herd_driving_env_observes_the_p2p_target_and_scores_the_team() -> None:
-    from torchrl.envs.utils import check_env_specs
-
-    from shepherd.controllers.heuristics import P2PController
-    from shepherd.envs.herd_driving_env import HerdDrivingEnv, p2p_targets
-    from shepherd.envs.rewards import RewardParams, driving_reward, selection_reward
-
-    scenario = ScenarioParams()
-    r = RewardParams(kind="driving", k_t=0.01)
-    env = HerdDrivingEnv(scenario, 5, reward=r, seed=1)
-    check_env_specs(env)
-    td = env.reset()
-    center = td["goal_center"].unsqueeze(-2)
-    h, t = td["herder_pos"] - center, td["target_pos"] - center
-    sel = p2p_targets(P2PController(scenario), h, t)
-    obs = td[("herders", "observation")]
-    assert obs.shape == (5, 2, 4)
-    torch.testing.assert_close(obs[..., :2], h)
-    torch.testing.assert_close(obs[..., 2:], t.gather(1, sel.unsqueeze(-1).expand(5, 2, 2)))
-    td[("herders", "action")] = torch.zeros(5, 2, 2)
-    nxt = env.step(td)["next"]
-    c = nxt["goal_center"]
-    h1, t1 = nxt["herder_pos"], nxt["target_pos"]
-    driven = t1.gather(1, sel.unsqueeze(-1).expand(5, 2, 2))
-    expected = (driving_reward(h1, driven, torch.zeros(5, 2, 2), c, scenario.goal_radius, r)
-                + selection_reward(t1, c, scenario.goal_radius, r).unsqueeze(-1))
-    torch.testing.assert_close(nxt[("herders", "reward")].squeeze(-1), expected)
+HERD_TINY = ["level=herd_driving", "env=training_herd", "progress=false", "validation.episodes=3",
+             "validation.final_episodes=3", "validation.every_frames=1", "level.horizon=2", "eval_env.physics.dt=0.05",
+             "checkpoint_every_s=0", "algo.num_envs=8"]
 
 
-def test_herd_driving_training_smoke_fine_tunes_the_shipped_driver(tmp_path: Path) -> None:
-    cfg = compose_config("train", ["level=herd_driving", "algo=ppo_herd", "progress=false", "validation.episodes=3",
-                                   "validation.final_episodes=3", "validation.every_frames=1", "level.horizon=2",
-                                   "eval_env.physics.dt=0.05", "checkpoint_every_s=0", "algo.num_envs=8",
-                                   "algo.rollout_steps=4", "algo.total_frames=64", "algo.minibatch_size=16",
-                                   "algo.critic_warmup_iterations=1"])
+def test_herd_driving_training_smoke_fine_tunes_the_shipped_driver(tmp_path: Path, compose, shipped_driver) -> None:
+    """PPO from the distilled driver (``algo.init_actor``) on the herd-driving task through train.py."""
+    cfg = compose("train", ["algo=ppo", *HERD_TINY, "algo.rollout_steps=4", "algo.total_frames=64",
+                            "algo.minibatch_size=16", "algo.critic_warmup_iterations=1",
+                            "algo.init_actor=driving_herd_bc", "algo.log_std_init=-1", "algo.lr=5e-5",
+                            "algo.clip_epsilon=0.1"])
     run(cfg, tmp_path)
     tuned = load_driving_policy(tmp_path / "policy.pt")
-    start = load_driving_policy(shipped_policy_path("driving_herd_bc"))
+    start = shipped_driver("driving_herd_bc")
     h, t = torch.randn(50, 2) * 10, torch.randn(50, 2) * 10
     assert (tuned(h, t) - start(h, t)).abs().max() < 3.0, "a few updates from the warm start stay close to it"
 
 
-def test_physics_gradient_matches_finite_differences() -> None:
-    """APG relies on exact gradients through the dynamics: d(cost)/d(u) against central differences."""
-    from shepherd.physics.dynamics import PhysicsParams, dynamics_step
-
-    p = PhysicsParams(dt=0.05, alpha=40.0)
-    g = torch.Generator().manual_seed(0)
-    h0 = torch.tensor([[[3.0, 9.0], [-6.0, 2.0]]], dtype=torch.float64)
-    t0 = torch.tensor([[[2.0, 7.5], [-4.0, 1.0], [0.5, -8.0]]], dtype=torch.float64)
-    v0 = torch.zeros_like(t0)
-    noise = [torch.randn(1, 3, 2, generator=g, dtype=torch.float64) for _ in range(3)]
-
-    def cost(u: torch.Tensor) -> torch.Tensor:
-        h, t, v = h0, t0, v0
-        for k in range(3):
-            h, t, v = dynamics_step(h, t, v, u, noise[k], p)
-        return t.norm(dim=-1).sum()
-
-    u = torch.tensor([[[-2.0, -5.0], [4.0, 1.0]]], dtype=torch.float64, requires_grad=True)
-    (grad,) = torch.autograd.grad(cost(u), u)
-    eps = 1e-6
-    fd = torch.zeros_like(u)
-    for idx in [(0, 0, 0), (0, 0, 1), (0, 1, 0), (0, 1, 1)]:
-        e = torch.zeros_like(u)
-        e[idx] = eps
-        fd[idx] = (cost(u.detach() + e) - cost(u.detach() - e)) / (2 * eps)
-    torch.testing.assert_close(grad, fd, rtol=1e-5, atol=1e-8)
-    assert grad.abs().sum() > 0, "the herders' velocities must reach the targets through the repulsion"
-
-
-def test_apg_fine_tuning_smoke_lowers_the_window_cost(tmp_path: Path) -> None:
+def test_apg_fine_tuning_smoke_lowers_the_window_cost(tmp_path: Path, compose) -> None:
     from shepherd.algorithms.apg import APG, APGConfig
 
     scenario = ScenarioParams(physics=ScenarioParams().physics.__class__(dt=0.05, alpha=40.0))
@@ -269,10 +206,7 @@ def test_apg_fine_tuning_smoke_lowers_the_window_cost(tmp_path: Path) -> None:
     after = algo.actor_net.state_dict()
     assert any(not torch.equal(before[k], after[k]) for k in before if k != "log_std")
     # through train.py: validation, checkpoint and a loadable exported driver
-    cfg = compose_config("train", ["level=herd_driving", "algo=apg", "env=training_herd", "progress=false",
-                                   "validation.episodes=3", "validation.final_episodes=3", "validation.every_frames=1",
-                                   "level.horizon=2", "eval_env.physics.dt=0.05", "checkpoint_every_s=0",
-                                   "algo.num_envs=8", "algo.rollout_steps=5", "algo.total_frames=80"])
+    cfg = compose("train", ["algo=apg", *HERD_TINY, "algo.rollout_steps=5", "algo.total_frames=80"])
     summary = run(cfg, tmp_path)
     assert summary["frames"] == 80 and summary["iterations"] == 2
     assert load_driving_policy(tmp_path / "policy.pt").kind == "ppo"
@@ -280,17 +214,10 @@ def test_apg_fine_tuning_smoke_lowers_the_window_cost(tmp_path: Path) -> None:
     assert state["algo"]["herders"].shape == (8, 2, 2)
 
 
-def test_evaluate_with_defaults_compares_the_shipped_hierarchy_with_p2p(tmp_path: Path) -> None:
+def test_evaluate_with_defaults_compares_the_shipped_hierarchy_with_p2p(tmp_path: Path, run_script) -> None:
     """``python evaluate.py`` with no arguments is the project's main job (here with fewer, shorter episodes)."""
-    import os
-    import subprocess
-    import sys
-
-    root = Path(__file__).resolve().parents[1]
-    env = {**os.environ, "MPLBACKEND": "Agg", "WANDB_MODE": "disabled", "OMP_NUM_THREADS": "1"}
-    proc = subprocess.run([sys.executable, str(root / "evaluate.py"), "episodes=6", "level.horizon=4",
-                           "level.containment_time=1", "progress=false", "video=false", f"hydra.run.dir={tmp_path}"],
-                          cwd=root, env=env, capture_output=True, text=True, timeout=300)
+    proc = run_script("evaluate.py", "episodes=6", "level.horizon=4", "level.containment_time=1", "progress=false",
+                      "video=false", f"hydra.run.dir={tmp_path}")
     assert proc.returncode == 0, proc.stderr[-3000:]
     comparison = json.loads((tmp_path / "comparison.json").read_text())
     assert comparison["controllers"] == ["mappo", "p2p"]
@@ -301,41 +228,24 @@ def test_evaluate_with_defaults_compares_the_shipped_hierarchy_with_p2p(tmp_path
     assert "t* (s)" in proc.stdout and "mappo" in proc.stdout
 
 
-def test_selection_training_resumes_from_its_checkpoint(tmp_path: Path) -> None:
+def test_selection_training_resumes_from_its_checkpoint(tmp_path: Path, train_cfg) -> None:
     from shepherd.experiment.checkpoint import load
 
-    first = run(cfg_for("mappo"), tmp_path)
+    first = run(train_cfg("mappo"), tmp_path)
     assert first["frames"] == 64
     state = load(tmp_path / "checkpoint.pt")
     state["config"]["algo"]["total_frames"] = 128
     torch.save(state, tmp_path / "checkpoint.pt")
-    second = run(cfg_for("mappo", f"resume={tmp_path}"), tmp_path / "ignored")
+    second = run(train_cfg("mappo", f"resume={tmp_path}"), tmp_path / "ignored")
     assert second["frames"] == 128 and second["iterations"] == 2 * first["iterations"]
     assert not (tmp_path / "ignored").exists()
     assert load(tmp_path / "checkpoint.pt")["algo"]["updates"] == second["iterations"]
 
 
-def test_herd_driving_partial_reset_keeps_the_other_envs_choices() -> None:
-    from shepherd.envs.herd_driving_env import HerdDrivingEnv
-
-    env = HerdDrivingEnv(ScenarioParams(), 3, seed=0)
-    td = env.reset()
-    td[("herders", "action")] = torch.zeros(3, 2, 2)
-    td = env.step(td)["next"]
-    before, age = env._selected.clone(), env.reselect.age.clone()
-    mask = torch.tensor([True, False, False])
-    out = env.reset(td.update({"_reset": mask.unsqueeze(-1)}))
-    assert torch.equal(env._selected[1:], before[1:]) and torch.equal(env.reselect.age[1:], age[1:])
-    assert env.reselect.age[0] == 1
-    chosen = out["target_pos"][0, env._selected[0]] - out["goal_center"][0]
-    torch.testing.assert_close(out[("herders", "observation")][0, :, 2:], chosen)
-
-
-def test_recorded_command_has_no_machine_paths(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_recorded_command_has_no_machine_paths(monkeypatch: pytest.MonkeyPatch, repo_root: Path) -> None:
     import sys
 
     from shepherd.experiment.run_info import command_line
 
-    root = Path(__file__).resolve().parents[1]
-    monkeypatch.setattr(sys, "argv", [str(root / "shepherd" / "experiment" / "imitation.py"), "--steps", "5"])
+    monkeypatch.setattr(sys, "argv", [str(repo_root / "shepherd" / "experiment" / "imitation.py"), "--steps", "5"])
     assert command_line() == "shepherd/experiment/imitation.py --steps 5"

@@ -8,26 +8,17 @@ recomputed independently, with plain numpy, from the positions in ``trajectories
 
 from __future__ import annotations
 
-import csv
-import json
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
-from hydra_helpers import compose_config
 import numpy as np
 import pytest
 import torch
-from omegaconf import DictConfig
 
 from shepherd.config import build_scenario
 from shepherd.controllers import make_controller
 from shepherd.experiment.evaluation import evaluate_controller
 from shepherd.physics.initial import episode_initial_conditions
-
-ROOT = Path(__file__).resolve().parents[1]
 
 METRICS = ("gathering_time", "settling_time", "path_length_gathering", "path_length_final",
            "cooperation_gathering", "cooperation_final")
@@ -53,51 +44,51 @@ def _single(overrides) -> list[str]:
     return ["baseline=null", *overrides]
 
 
-def compose(*overrides: str) -> DictConfig:
-    return compose_config("evaluate", _single(overrides))
+@pytest.fixture(scope="session")
+def compose(compose):
+    """``compose(*overrides)``: the ``evaluate`` config of one controller (unless a comparison is asked for)."""
+    return lambda *overrides: compose("evaluate", _single(overrides))
 
 
-def run_job(out: Path, *overrides: str) -> Path:
-    """Run ``evaluate.py``'s job in-process with a config composed from ``overrides``."""
+@pytest.fixture(scope="session")
+def run_job(compose):
+    """``run_job(out, *overrides) -> out``: ``evaluate.py``'s job in-process, config composed from ``overrides``."""
     from shepherd.experiment.evaluate_job import run
 
-    run(compose(*overrides), out)
-    return out
+    def job(out: Path, *overrides: str) -> Path:
+        run(compose(*overrides), out)
+        return out
+
+    return job
 
 
-def _reject_constant(name: str):
-    raise ValueError(f"non-finite number {name} in JSON")
+@pytest.fixture(scope="session")
+def run_cli(run_script):
+    return lambda *args: run_script("evaluate.py", *_single(args))
 
 
-def load_json(path: Path):
-    """Strict JSON: NaN / Infinity are rejected."""
-    return json.loads(Path(path).read_text(), parse_constant=_reject_constant)
+@pytest.fixture(scope="session")
+def columns(read_csv):
+    """``columns(path) -> (header, {column: float array})``; empty cells are NaN."""
+    def read(path: Path) -> tuple[list[str], dict[str, np.ndarray]]:
+        rows = read_csv(path)
+        header = list(rows[0])
+        return header, {h: np.array([float(r[h]) if r[h] != "" else math.nan for r in rows]) for h in header}
+
+    return read
 
 
-def read_csv(path: Path) -> tuple[list[str], dict[str, np.ndarray]]:
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    header, body = rows[0], rows[1:]
-    cols = {h: np.array([float(r[i]) if r[i] != "" else math.nan for r in body]) for i, h in enumerate(header)}
-    return header, cols
+@pytest.fixture(scope="session")
+def check_metrics_json(read_json):
+    return lambda path, episodes: _check_metrics(read_json(path), episodes)
 
 
-def _subprocess_env() -> dict[str, str]:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    env.setdefault("MPLBACKEND", "Agg")
-    env.setdefault("WANDB_MODE", "disabled")
-    env.setdefault("OMP_NUM_THREADS", "1")
-    return env
+@pytest.fixture(scope="session")
+def check_episodes_csv(columns):
+    return lambda path, episodes: _check_episodes(*columns(path), episodes)
 
 
-def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(ROOT / "evaluate.py"), *_single(args)], cwd=ROOT, env=_subprocess_env(),
-                          capture_output=True, text=True, timeout=300)
-
-
-def check_metrics_json(path: Path, episodes: int) -> dict:
-    data = load_json(path)
+def _check_metrics(data: dict, episodes: int) -> dict:
     assert set(data) == METRICS_JSON_KEYS, sorted(data)
     assert data["episodes"] == episodes and isinstance(data["episodes"], int)
     assert isinstance(data["success_rate"], float) and 0.0 <= data["success_rate"] <= 1.0
@@ -111,8 +102,7 @@ def check_metrics_json(path: Path, episodes: int) -> dict:
     return data
 
 
-def check_episodes_csv(path: Path, episodes: int) -> dict[str, np.ndarray]:
-    header, cols = read_csv(path)
+def _check_episodes(header: list[str], cols: dict[str, np.ndarray], episodes: int) -> dict[str, np.ndarray]:
     assert header == CSV_COLUMNS
     assert len(cols["episode"]) == episodes
     np.testing.assert_array_equal(cols["episode"], np.arange(episodes))
@@ -135,14 +125,14 @@ def load_npz(path: Path) -> dict[str, np.ndarray]:
 
 
 @pytest.fixture(scope="module", params=["p2p", "lama"])
-def cli_run(request, tmp_path_factory):
+def cli_run(request, tmp_path_factory, run_cli):
     out = tmp_path_factory.mktemp(f"cli_{request.param}")
     proc = run_cli(f"controller={request.param}", "episodes=4", "level.horizon=4", "level.containment_time=1",
                    f"hydra.run.dir={out}", "progress=false", "video=false")
     return request.param, out, proc
 
 
-def test_cli_run_writes_metrics_csv_and_plots(cli_run):
+def test_cli_run_writes_metrics_csv_and_plots(cli_run, check_metrics_json, check_episodes_csv, read_json):
     name, out, proc = cli_run
     assert proc.returncode == 0, f"evaluate.py controller={name} failed:\n{proc.stderr[-3000:]}"
     assert "Traceback" not in proc.stderr
@@ -155,12 +145,12 @@ def test_cli_run_writes_metrics_csv_and_plots(cli_run):
     check_png(out / "trajectory.png")
     assert not (out / "episode.gif").exists()  # video=false
     assert not (out / "trajectories.npz").exists()  # save_trajectories defaults to false
-    info = load_json(out / "run_info.json")
+    info = read_json(out / "run_info.json")
     assert info["config"]["controller"]["name"] == name
     assert info["seed"] == 0
 
 
-def test_video_writes_gif(tmp_path):
+def test_video_writes_gif(tmp_path, run_job):
     from PIL import Image
 
     out = run_job(tmp_path / "video", "controller=p2p", "env=training", "episodes=2", "level.horizon=2",
@@ -173,7 +163,7 @@ def test_video_writes_gif(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def compare_run(tmp_path_factory):
+def compare_run(tmp_path_factory, run_cli):
     out = tmp_path_factory.mktemp("compare")
     proc = run_cli("compare=[p2p,lama]", *QUICK_DRIVING, "episodes=6", "save_trajectories=true",
                    f"hydra.run.dir={out}", "progress=false", "video=false")
@@ -181,9 +171,10 @@ def compare_run(tmp_path_factory):
     return out
 
 
-def test_compare_writes_comparison_and_per_controller_results(compare_run):
+def test_compare_writes_comparison_and_per_controller_results(compare_run, read_json, check_metrics_json,
+                                                              check_episodes_csv):
     out = compare_run
-    comp = load_json(out / "comparison.json")
+    comp = read_json(out / "comparison.json")
     assert comp["controllers"] == ["p2p", "lama"]
     assert comp["episodes"] == 6 and comp["seed"] == 0
     assert set(comp["mann_whitney_p"]) == {"p2p_vs_lama"}
@@ -210,12 +201,12 @@ def test_compare_writes_comparison_and_per_controller_results(compare_run):
     assert not (out / "metrics.json").exists()
 
 
-def test_compare_p_values_match_scipy(compare_run):
+def test_compare_p_values_match_scipy(compare_run, read_json, columns):
     from scipy.stats import mannwhitneyu
 
-    comp = load_json(compare_run / "comparison.json")["mann_whitney_p"]["p2p_vs_lama"]
-    _, a = read_csv(compare_run / "p2p" / "episodes.csv")
-    _, b = read_csv(compare_run / "lama" / "episodes.csv")
+    comp = read_json(compare_run / "comparison.json")["mann_whitney_p"]["p2p_vs_lama"]
+    _, a = columns(compare_run / "p2p" / "episodes.csv")
+    _, b = columns(compare_run / "lama" / "episodes.csv")
     x = a["path_length_final"][a["success"] == 1]
     y = b["path_length_final"][b["success"] == 1]
     expected = mannwhitneyu(x, y, alternative="two-sided").pvalue
@@ -238,7 +229,7 @@ def test_same_initial_conditions_for_every_controller(compare_run):
 
 
 @pytest.fixture(scope="module")
-def driving_runs(tmp_path_factory):
+def driving_runs(tmp_path_factory, run_job):
     """The quick driving scenario: seed 0 twice, seed 1 once, and seed 0 in batches of 2."""
     base = tmp_path_factory.mktemp("driving")
     common = [*QUICK_DRIVING, "controller=p2p", "episodes=8", "save_trajectories=true", *QUIET]
@@ -250,9 +241,9 @@ def driving_runs(tmp_path_factory):
     }
 
 
-def test_same_seed_is_deterministic(driving_runs):
+def test_same_seed_is_deterministic(driving_runs, read_json):
     a, b = driving_runs["a"], driving_runs["b"]
-    ma, mb = load_json(a / "metrics.json"), load_json(b / "metrics.json")
+    ma, mb = read_json(a / "metrics.json"), read_json(b / "metrics.json")
     ma.pop("wall_time_s"), mb.pop("wall_time_s")
     assert ma == mb
     assert (a / "episodes.csv").read_text() == (b / "episodes.csv").read_text()
@@ -270,7 +261,7 @@ def test_different_seed_gives_different_episodes(driving_runs):
     assert (driving_runs["a"] / "episodes.csv").read_text() != (driving_runs["seed1"] / "episodes.csv").read_text()
 
 
-def test_initial_conditions_do_not_depend_on_batch_size(driving_runs):
+def test_initial_conditions_do_not_depend_on_batch_size(driving_runs, check_metrics_json, check_episodes_csv):
     full = load_npz(driving_runs["a"] / "trajectories.npz")
     batched = load_npz(driving_runs["batch2"] / "trajectories.npz")
     for key in ("herders", "targets", "goal_center"):
@@ -281,7 +272,7 @@ def test_initial_conditions_do_not_depend_on_batch_size(driving_runs):
     check_episodes_csv(driving_runs["batch2"] / "episodes.csv", 8)
 
 
-def test_initial_conditions_do_not_depend_on_batch_size_selection(tmp_path):
+def test_initial_conditions_do_not_depend_on_batch_size_selection(tmp_path, run_job):
     """Same check with N = 2 herders and M = 5 targets, and against the documented sampler."""
     common = ["level=selection", "env=training", "level.horizon=1", "episodes=5", "save_trajectories=true", *QUIET]
     full = load_npz(run_job(tmp_path / "full", *common, "seed=3") / "trajectories.npz")
@@ -328,10 +319,10 @@ def _expected_length(inside_full: np.ndarray, c_steps: int, h_steps: int) -> int
     return h_steps
 
 
-def test_recompute_metrics_from_trajectories(driving_runs):
+def test_recompute_metrics_from_trajectories(driving_runs, compose, columns, read_json):
     out = driving_runs["a"]
     traj = load_npz(out / "trajectories.npz")
-    _, csv_cols = read_csv(out / "episodes.csv")
+    _, csv_cols = columns(out / "episodes.csv")
     cfg = compose(*QUICK_DRIVING)
     dt = float(traj["dt"])
     assert dt == pytest.approx(0.05)
@@ -384,7 +375,7 @@ def test_recompute_metrics_from_trajectories(driving_runs):
     assert min(lengths) < h_steps, "no episode terminated early"
 
     # metrics.json summarises the successful episodes of episodes.csv
-    m = load_json(out / "metrics.json")
+    m = read_json(out / "metrics.json")
     assert m["success_rate"] == pytest.approx(success.mean())
     for name in METRICS:
         v = csv_cols[name][success]
@@ -397,11 +388,11 @@ def test_recompute_metrics_from_trajectories(driving_runs):
         assert m[name]["std"] == pytest.approx(v.std(), rel=1e-4, abs=1e-4), name
 
 
-def test_recompute_cooperation_and_path_length_with_two_herders(tmp_path):
+def test_recompute_cooperation_and_path_length_with_two_herders(tmp_path, run_job, columns):
     out = run_job(tmp_path / "coop", "level=selection", "env=training", "level.horizon=2", "controller=p2p",
                   "episodes=4", "save_trajectories=true", *QUIET)
     traj = load_npz(out / "trajectories.npz")
-    _, cols = read_csv(out / "episodes.csv")
+    _, cols = columns(out / "episodes.csv")
     n = traj["herders"].shape[2]
     assert n == 2
     for i in range(4):
@@ -418,7 +409,7 @@ def test_recompute_cooperation_and_path_length_with_two_herders(tmp_path):
 # --------------------------------------------------------------------------- Python API
 
 
-def test_evaluate_controller_api():
+def test_evaluate_controller_api(compose):
     cfg = compose("level.horizon=1", "env=training", "level.containment_time=0.5")
     scenario = build_scenario(cfg.level, cfg.env)
     res = evaluate_controller(make_controller("p2p", scenario), scenario, episodes=6, seed=0, batch_size=4,
@@ -440,7 +431,7 @@ def test_evaluate_controller_api():
     assert set(res.example) >= {"herders", "targets", "centers", "selected", "dt"}
 
 
-def test_evaluate_controller_initial_conditions_across_batch_sizes():
+def test_evaluate_controller_initial_conditions_across_batch_sizes(compose):
     cfg = compose("level.horizon=0.5", "env=training")
     scenario = build_scenario(cfg.level, cfg.env)
     kw = dict(episodes=5, seed=2, progress=False, save_trajectories=True)
@@ -450,7 +441,7 @@ def test_evaluate_controller_initial_conditions_across_batch_sizes():
     np.testing.assert_array_equal(a.trajectories["targets"][:, 0], b.trajectories["targets"][:, 0])
 
 
-def test_evaluate_controller_rejects_bad_counts():
+def test_evaluate_controller_rejects_bad_counts(compose):
     scenario = build_scenario(*(lambda c: (c.level, c.env))(compose("level.horizon=0.5", "env=training")))
     ctrl = make_controller("p2p", scenario)
     with pytest.raises(ValueError):
@@ -463,14 +454,15 @@ def test_evaluate_controller_rejects_bad_counts():
 
 
 @pytest.mark.parametrize("overrides", [
-    ["controller=lama"],  # conf/controller/lama.yaml: sensing_radius: .inf
-    ["controller=p2p", "env.physics.force_cap=inf"],  # ".inf" in yaml, documented in conf/env/validation.yaml
+    ["controller=lama"],  # LamaParams.sensing_radius defaults to inf
+    ["controller=p2p", "env.physics.force_cap=inf"],  # ".inf" on the command line, documented in PhysicsParams
 ], ids=["lama_sensing_radius_inf", "force_cap_inf"])
-def test_infinite_config_values_do_not_break_the_run(tmp_path, overrides):
+def test_infinite_config_values_do_not_break_the_run(tmp_path, overrides, run_job, check_metrics_json,
+                                                      check_episodes_csv, read_json):
     """``.inf`` is a documented value; the run must still write its results (and a strict-JSON run_info)."""
     out = tmp_path / "run"
     run_job(out, *overrides, "env=training", "episodes=2", "level.horizon=0.5", *QUIET)
     check_metrics_json(out / "metrics.json", 2)
     check_episodes_csv(out / "episodes.csv", 2)
-    info = load_json(out / "run_info.json")
+    info = read_json(out / "run_info.json")
     assert info["config"]["controller"]["name"] == overrides[0].split("=")[1]

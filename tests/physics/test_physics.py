@@ -25,15 +25,6 @@ FAR = 1.0e4  # m: herders this far away exert a negligible beta/r^2 ~ 4e-7 m/s^2
 
 
 # --------------------------------------------------------------------------- helpers
-@pytest.fixture(autouse=True)
-def single_thread():
-    """These tensors are small: intra-op threading on a shared 2-core machine only adds overhead."""
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
 @pytest.fixture
 def gen() -> torch.Generator:
     g = torch.Generator()
@@ -378,6 +369,34 @@ def test_step_forces_equal_eq3_plus_eq4(alpha: float, cap: float, gen: torch.Gen
     assert torch.allclose(new_v, exp_v, rtol=1e-4, atol=1e-3 * scale)
     assert torch.allclose(new_h, exp_h, rtol=1e-4, atol=1e-5 * scale)
     assert torch.equal(new_t, targets + vel * p.dt)
+
+
+# --------------------------------------------------------------------------- gradients
+def test_physics_gradient_matches_finite_differences() -> None:
+    """APG relies on exact gradients through the dynamics: d(cost)/d(u) against central differences."""
+    p = PhysicsParams(dt=0.05, alpha=40.0)
+    g = torch.Generator().manual_seed(0)
+    h0 = torch.tensor([[[3.0, 9.0], [-6.0, 2.0]]], dtype=torch.float64)
+    t0 = torch.tensor([[[2.0, 7.5], [-4.0, 1.0], [0.5, -8.0]]], dtype=torch.float64)
+    v0 = torch.zeros_like(t0)
+    noise = [torch.randn(1, 3, 2, generator=g, dtype=torch.float64) for _ in range(3)]
+
+    def cost(u: torch.Tensor) -> torch.Tensor:
+        h, t, v = h0, t0, v0
+        for k in range(3):
+            h, t, v = dynamics_step(h, t, v, u, noise[k], p)
+        return t.norm(dim=-1).sum()
+
+    u = torch.tensor([[[-2.0, -5.0], [4.0, 1.0]]], dtype=torch.float64, requires_grad=True)
+    (grad,) = torch.autograd.grad(cost(u), u)
+    eps = 1e-6
+    fd = torch.zeros_like(u)
+    for idx in [(0, 0, 0), (0, 0, 1), (0, 1, 0), (0, 1, 1)]:
+        e = torch.zeros_like(u)
+        e[idx] = eps
+        fd[idx] = (cost(u.detach() + e) - cost(u.detach() - e)) / (2 * eps)
+    torch.testing.assert_close(grad, fd, rtol=1e-5, atol=1e-8)
+    assert grad.abs().sum() > 0, "the herders' velocities must reach the targets through the repulsion"
 
 
 # --------------------------------------------------------------------------- long-run stability

@@ -1,4 +1,4 @@
-"""Tests for shepherd.envs.render: frame content, animation files, trajectory plots."""
+"""Tests for shepherd.viz.render: frame content, animation files, trajectory plots."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
 
-from shepherd.envs import render
-from shepherd.envs.render import plot_trajectory, render_frame, write_animation
+from shepherd.viz import render
+from shepherd.viz.render import plot_trajectory, render_frame, write_animation
 
 SIZE = 480
 EXTENT = 30.0

@@ -1,0 +1,46 @@
+"""Controllers: the registry, and P2P's decision schedule and the helpers other rooms reuse
+(its target choice without empty sectors, the chased point, polar driving)."""
+
+from __future__ import annotations
+
+import torch
+
+from shepherd.controllers import CONTROLLERS, P2PController, P2PParams, chased_or_centroid, p2p_targets, polar_driving
+from shepherd.physics import PhysicsParams, ScenarioParams
+
+
+def test_registry_names_every_controller() -> None:
+    assert set(CONTROLLERS) == {"p2p", "lama", "ppo", "dqn", "mappo", "dqn_ps", "mappo_paper", "dqn_ps_paper"}
+
+
+def test_p2p_holds_its_selection_for_decision_interval() -> None:
+    """P2P re-selects every ``decision_interval`` s (its DecisionSchedule), whatever the state does in between."""
+    scenario = ScenarioParams(physics=PhysicsParams(dt=0.05))
+    ctrl = P2PController(scenario, P2PParams(decision_interval=0.15))
+    assert ctrl.schedule.decision_steps == 3
+    g = torch.Generator().manual_seed(0)
+    herders, targets = torch.randn(4, 2, 2, generator=g) * 10, torch.randn(4, 5, 2, generator=g) * 10
+    picks = []
+    for k in range(5):
+        _, sel = ctrl.act(herders, targets, torch.zeros(4, 2), None)
+        picks.append(sel.clone())
+        if k in (0, 3):
+            assert torch.equal(sel, ctrl.select(herders, targets)), k
+        targets = torch.randn(4, 5, 2, generator=g) * 10  # a new herd: only a due decision may see it
+    assert torch.equal(picks[0], picks[1]) and torch.equal(picks[1], picks[2])
+    assert torch.equal(picks[3], picks[4]) and not torch.equal(picks[2], picks[3])
+    ctrl.reset(torch.tensor([True, False, False, False]))  # a reset env decides at its next step
+    assert ctrl.schedule.due(4, 2, herders.device).tolist() == [True, False, False, False]
+
+
+def test_p2p_targets_and_chased_or_centroid() -> None:
+    # herders on the +x and -x axes; every target on the +x side: herder 1's sector is empty
+    herders = torch.tensor([[[10.0, 0.0], [-10.0, 0.0]]])
+    targets = torch.tensor([[[6.0, 1.0], [20.0, -2.0], [8.0, 3.0]]])
+    p2p = P2PController(ScenarioParams(n_herders=2, n_targets=3))
+    assert p2p.select(herders, targets).tolist() == [[1, -1]]
+    assert p2p_targets(p2p, herders, targets).tolist() == [[1, 1]]  # the farthest target overall
+    chased = chased_or_centroid(targets, torch.tensor([[2, -1]]))
+    torch.testing.assert_close(chased, torch.tensor([[[8.0, 3.0], [34.0 / 3, 2.0 / 3]]]))
+    u = polar_driving(herders, chased, p2p.scenario)
+    assert u.shape == (1, 2, 2) and u.abs().max() <= p2p.scenario.physics.v_h + 1e-5

@@ -1,0 +1,63 @@
+"""Task definitions (shepherd/tasks): the decision schedule, the observation layout helpers,
+the batched driver call of the selection task and the reward each task accepts."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from shepherd.envs.levels import p2p_chooser
+from shepherd.physics import ScenarioParams
+from shepherd.tasks import (DecisionSchedule, HerdDrivingTask, RewardParams, SelectionTask, drive_selected,
+                            herder_observations, observation_permutation)
+
+
+def test_decision_schedule_holds_choices_and_restarts_on_decide() -> None:
+    s = DecisionSchedule(3)
+    assert s.decision_steps == 3 and DecisionSchedule(0).decision_steps == 1
+    assert s.due(2, 1, torch.device("cpu")).tolist() == [True, True]  # nothing decided yet
+    first = torch.tensor([[1], [2]])
+    assert torch.equal(s.update(torch.tensor([True, True]), first), first)
+    for _ in range(2):  # held for the next two steps
+        due = s.due(2, 1, torch.device("cpu"))
+        assert not due.any()
+        assert torch.equal(s.update(due, torch.tensor([[7], [7]])), first)
+    assert s.due(2, 1, torch.device("cpu")).all()
+    # a reset of env 1 decides afresh there only, and restarts its period
+    assert s.decide(torch.tensor([False, True]), torch.tensor([[5], [6]])).tolist() == [[1], [6]]
+    assert s.age.tolist() == [3, 1]
+    s.reset(torch.tensor([False, True]))
+    assert s.due(2, 1, torch.device("cpu")).tolist() == [True, True]
+    s.reset(None)
+    assert s.selected is None and s.age is None
+
+
+def test_observation_layout_helpers() -> None:
+    assert observation_permutation(3).tolist() == [[0, 1, 2], [1, 0, 2], [2, 0, 1]]
+    h = torch.tensor([[[1.0, 2.0], [3.0, 4.0]]])
+    t = torch.tensor([[[5.0, 6.0]]])
+    obs = herder_observations(h, t, observation_permutation(2))
+    assert obs.tolist() == [[[1.0, 2.0, 3.0, 4.0, 5.0, 6.0], [3.0, 4.0, 1.0, 2.0, 5.0, 6.0]]]
+
+
+def test_batched_driving_matches_per_herder_calls(shipped_driver) -> None:
+    driver = shipped_driver("driving_ppo")
+    g = torch.Generator().manual_seed(0)
+    herders, targets = torch.randn(6, 3, 2, generator=g) * 10, torch.randn(6, 5, 2, generator=g) * 10
+    selected = torch.randint(0, 5, (6, 3), generator=g)
+    batched = drive_selected(driver, herders, targets, selected)
+    for b in range(6):
+        for j in range(3):
+            single = driver(herders[b, j].unsqueeze(0), targets[b, selected[b, j]].unsqueeze(0))[0]
+            torch.testing.assert_close(batched[b, j], single)
+
+
+def test_tasks_check_their_reward_objective(shipped_driver) -> None:
+    scenario = ScenarioParams()
+    chooser, steps = p2p_chooser(scenario)
+    assert SelectionTask(scenario, shipped_driver()).reward_params.objective == "selection"
+    assert HerdDrivingTask(scenario, chooser, steps).reward_params.objective == "driving"
+    with pytest.raises(ValueError, match="reward.objective='driving'"):
+        SelectionTask(scenario, shipped_driver(), reward=RewardParams(objective="driving"))
+    with pytest.raises(ValueError, match="reward.objective='selection'"):
+        HerdDrivingTask(scenario, chooser, steps, RewardParams(objective="selection"))
