@@ -8,8 +8,8 @@
 # controller@baseline=lama (or baseline=lama, with defaults) changes the baseline.
 defaults:
   - evaluate_schema
-  - level: selection
   - env: validation
+  - level: selection       # after env: a level may set env.goal (level=tracking)
   - controller: mappo
   - controller@baseline: p2p
   - _self_

@@ -7,9 +7,9 @@
 # defaults are the fast preset, conf/algo/<name>_paper.yaml the paper's; unknown keys are errors.
 defaults:
   - train_schema
-  - level: driving
   - env: training              # paper training protocol: dt = 0.05, alpha = 0
   - env@eval_env: validation   # validation physics: dt = 0.01, alpha = 40
+  - level: driving             # after env: a level may set env.goal
   - algo: ppo
   - logger: csv
   - override hydra/launcher: joblib

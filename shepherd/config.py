@@ -18,8 +18,9 @@ from typing import Any, Optional
 
 from omegaconf import DictConfig, OmegaConf
 
-from shepherd.physics.dynamics import PhysicsParams
-from shepherd.physics.goal import GOAL_TRAJECTORIES, LinearGoal, SigmoidGoal, StaticGoal
+from shepherd.physics.dynamics import PERTURBABLE, PhysicsParams
+from shepherd.physics.perturbation import Perturbation
+from shepherd.physics.goal import GOAL_TRAJECTORIES, LinearGoal, SigmoidGoal, StaticGoal, TrackingGoal
 from shepherd.physics.simulator import ScenarioParams
 
 
@@ -44,7 +45,9 @@ PhysicsConfig = _derived("PhysicsConfig", PhysicsParams,
                          doc="Model constants (paper Table A1), the fields of :class:`PhysicsParams`. Units: m, s.")
 _SCENARIO = ScenarioParams()
 LevelConfig = _derived(
-    "LevelConfig", ScenarioParams, ("n_herders", "n_targets", "horizon", "containment_time", "chi_star"),
+    "LevelConfig", ScenarioParams,
+    ("n_herders", "n_targets", "horizon", "containment_time", "chi_star", "terminate_on_containment",
+     "sensed_targets"),
     extra=[("name", str, field(default="selection")),
            ("target_success", float, field(default=0.99)),  # training: the validation success bar
            ("stop_on_target", bool, field(default=True))],  # training: stop once the full validation meets the bar
@@ -57,13 +60,24 @@ class GoalConfig:
     """Goal disk: radius rho_G (m) and the trajectory of its centre."""
 
     radius: float = _SCENARIO.goal_radius
-    trajectory: str = "static"  # static | linear | sigmoid
+    trajectory: str = "static"  # static | linear | sigmoid | tracking
     center: list[float] = field(default_factory=lambda: [0.0, 0.0])
     velocity: list[float] = field(default_factory=lambda: [0.0, 0.0])  # linear (m/s)
     start: list[float] = field(default_factory=lambda: [-15.0, -15.0])  # sigmoid (m)
     end: list[float] = field(default_factory=lambda: [15.0, 15.0])  # sigmoid (m)
     duration: float = 150.0  # sigmoid (s)
-    steepness: float = 10.0  # sigmoid
+    steepness: float = 10.0  # sigmoid, tracking
+    corner: float = 14.0  # tracking: the path runs from (-corner, -corner) to (corner, corner) (m)
+    speed: float = 0.24  # tracking: along the path (m/s); the paper's 1:50 of v_H = 12 m/s
+
+
+@dataclass
+class PerturbationConfig:
+    """Per-episode draws of sigma, zeta, beta (:class:`shepherd.physics.Perturbation`; ``env=robust``)."""
+
+    scale: float = Perturbation.scale  # standard deviation / nominal; 0 = nominal physics (paper: 0.2)
+    floor: float = Perturbation.floor  # draws below floor * nominal are raised to it
+    params: list[str] = field(default_factory=lambda: list(PERTURBABLE))
 
 
 @dataclass
@@ -73,6 +87,7 @@ class EnvConfig:
     start_radius: float = _SCENARIO.start_radius
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     goal: GoalConfig = field(default_factory=GoalConfig)
+    perturbation: PerturbationConfig = field(default_factory=PerturbationConfig)
     compile: bool = False
 
 
@@ -140,6 +155,13 @@ def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConf
     _check(level.horizon > 0, "level.horizon", level.horizon, "> 0 (s)")
     _check(level.containment_time >= 0, "level.containment_time", level.containment_time, ">= 0 (s)")
     _check(0 < level.chi_star <= 1, "level.chi_star", level.chi_star, "in (0, 1]")
+    sensed = int(level.get("sensed_targets", 0) if isinstance(level, DictConfig) else level.sensed_targets)
+    _check(sensed >= 0, "level.sensed_targets", sensed, "an integer >= 0 (0: every target is observed)")
+    if sensed:
+        _check(level.n_targets >= sensed, "level.n_targets", level.n_targets,
+               f">= level.sensed_targets = {sensed} (topological sensing of the {sensed} nearest targets)")
+        _check(level.n_herders >= 2, "level.n_herders", level.n_herders,
+               "an integer >= 2 (topological sensing: each herder sees its nearest other herder)")
     _check(p.dt > 0 and math.isfinite(p.dt), "env.physics.dt", p.dt, "a finite value > 0 (s)")
     _check(p.dt <= level.horizon, "env.physics.dt", p.dt, f"<= level.horizon = {level.horizon} (s)")
     for key in ("sigma", "beta", "alpha"):
@@ -157,16 +179,42 @@ def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConf
     for key in ("center", "velocity", "start", "end"):
         _check(len(getattr(g, key)) == 2, f"env.goal.{key}", list(getattr(g, key)), "a list of 2 numbers (x, y)")
     _check(g.duration > 0, "env.goal.duration", g.duration, "> 0 (s)")
+    if g.trajectory == "tracking":
+        _check(g.corner > 0, "env.goal.corner", g.corner, "> 0 (m)")
+        _check(g.speed > 0 and math.isfinite(g.speed), "env.goal.speed", g.speed, "a finite value > 0 (m/s)")
+        path = TrackingGoal(g.corner, g.speed, g.steepness)
+        _check(path.max_radius + g.radius <= env.start_radius, "env.goal.corner", g.corner,
+               f"a path with |c(t)| + rho_G <= rho_0 = {env.start_radius} m (this one reaches "
+               f"{path.max_radius:.2f} + {g.radius} m; corner <= {(env.start_radius - g.radius) / math.sqrt(2):.2f} m)")
+        _check(level.horizon >= path.duration, "level.horizon", level.horizon,
+               f">= {path.duration:.1f} s, the time the goal takes along its {path.length:.1f} m path at "
+               f"env.goal.speed={g.speed} m/s")
+    q = env.get("perturbation") if isinstance(env, DictConfig) else getattr(env, "perturbation", None)
+    if q is not None:
+        _check(q.scale >= 0 and math.isfinite(q.scale), "env.perturbation.scale", q.scale,
+               ">= 0 (standard deviation as a fraction of the nominal value; 0 = off)")
+        _check(0 < q.floor < 1, "env.perturbation.floor", q.floor, "in (0, 1) (fraction of the nominal value)")
+        for name in q.params:
+            _check(name in PERTURBABLE, "env.perturbation.params", list(q.params), f"a subset of {list(PERTURBABLE)}")
 
 
 def build_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConfig) -> ScenarioParams:
     """Validated :class:`ScenarioParams` from the ``level`` and ``env`` config nodes."""
     validate_scenario(level, env)
+    sensed = int(level.get("sensed_targets", 0) if isinstance(level, DictConfig) else level.sensed_targets)
     physics = PhysicsParams(**{k: float(v) for k, v in _plain(env.physics).items()})
+    q = env.get("perturbation") if isinstance(env, DictConfig) else getattr(env, "perturbation", None)
+    perturbation = (Perturbation(float(q.scale), float(q.floor), tuple(q.params)) if q is not None
+                    else Perturbation())
     return ScenarioParams(
         n_herders=int(level.n_herders), n_targets=int(level.n_targets), start_radius=float(env.start_radius),
         goal_radius=float(env.goal.radius), horizon=float(level.horizon),
-        containment_time=float(level.containment_time), chi_star=float(level.chi_star), physics=physics)
+        containment_time=float(level.containment_time), chi_star=float(level.chi_star),
+        terminate_on_containment=bool(level.get("terminate_on_containment", True)
+                                      if isinstance(level, DictConfig) else level.terminate_on_containment),
+        sensed_targets=sensed,
+        physics=physics,
+        perturbation=perturbation)
 
 
 def build_goal(env: EnvConfig | DictConfig):
@@ -178,6 +226,8 @@ def build_goal(env: EnvConfig | DictConfig):
         return LinearGoal(tuple(g.center), tuple(g.velocity))
     if g.trajectory == "sigmoid":
         return SigmoidGoal(tuple(g.start), tuple(g.end), float(g.duration), float(g.steepness))
+    if g.trajectory == "tracking":
+        return TrackingGoal(float(g.corner), float(g.speed), float(g.steepness))
     raise ConfigError(f"env.goal.trajectory={g.trajectory!r} is unknown: allowed one of {sorted(GOAL_TRAJECTORIES)}")
 
 

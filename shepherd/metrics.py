@@ -128,6 +128,95 @@ def episode_metrics(inside_all: Tensor, lengths: Tensor, dt: float, containment_
     return out
 
 
+TRACKING_NAMES = (
+    "chi_after_gathering",
+    "inside_fraction_after_gathering",
+    "centroid_within_fraction",
+    "centroid_distance_mean",
+    "centroid_distance_max",
+)
+
+
+def tracking_metrics(chi_t: Tensor, centroid_distance: Tensor, lengths: Tensor, chi_star: float, goal_radius: float,
+                     chi_bar: float = 0.95, within_bar: float = 0.99) -> dict[str, Tensor]:
+    """Tracking a moving goal, per episode, over the states from first gathering ``k_g`` to ``L_b``
+    (docs/model.md, "Tracking metrics"). ``chi_t`` (chi per state) and ``centroid_distance`` (|targets' centroid -
+    c(t)|, m) are ``[B, K+1]``.
+
+    Keys (``[B]``, NaN for an episode that never gathered):
+    ``chi_after_gathering`` (time average of chi), ``inside_fraction_after_gathering`` (fraction of
+    states with chi >= chi*), ``centroid_within_fraction`` (fraction with the centroid within
+    ``goal_radius`` of c(t)), ``centroid_distance_mean`` and ``_max`` (m); ``gathered`` (bool) and
+    ``tracked``: gathered with ``chi_after_gathering >= chi_bar`` and ``centroid_within_fraction >= within_bar``.
+    """
+    b, k1 = chi_t.shape
+    idx = torch.arange(k1, device=chi_t.device).expand(b, k1)
+    k_g = _first_true((chi_t >= chi_star) & (idx <= lengths.unsqueeze(-1)))
+    after = (idx >= k_g.unsqueeze(-1)) & (idx <= lengths.unsqueeze(-1)) & (k_g >= 0).unsqueeze(-1)
+    count = after.sum(dim=-1).double()
+    gathered = k_g >= 0
+
+    def mean_after(x: Tensor) -> Tensor:
+        total = torch.where(after, x.double(), torch.zeros_like(x, dtype=torch.float64)).sum(dim=-1)
+        return torch.where(gathered, total / count.clamp_min(1), _nan(b, chi_t.device, torch.float64))
+
+    dist_max = torch.where(after, centroid_distance.double(), torch.full_like(centroid_distance, -math.inf,
+                                                                              dtype=torch.float64)).amax(dim=-1)
+    out = {
+        "chi_after_gathering": mean_after(chi_t),
+        "inside_fraction_after_gathering": mean_after((chi_t >= chi_star).double()),
+        "centroid_within_fraction": mean_after((centroid_distance <= goal_radius).double()),
+        "centroid_distance_mean": mean_after(centroid_distance),
+        "centroid_distance_max": torch.where(gathered, dist_max, _nan(b, chi_t.device, torch.float64)),
+        "gathered": gathered,
+    }
+    out["tracked"] = gathered & (out["chi_after_gathering"] >= chi_bar) & (out["centroid_within_fraction"] >= within_bar)
+    return out
+
+
+SCALING_NAMES = ("chi_after_first_minute",)
+
+
+def scaling_metrics(chi_t: Tensor, mean_distance: Tensor, lengths: Tensor, dt: float, goal_radius: float,
+                    after: float = 60.0) -> dict[str, Tensor]:
+    """Large herds (docs/model.md, "Scaling metrics"), per episode, from ``chi_t`` (chi per state) and the mean
+    target distance from the goal centre (m), both ``[B, K+1]``.
+
+    ``chi_after_first_minute``: the time average of chi over the states from ``after`` s to the
+    episode's end (an episode that terminated earlier, all targets contained, counts its last chi);
+    ``chi_reached_one``: chi = 1 at some state; ``criterion``: the paper's ``fig:scalability_example``
+    criterion, chi reaches 1 and the mean target distance falls below ``goal_radius``.
+    """
+    b, k1 = chi_t.shape
+    idx = torch.arange(k1, device=chi_t.device).expand(b, k1)
+    valid = idx <= lengths.unsqueeze(-1)
+    start = torch.minimum(torch.full_like(lengths, int(round(after / dt))), lengths)
+    window = valid & (idx >= start.unsqueeze(-1))
+    mean_chi = torch.where(window, chi_t.double(), torch.zeros_like(chi_t, dtype=torch.float64)).sum(-1)
+    reached = ((chi_t >= 1.0) & valid).any(dim=-1)
+    return {"chi_after_first_minute": mean_chi / window.sum(-1).clamp_min(1),
+            "chi_reached_one": reached,
+            "criterion": reached & ((mean_distance < goal_radius) & valid).any(dim=-1)}
+
+
+def summarize_scaling(per_episode: dict[str, Tensor]) -> dict[str, object]:
+    """``{"chi_reached_one_rate", "criterion_rate", "chi_after_first_minute": {...}}`` over all episodes."""
+    return {"chi_reached_one_rate": float(per_episode["chi_reached_one"].float().mean()),
+            "criterion_rate": float(per_episode["criterion"].float().mean()),
+            "chi_after_first_minute": _stat(per_episode["chi_after_first_minute"])}
+
+
+def summarize_tracking(per_episode: dict[str, Tensor]) -> dict[str, object]:
+    """``{"tracked_rate", "gathered_rate", <tracking metric>: {"mean", "std", "median"}}`` over the
+    episodes that gathered."""
+    gathered = per_episode["gathered"]
+    out: dict[str, object] = {"tracked_rate": float(per_episode["tracked"].float().mean()),
+                              "gathered_rate": float(gathered.float().mean())}
+    for name in TRACKING_NAMES:
+        out[name] = _stat(per_episode[name][gathered])
+    return out
+
+
 def _nan(b: int, device: torch.device, dtype: torch.dtype = torch.float32) -> Tensor:
     return torch.full((b,), math.nan, device=device, dtype=dtype)
 

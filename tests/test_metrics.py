@@ -517,3 +517,31 @@ def test_mann_whitney_keeps_tiny_p_values_of_float32_metrics() -> None:
     assert 0.0 < p < 1e-38
     assert p == pytest.approx(expected, rel=1e-6)
     assert np.isfinite(np.log10(p))
+
+
+def test_tracking_metrics_against_a_hand_computation():
+    from shepherd.metrics import tracking_metrics
+
+    chi = torch.tensor([[0.0, 0.6, 1.0, 1.0, 0.8, 1.0, 0.0], [0.0] * 7])
+    dist = torch.tensor([[9.0, 6.0, 2.0, 4.0, 6.0, 1.0, 99.0], [9.0] * 7])
+    out = tracking_metrics(chi, dist, torch.tensor([5, 5]), chi_star=0.99, goal_radius=5.0)
+    # episode 0 gathers at k = 2; states 2..5 count (state 6 is past its length)
+    assert out["chi_after_gathering"][0].item() == pytest.approx((1 + 1 + 0.8 + 1) / 4)
+    assert out["inside_fraction_after_gathering"][0].item() == pytest.approx(3 / 4)
+    assert out["centroid_within_fraction"][0].item() == pytest.approx(3 / 4)
+    assert out["centroid_distance_mean"][0].item() == pytest.approx(13 / 4)
+    assert out["centroid_distance_max"][0].item() == 6.0
+    assert out["gathered"].tolist() == [True, False] and not out["tracked"].any()
+    assert torch.isnan(out["chi_after_gathering"][1])
+
+
+def test_scaling_metrics_against_a_hand_computation():
+    from shepherd.metrics import scaling_metrics
+
+    chi = torch.tensor([[0.2, 0.5, 1.0, 0.8, 0.9], [0.2, 0.4, 0.6, 0.8, 0.9], [0.0, 1.0, 0.0, 0.0, 0.0]])
+    dist = torch.tensor([[9.0, 8.0, 4.0, 6.0, 7.0], [9.0, 8.0, 4.0, 6.0, 7.0], [9.0, 9.0, 9.0, 9.0, 9.0]])
+    out = scaling_metrics(chi, dist, torch.tensor([4, 4, 1]), dt=1.0, goal_radius=5.0, after=2.0)
+    # from t = 2 s to the end: episode 0 -> (1 + 0.8 + 0.9) / 3; episode 2 ended at k = 1 -> its last chi
+    assert out["chi_after_first_minute"].tolist() == pytest.approx([2.7 / 3, 2.3 / 3, 1.0])
+    assert out["chi_reached_one"].tolist() == [True, False, True]
+    assert out["criterion"].tolist() == [True, False, False]  # episode 2 never came below rho_G

@@ -77,6 +77,7 @@ def learned_hierarchy(shipped: str, kind: str) -> Callable[..., Controller]:
         steps = max(1, round(params.decision_interval / scenario.physics.dt))
         try:
             return HierarchicalController(scenario, selector, driver, decision_steps=steps,
+                                          sensed_targets=scenario.sensed_targets or None,
                                           name=shipped.removeprefix("selection_"))
         except ValueError as err:
             raise ConfigError(f"controller.checkpoint: {err} (use level=selection)") from None

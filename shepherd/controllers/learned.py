@@ -50,11 +50,19 @@ class HierarchicalController(ScheduledController):
     position, chosen target) into a velocity for all herders of all environments in one call,
     the same :func:`~shepherd.tasks.drive_selected` the selection task trains with.
     ``decision_steps = 1`` queries the selector at every step, as the paper's validation does.
+
+    Under topological sensing (``sensed_targets`` = the selector's M, ``level=scaling``) the env's
+    ``("herders", "target_index")`` maps the choice among the sensed targets to the global target.
     """
 
     def __init__(self, scenario: ScenarioParams, selector: SelectionPolicy, driver: DrivingPolicy,
-                 decision_steps: int = 1, name: str = "hierarchy"):
-        if (selector.n_herders, selector.n_targets) != (scenario.n_herders, scenario.n_targets):
+                 decision_steps: int = 1, name: str = "hierarchy", sensed_targets: int | None = None):
+        if sensed_targets is not None:
+            if selector.n_herders != 2 or selector.n_targets != sensed_targets:
+                raise ValueError(f"topological sensing of the nearest herder and {sensed_targets} targets needs a "
+                                 f"selection policy trained for N=2, M={sensed_targets}; this one was trained for "
+                                 f"N={selector.n_herders}, M={selector.n_targets}")
+        elif (selector.n_herders, selector.n_targets) != (scenario.n_herders, scenario.n_targets):
             raise ValueError(f"the selection policy was trained for N={selector.n_herders}, M={selector.n_targets}; "
                              f"this scenario has N={scenario.n_herders}, M={scenario.n_targets}")
         self.scenario, self.selector, self.driver, self.name = scenario, selector.eval(), driver.eval(), name
@@ -66,5 +74,9 @@ class HierarchicalController(ScheduledController):
         _follow(self.selector, herders.device)
         _follow(self.driver, herders.device)
         due = self.schedule.due(b, n, herders.device)
-        selected = self.schedule.update(due, self.selector(td.get(("herders", "observation"))))
+        choice = self.selector(td.get(("herders", "observation")))
+        sensed = td.get(("herders", "target_index"), None)
+        if sensed is not None:  # topological sensing: slot among the sensed targets -> global index
+            choice = sensed.gather(-1, choice.unsqueeze(-1)).squeeze(-1)
+        selected = self.schedule.update(due, choice)
         return drive_selected(self.driver, herders, targets, selected), selected

@@ -14,7 +14,7 @@ from typing import Any, Callable
 
 from shepherd.controllers import P2PController, P2PParams, p2p_targets
 from shepherd.physics.simulator import ScenarioParams
-from shepherd.tasks import HerdDrivingTask, HerdingTask, RewardParams, SelectionTask, Task
+from shepherd.tasks import HerdDrivingTask, HerdingTask, RewardParams, SelectionTask, Task, TopologicalTask
 
 # (scenario, reward, options) -> Task; ``options`` carries what the level needs from the
 # algorithm's config (the driver of a selection level, its decision period...)
@@ -27,6 +27,8 @@ class Level:
     family: str  # "driving" | "selection"
     train_task: TaskBuilder
     eval_task: Callable[[ScenarioParams], Task] = HerdingTask
+    tracking: bool = False  # evaluate.py also reports the tracking metrics (a moving goal)
+    scaling: bool = False  # evaluate.py also reports the large-herd metrics (chi after the first minute...)
 
 
 def p2p_chooser(scenario: ScenarioParams, params: P2PParams | None = None) -> tuple[Callable, int]:
@@ -49,6 +51,17 @@ def _selection(scenario: ScenarioParams, reward: RewardParams, options: dict[str
     return SelectionTask(scenario, options["driver"], int(options.get("decision_steps", 1)), reward)
 
 
+def _evaluate_only(scenario: ScenarioParams, reward: RewardParams, options: dict[str, Any]) -> Task:
+    from shepherd.config import ConfigError
+
+    raise ConfigError("level=scaling evaluates the N=2, M=5 policies through topological sensing without "
+                      "retraining: allowed to train at level=selection")
+
+
+def _topological(scenario: ScenarioParams) -> Task:
+    return TopologicalTask(scenario, k=scenario.sensed_targets)
+
+
 LEVELS: dict[str, Level] = {}
 
 
@@ -60,7 +73,9 @@ def register_level(level: Level) -> None:
 
 
 for _level in (Level("driving", "driving", _driving), Level("herd_driving", "driving", _herd_driving),
-               Level("selection", "selection", _selection)):
+               Level("selection", "selection", _selection),
+               Level("tracking", "selection", _selection, tracking=True),
+               Level("scaling", "selection", _evaluate_only, eval_task=_topological, scaling=True)):
     register_level(_level)
 
 

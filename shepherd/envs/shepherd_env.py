@@ -17,7 +17,9 @@ Keys (``B`` = batch, ``N`` herders, ``M`` targets):
 - ``done`` / ``terminated`` / ``truncated`` ``[B, 1]``.
 
 Reset: ``"_reset"`` ``[B, 1]`` resets only the flagged environments; ``init_herder_pos`` ``[B, N, 2]``
-and ``init_target_pos`` ``[B, M, 2]`` in the reset input give explicit start positions.
+and ``init_target_pos`` ``[B, M, 2]`` in the reset input give explicit start positions, and
+``init_sigma``, ``init_zeta``, ``init_beta`` ``[B]`` explicit per-episode constants (a robustness
+analysis; without them a perturbed scenario draws its own).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from shepherd.models.driving import DrivingPolicy
+from shepherd.physics.dynamics import PERTURBABLE, EnvPhysics
 from shepherd.physics.simulator import ScenarioParams, ShepherdSim
 from shepherd.tasks import HerdDrivingTask, HerdingTask, RewardParams, SelectionTask, Task
 from shepherd.tasks.herd_driving import Chooser
@@ -60,8 +63,11 @@ class ShepherdEnv(EnvBase):
         v = self.scenario.physics.v_h
         dev = self.device
         obs_dim = 2 * (n + m)
+        herder_keys = {"observation": Unbounded(shape=(b, n, self.task.observation_dim), device=dev)}
+        for key, value in self.task.observe_extra(self.sim).items():
+            herder_keys[key] = Unbounded(shape=tuple(value.shape), dtype=value.dtype, device=dev)
         self.observation_spec = Composite(
-            herders=Composite(observation=Unbounded(shape=(b, n, self.task.observation_dim), device=dev), shape=(b, n)),
+            herders=Composite(**herder_keys, shape=(b, n)),
             state=Unbounded(shape=(b, obs_dim), device=dev),
             herder_pos=Unbounded(shape=(b, n, 2), device=dev),
             target_pos=Unbounded(shape=(b, m, 2), device=dev),
@@ -89,16 +95,19 @@ class ShepherdEnv(EnvBase):
 
     def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
         mask = None
-        herders = targets = None
+        herders = targets = physics = None
         if tensordict is not None:
             if "_reset" in tensordict.keys():
                 mask = tensordict.get("_reset").reshape(self.batch_size).to(torch.bool)
             herders = tensordict.get("init_herder_pos", None)
             targets = tensordict.get("init_target_pos", None)
+            if f"init_{PERTURBABLE[0]}" in tensordict.keys():
+                physics = EnvPhysics(*(tensordict.get(f"init_{k}").reshape(-1) for k in PERTURBABLE))
         if mask is not None:
             herders = herders[mask] if herders is not None else None
             targets = targets[mask] if targets is not None else None
-        self.sim.reset(mask, herders=herders, targets=targets)
+            physics = EnvPhysics(*(v[mask] for v in physics)) if physics is not None else None
+        self.sim.reset(mask, herders=herders, targets=targets, physics=physics)
         everywhere = torch.ones(self.batch_size, dtype=torch.bool, device=self.device)
         self.task.reset(self.sim, mask if mask is not None else everywhere)
         return self._observe(None, self.sim.terminated, self.sim.truncated)
@@ -117,7 +126,7 @@ class ShepherdEnv(EnvBase):
         center = sim.goal_center()
         h_rel = sim.herders - center.unsqueeze(-2)
         t_rel = sim.targets - center.unsqueeze(-2)
-        herders = {"observation": self.task.observe(sim)}
+        herders = {"observation": self.task.observe(sim), **self.task.observe_extra(sim)}
         if reward is not None:
             herders["reward"] = reward.unsqueeze(-1)
         out = {

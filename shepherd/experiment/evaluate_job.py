@@ -23,7 +23,7 @@ from shepherd.config import ConfigError, build_goal, build_scenario
 from shepherd.controllers import controller_config, make_controller
 from shepherd.envs import get_level
 from shepherd.experiment.evaluation import EvaluationResult, evaluate_controller
-from shepherd.experiment.plots import boxplots, trajectory_plot
+from shepherd.experiment.plots import boxplots, scaling_plot, tracking_plot, trajectory_plot
 from shepherd.experiment.report import format_table, metrics_json, write_episode_table, write_trajectories
 from shepherd.experiment.run_info import run_info
 from shepherd.experiment.statistics import mann_whitney
@@ -68,7 +68,7 @@ def run(cfg: DictConfig, out_dir: Path) -> list[EvaluationResult]:
     configs = controller_configs(cfg)
     names = list(configs)
     controllers = {n: make_controller(values, scenario, key) for n, (key, values) in configs.items()}
-    eval_task = get_level(cfg.level.name).eval_task
+    level = get_level(cfg.level.name)
     torch.manual_seed(int(cfg.seed))  # nothing should use the global RNG; this makes sure of it
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json(out_dir / "run_info.json", run_info(cfg))
@@ -78,9 +78,10 @@ def run(cfg: DictConfig, out_dir: Path) -> list[EvaluationResult]:
         res = evaluate_controller(ctrl, scenario, int(cfg.episodes), int(cfg.seed), batch_size=cfg.batch_size,
                                   goal=goal, device=cfg.device, compile_physics=bool(cfg.env.compile),
                                   save_trajectories=bool(cfg.save_trajectories), progress=bool(cfg.progress),
-                                  name=name, task=eval_task)
+                                  name=name, task=level.eval_task, tracking=level.tracking,
+                                  scaling=level.scaling)
         target = out_dir / name if len(names) > 1 else out_dir
-        _write_single(res, target, scenario.goal_radius, cfg)
+        _write_single(res, target, scenario, cfg, level)
         results.append(res)
 
     p_values = None
@@ -105,7 +106,8 @@ def run(cfg: DictConfig, out_dir: Path) -> list[EvaluationResult]:
     return results
 
 
-def _write_single(res: EvaluationResult, out: Path, goal_radius: float, cfg: DictConfig) -> None:
+def _write_single(res: EvaluationResult, out: Path, scenario, cfg: DictConfig, level) -> None:
+    goal_radius = scenario.goal_radius
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "metrics.json", metrics_json(res))
     write_episode_table(out / "episodes.csv", res)
@@ -114,6 +116,10 @@ def _write_single(res: EvaluationResult, out: Path, goal_radius: float, cfg: Dic
     if cfg.plots:
         boxplots([res], out / "boxplots.png", title=f"{res.name}: {res.summary['episodes']} episodes")
         trajectory_plot(res, goal_radius, out / "trajectory.png")
+        if level.tracking:
+            tracking_plot(res, goal_radius, scenario.start_radius, out / "tracking.png")
+        if level.scaling:
+            scaling_plot(res, goal_radius, out / "scaling.png")
     if cfg.video:
         from shepherd.viz.render import write_animation
 

@@ -53,6 +53,67 @@ def boxplots(results: list[EvaluationResult], path: Path, p_values: dict[str, fl
     return Path(path)
 
 
+def tracking_plot(result: EvaluationResult, goal_radius: float, start_radius: float, path: Path) -> Path:
+    """The paper's ``fig:tracking_example`` from episode 0, with chi(t) and the centroid's
+    distance from c(t) beside it."""
+    from shepherd.viz.render import plot_tracking
+
+    ex = result.example
+    fig = Figure(figsize=(11, 5), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    ax_xy, ax_r = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.2]})
+    dt = float(ex["dt"])
+    k = len(ex["centers"])
+    plot_tracking(ax_xy, ex["herders"], ex["targets"], ex["centers"], goal_radius, start_radius,
+                  title=f"{result.name}: episode 0, snapshots t_0, t_1, t_2 = 0, {(k - 1) * dt / 2:.0f}, "
+                        f"{(k - 1) * dt:.0f} s")
+    t = np.arange(k) * dt
+    dist = np.linalg.norm(ex["targets"] - ex["centers"][:, None], axis=-1)
+    chi = (dist <= goal_radius).mean(axis=-1)
+    centroid = np.linalg.norm(ex["targets"].mean(axis=1) - ex["centers"], axis=-1)
+    ax_r.plot(t, centroid, color="magenta", lw=1.0, label="|targets' mean - c(t)| (m)")
+    ax_r.axhline(goal_radius, color="green", ls="--", label="rho_G")
+    ax_r.set_xlabel("t (s)")
+    ax_r.set_ylabel("distance (m)")
+    ax_r.grid(alpha=0.3)
+    ax_chi = ax_r.twinx()
+    ax_chi.plot(t, chi, color="0.3", lw=0.8, alpha=0.8, label="chi(t)")
+    ax_chi.set_ylim(0, 1.05)
+    ax_chi.set_ylabel("chi(t)")
+    lines = ax_r.get_legend_handles_labels()
+    more = ax_chi.get_legend_handles_labels()
+    ax_r.legend(lines[0] + more[0], lines[1] + more[1], loc="upper right", fontsize=8)
+    fig.savefig(path, dpi=120)
+    return Path(path)
+
+
+def scaling_plot(result: EvaluationResult, goal_radius: float, path: Path) -> Path:
+    """The paper's ``fig:scalability_example`` from episode 0: the mean target distance from the
+    goal (line) with its standard deviation over targets (band) against rho_G, chi(t) inset."""
+    ex = result.example
+    mean, std, chi = (np.asarray(ex[k]) for k in ("mean_distance", "std_distance", "chi"))
+    t = np.arange(len(mean)) * float(ex["dt"])
+    fig = Figure(figsize=(7, 4.5), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    ax.fill_between(t, mean - std, mean + std, color="magenta", alpha=0.2, linewidth=0)
+    ax.plot(t, mean, color="magenta", lw=1.5, label="mean target distance from the goal")
+    ax.axhline(goal_radius, color="green", ls="--", label="rho_G")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("distance (m)")
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper center", fontsize=8)
+    ax.set_title(f"{result.name}: episode 0")
+    inset = ax.inset_axes([0.62, 0.5, 0.35, 0.3])
+    inset.plot(t, chi, color="0.2", lw=0.8)
+    inset.set_ylim(0, 1.05)
+    inset.set_title("chi(t)", fontsize=8)
+    inset.tick_params(labelsize=7)
+    fig.savefig(path, dpi=120)
+    return Path(path)
+
+
 def trajectory_plot(result: EvaluationResult, goal_radius: float, path: Path) -> Path:
     """Episode 0's trajectory (colour gradient over time) and the agents' distance from the goal."""
     from shepherd.viz.render import plot_trajectory

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from shepherd.experiment.evaluation import EvaluationResult
-from shepherd.metrics import METRIC_NAMES
+from shepherd.metrics import METRIC_NAMES, SCALING_NAMES, TRACKING_NAMES
 from shepherd.policy_io import write_json  # noqa: F401  (the project's one atomic writer, re-exported)
 
 LABELS = {
@@ -19,6 +19,12 @@ LABELS = {
     "path_length_final": "d_f (m)",
     "cooperation_gathering": "Psi_g",
     "cooperation_final": "Psi_f",
+    "chi_after_gathering": "mean chi after t_g",
+    "inside_fraction_after_gathering": "chi >= chi* after t_g",
+    "centroid_within_fraction": "centroid in goal after t_g",
+    "centroid_distance_mean": "centroid-c(t) mean (m)",
+    "centroid_distance_max": "centroid-c(t) max (m)",
+    "chi_after_first_minute": "mean chi after 60 s",
 }
 
 
@@ -27,13 +33,20 @@ def metrics_json(result: EvaluationResult) -> dict[str, Any]:
     s = result.summary
     out: dict[str, Any] = {"episodes": s["episodes"], "success_rate": s["success_rate"], "wall_time_s": result.wall_time_s}
     out.update({name: s[name] for name in METRIC_NAMES})
+    for key in ("perturbation", "tracking", "scaling"):
+        if key in s:
+            out[key] = s[key]
     return out
 
 
 def write_episode_table(path: Path, result: EvaluationResult) -> None:
-    """One row per episode: success, length (s) and every metric (empty where undefined)."""
-    cols = ["success", "length"] + list(METRIC_NAMES)
-    data = {k: result.per_episode[k].cpu().numpy() for k in cols}
+    """One row per episode: success, length (s), every metric (empty where undefined) and the
+    episode's conditions (``EvaluationResult.episode_info``: drawn constants, floored flags)."""
+    tracking = [k for k in (*TRACKING_NAMES, "tracked", *SCALING_NAMES, "chi_reached_one", "criterion")
+                if k in result.per_episode]
+    cols = ["success", "length"] + list(METRIC_NAMES) + tracking + list(result.episode_info)
+    data = {k: result.per_episode[k].cpu().numpy().astype(float) for k in cols if k in result.per_episode}
+    data.update({k: v.cpu().numpy().astype(float) for k, v in result.episode_info.items()})
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["episode"] + cols)
@@ -51,10 +64,10 @@ def write_trajectories(path: Path, result: EvaluationResult) -> None:
     np.savez_compressed(path, **result.trajectories)
 
 
-def _fmt(stat: dict[str, float | None]) -> str:
+def _fmt(stat: dict[str, float | None], digits: int = 2) -> str:
     if stat["mean"] is None:
         return "-"
-    return f"{stat['mean']:.2f} ± {stat['std']:.2f} (med {stat['median']:.2f})"
+    return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f} (med {stat['median']:.{digits}f})"
 
 
 def format_table(results: list[EvaluationResult], p_values: dict[str, float | None] | None = None) -> str:
@@ -68,6 +81,25 @@ def format_table(results: list[EvaluationResult], p_values: dict[str, float | No
             p = p_values.get(name)
             row.append("-" if p is None else f"{p:.2e}")
         rows.append(row)
+    if all("tracking" in r.summary for r in results):
+        rows.append(["tracked (episodes)"] + [f"{100 * r.summary['tracking']['tracked_rate']:.1f}%" for r in results]
+                    + ([""] if p_values is not None else []))
+        for name in TRACKING_NAMES:
+            row = [LABELS[name]] + [_fmt(r.summary["tracking"][name], 3) for r in results]
+            if p_values is not None:
+                p = p_values.get(name)
+                row.append("-" if p is None else f"{p:.2e}")
+            rows.append(row)
+    if all("scaling" in r.summary for r in results):
+        blank = [""] if p_values is not None else []
+        rows.append(["chi reaches 1"] + [f"{100 * r.summary['scaling']['chi_reached_one_rate']:.1f}%" for r in results]
+                    + blank)
+        rows.append(["paper's criterion"] + [f"{100 * r.summary['scaling']['criterion_rate']:.1f}%" for r in results]
+                    + blank)
+        p = (p_values or {}).get("chi_after_first_minute")
+        rows.append([LABELS["chi_after_first_minute"]]
+                    + [_fmt(r.summary["scaling"]["chi_after_first_minute"], 3) for r in results]
+                    + ([("-" if p is None else f"{p:.2e}")] if p_values is not None else []))
     rows.append(["wall time (s)"] + [f"{r.wall_time_s:.1f}" for r in results] + ([""] if p_values is not None else []))
     widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
     line = lambda cells: "  ".join(str(c).ljust(w) for c, w in zip(cells, widths))  # noqa: E731

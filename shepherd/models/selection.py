@@ -125,7 +125,14 @@ class SelectionPolicy(nn.Module):
         return self.net.n_targets
 
     def forward(self, obs: Tensor) -> Tensor:
-        return self.net(obs).argmax(dim=-1)
+        """``obs [..., N', D] -> [..., N']`` for any number of herders N': the networks are
+        decentralised with shared weights (a herder's scores depend on its own row only), so rows
+        are folded into the batch when N' differs from the N trained for (topological sensing)."""
+        n = obs.shape[-2]
+        if n == self.n_herders:
+            return self.net(obs).argmax(dim=-1)
+        rows = obs.reshape(-1, 1, obs.shape[-1]).expand(-1, self.n_herders, -1)
+        return self.net(rows)[:, 0].argmax(dim=-1).reshape(obs.shape[:-1])
 
 
 def make_selection_net(kind: str, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float,

@@ -13,6 +13,7 @@ state at ``t`` (positions move with the old velocity), and the target noise ente
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import torch
 from torch import Tensor
@@ -36,6 +37,28 @@ class PhysicsParams:
     dt: float = 0.01  # integration step (s)
     force_cap: float = 1000.0  # cap on every pairwise term's magnitude (its units)
     min_distance: float = 1e-6  # distance floor before dividing (m)
+
+
+PERTURBABLE = ("sigma", "zeta", "beta")  # the target-model constants the paper's robustness analysis varies
+
+
+class EnvPhysics(NamedTuple):
+    """Per-environment values ``[B]`` of the constants in :data:`PERTURBABLE`, overriding the
+    scalars of :class:`PhysicsParams` (a robustness analysis draws one set per episode)."""
+
+    sigma: Tensor  # target noise strength (m/s^{3/2})
+    zeta: Tensor  # target velocity damping (1/s)
+    beta: Tensor  # herder->target long-range repulsion strength (m^3/s^2)
+
+    @classmethod
+    def nominal(cls, p: PhysicsParams, batch: int, device: torch.device | str = "cpu") -> "EnvPhysics":
+        """Every environment at the scalar values of ``p``."""
+        return cls(*(torch.full((batch,), float(getattr(p, k)), device=device) for k in PERTURBABLE))
+
+
+def _per_env(value: Tensor) -> Tensor:
+    """``[B]`` -> ``[B, 1, 1]``, broadcasting over agents and coordinates."""
+    return value.reshape(-1, 1, 1)
 
 
 def _inverse_square_push(diff: Tensor, strength: float, cap: float, min_distance: float) -> tuple[Tensor, Tensor]:
@@ -70,11 +93,12 @@ def short_range_repulsion(agents: Tensor, p: PhysicsParams) -> Tensor:
     return (force * (dist <= p.r_c).unsqueeze(-1)).sum(dim=-2)
 
 
-def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams) -> tuple[Tensor, Tensor]:
+def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta: Tensor | None = None
+                       ) -> tuple[Tensor, Tensor]:
     """Eqs. (3) and (4) in one pass over all pairs: ``(force on targets [B, M, 2], on herders [B, N, 2])``.
 
     Every pair's terms are capped separately at ``force_cap``. Herders feel only the short-range
-    term. (Summing as ``X_i sum_j c_ij - sum_j c_ij X_j`` with a matmul would be cheaper but loses
+    term. ``beta`` ``[B]`` (optional) replaces ``p.beta`` per environment. (Summing as ``X_i sum_j c_ij - sum_j c_ij X_j`` with a matmul would be cheaper but loses
     the exact zero for coincident agents to float cancellation, so the differences are kept.)
     """
     m = targets.shape[-2]
@@ -86,7 +110,7 @@ def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams) -> tu
     # long range acts on target rows from herder columns only
     rows = torch.arange(k, device=x.device) < m
     long_mask = (rows.unsqueeze(-1) & ~rows.unsqueeze(-2)).to(x.dtype)
-    mag = (p.beta * inv_r2).clamp_max(p.force_cap) * long_mask
+    mag = ((p.beta if beta is None else _per_env(beta)) * inv_r2).clamp_max(p.force_cap) * long_mask
     if p.alpha > 0.0:  # training physics (alpha = 0) skips the short-range term entirely
         near = (r2 <= p.r_c**2).to(x.dtype)
         mag = mag + (p.alpha * inv_r2).clamp_max(p.force_cap) * near
@@ -101,7 +125,8 @@ def clip_control(u: Tensor, v_h: float) -> Tensor:
 
 
 def dynamics_step(
-    herders: Tensor, targets: Tensor, velocities: Tensor, u: Tensor, noise: Tensor, p: PhysicsParams
+    herders: Tensor, targets: Tensor, velocities: Tensor, u: Tensor, noise: Tensor, p: PhysicsParams,
+    env: EnvPhysics | None = None,
 ) -> tuple[Tensor, Tensor, Tensor]:
     """Advance every environment by one Euler-Maruyama step of length ``p.dt``.
 
@@ -112,13 +137,22 @@ def dynamics_step(
         u: ``[B, N, 2]`` requested herder velocities (m/s); clipped to ``[-v_h, v_h]``.
         noise: ``[B, M, 2]`` standard-normal draws for the target noise.
         p: model constants.
+        env: per-environment ``sigma``, ``zeta``, ``beta`` ``[B]`` replacing those of ``p``; the
+            scalar path is unchanged when it is None, and equal values reproduce it exactly.
 
     Returns:
         ``(herders, targets, velocities)`` at ``t + dt``.
     """
-    force_t, force_h = interaction_forces(targets, herders, p)
-    accel = -p.zeta * velocities + force_t
-    new_velocities = velocities + accel * p.dt + (p.sigma * p.dt**0.5) * noise
+    if env is None:
+        force_t, force_h = interaction_forces(targets, herders, p)
+        damping, noise_scale = -p.zeta, p.sigma * p.dt**0.5
+    else:
+        force_t, force_h = interaction_forces(targets, herders, p, env.beta)
+        # the scalar path rounds sigma * sqrt(dt) from float64; so does this one, to match it exactly
+        damping = _per_env(-env.zeta)
+        noise_scale = _per_env((env.sigma.double() * p.dt**0.5).to(noise.dtype))
+    accel = damping * velocities + force_t
+    new_velocities = velocities + accel * p.dt + noise_scale * noise
     new_targets = targets + velocities * p.dt
     new_herders = herders + (force_h + clip_control(u, p.v_h)) * p.dt
     return new_herders, new_targets, new_velocities

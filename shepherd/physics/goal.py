@@ -59,7 +59,49 @@ class SigmoidGoal:
         return torch.stack([x, y], dim=-1)
 
 
-GOAL_TRAJECTORIES = {"static": StaticGoal, "linear": LinearGoal, "sigmoid": SigmoidGoal}
+class TrackingGoal:
+    """The paper's tracking path ("Extension to a tracking scenario"): a sigmoid-like curve from the
+    bottom-left corner ``(-corner, -corner)`` to the top-right ``(corner, corner)`` (m), travelled at
+    constant ``speed`` (m/s) along its arc length, then held at the end.
+
+    The curve is ``y = -corner + 2 corner L(x)``, ``L`` the logistic of steepness ``steepness``
+    rescaled to run from 0 to 1 over ``x in [-corner, corner]``; it is tabulated at ``points``
+    points and interpolated linearly in arc length. :attr:`max_radius` is the largest ``|c(t)|``, so
+    the goal disk stays inside a start disk of radius ``rho_0`` iff ``max_radius + rho_G <= rho_0``.
+    """
+
+    def __init__(self, corner: float = 14.0, speed: float = 0.24, steepness: float = 6.0, points: int = 2001):
+        self.corner, self.speed, self.steepness = float(corner), float(speed), float(steepness)
+        x = torch.linspace(-self.corner, self.corner, points, dtype=torch.float64)
+        lo = 1.0 / (1.0 + math.exp(self.steepness))
+        logistic = (torch.sigmoid(self.steepness * x / self.corner) - lo) / (1.0 - 2.0 * lo)
+        self.path = torch.stack([x, -self.corner + 2.0 * self.corner * logistic], dim=-1)  # [P, 2]
+        seg = (self.path[1:] - self.path[:-1]).norm(dim=-1)
+        self.arc = torch.cat([torch.zeros(1, dtype=torch.float64), seg.cumsum(0)])  # [P] (m)
+
+    @property
+    def length(self) -> float:
+        """Arc length of the path (m)."""
+        return float(self.arc[-1])
+
+    @property
+    def duration(self) -> float:
+        """Time the centre takes to reach the end of the path (s)."""
+        return self.length / self.speed
+
+    @property
+    def max_radius(self) -> float:
+        return float(self.path.norm(dim=-1).max())
+
+    def __call__(self, t: Tensor) -> Tensor:
+        s = (t.double() * self.speed).clamp(0.0, self.length)
+        arc, path = self.arc.to(t.device), self.path.to(t.device)
+        i = torch.searchsorted(arc, s, right=True).clamp(1, arc.numel() - 1)
+        w = ((s - arc[i - 1]) / (arc[i] - arc[i - 1])).unsqueeze(-1)
+        return (path[i - 1] + w * (path[i] - path[i - 1])).to(t.dtype)
+
+
+GOAL_TRAJECTORIES = {"static": StaticGoal, "linear": LinearGoal, "sigmoid": SigmoidGoal, "tracking": TrackingGoal}
 
 
 def fraction_inside(targets: Tensor, center: Tensor, radius: float) -> Tensor:

@@ -14,9 +14,10 @@ from typing import Callable
 import torch
 from torch import Tensor
 
-from shepherd.physics.dynamics import PhysicsParams, dynamics_step
+from shepherd.physics.dynamics import PERTURBABLE, EnvPhysics, PhysicsParams, dynamics_step
 from shepherd.physics.goal import StaticGoal, fraction_inside
 from shepherd.physics.initial import uniform_disk
+from shepherd.physics.perturbation import Perturbation, draw_physics
 
 
 @dataclass(frozen=True)
@@ -30,7 +31,10 @@ class ScenarioParams:
     horizon: float = 150.0  # t_h, episode time limit (s)
     containment_time: float = 10.0  # Delta t_c, time all targets must stay inside to terminate (s)
     chi_star: float = 0.99  # fraction of targets that counts as "all inside"
+    terminate_on_containment: bool = True  # False: run to the horizon (tracking a moving goal)
+    sensed_targets: int = 0  # > 0: topological sensing of that many nearest targets (level=scaling); 0 = all
     physics: PhysicsParams = field(default_factory=PhysicsParams)
+    perturbation: Perturbation = field(default_factory=Perturbation)  # per-episode sigma, zeta, beta (off by default)
 
     @property
     def horizon_steps(self) -> int:
@@ -46,7 +50,8 @@ class ShepherdSim:
 
     State tensors (all batched first): ``herders [B, N, 2]``, ``targets [B, M, 2]``,
     ``velocities [B, M, 2]``, ``step_count [B]`` (steps since reset), ``streak [B]`` (consecutive
-    states with chi >= chi*, including the current one).
+    states with chi >= chi*, including the current one), and ``env_physics`` (per-environment
+    sigma, zeta, beta ``[B]``; None while every environment runs the scalar constants).
     """
 
     def __init__(self, scenario: ScenarioParams, batch_size: int, *, goal: Callable[[Tensor], Tensor] | None = None,
@@ -64,6 +69,9 @@ class ShepherdSim:
         self.step_count = torch.zeros(b, dtype=torch.long, device=self.device)
         self.streak = torch.zeros(b, dtype=torch.long, device=self.device)
         self.last_u = z(b, n, 2)
+        self.env_physics: EnvPhysics | None = None
+        if scenario.perturbation.active:
+            self.env_physics = EnvPhysics.nominal(self.physics, b, self.device)
         self._refresh()
         self._step_fn = dynamics_step
         if compile_physics:
@@ -92,7 +100,10 @@ class ShepherdSim:
 
     @property
     def terminated(self) -> Tensor:
-        """All targets have been inside for ``containment_time``, ``[B]`` bool."""
+        """All targets have been inside for ``containment_time``, ``[B]`` bool (never, if the
+        scenario runs to its horizon)."""
+        if not self.scenario.terminate_on_containment:
+            return torch.zeros_like(self.streak, dtype=torch.bool)
         return self.streak > self.scenario.containment_steps
 
     @property
@@ -100,11 +111,14 @@ class ShepherdSim:
         return (self.step_count >= self.scenario.horizon_steps) & ~self.terminated
 
     # ----------------------------------------------------------------- transitions
-    def reset(self, mask: Tensor | None = None, herders: Tensor | None = None, targets: Tensor | None = None) -> None:
+    def reset(self, mask: Tensor | None = None, herders: Tensor | None = None, targets: Tensor | None = None,
+              physics: EnvPhysics | None = None) -> None:
         """Reset the environments where ``mask`` ``[B]`` is true (all if None).
 
         Start positions are drawn area-uniform in the start disk (targets at rest) unless
         ``herders [k, N, 2]`` / ``targets [k, M, 2]`` are given for the ``k`` reset environments.
+        ``physics`` (``[k]`` each) sets their sigma, zeta, beta; without it a perturbed scenario
+        draws them (after the positions, from the same generator).
         """
         if mask is None:
             mask = torch.ones(self.batch_size, dtype=torch.bool, device=self.device)
@@ -119,6 +133,16 @@ class ShepherdSim:
         for name, value, count in (("herders", herders, n), ("targets", targets, m)):
             if tuple(value.shape) != (k, count, 2):
                 raise ValueError(f"initial {name} must have shape ({k}, {count}, 2), got {tuple(value.shape)}")
+        if physics is None and self.scenario.perturbation.active:
+            physics, _ = draw_physics(self.physics, self.scenario.perturbation, k, self.generator, self.device)
+        if physics is not None:
+            if self.env_physics is None:
+                self.env_physics = EnvPhysics.nominal(self.physics, self.batch_size, self.device)
+            for name in PERTURBABLE:
+                value = getattr(physics, name)
+                if tuple(value.shape) != (k,):
+                    raise ValueError(f"initial {name} must have shape ({k},), got {tuple(value.shape)}")
+                getattr(self.env_physics, name)[mask] = value.to(self.herders)
         self.herders[mask] = herders.to(self.herders)
         self.targets[mask] = targets.to(self.targets)
         self.velocities[mask] = 0.0
@@ -131,7 +155,7 @@ class ShepherdSim:
         """Apply herder velocities ``u [B, N, 2]`` (m/s, clipped to v_h) for one step of ``dt``."""
         noise = torch.randn(self.targets.shape, generator=self.generator, device=self.device)
         self.herders, self.targets, self.velocities = self._step_fn(
-            self.herders, self.targets, self.velocities, u, noise, self.physics)
+            self.herders, self.targets, self.velocities, u, noise, self.physics, self.env_physics)
         self.last_u = u.clamp(-self.physics.v_h, self.physics.v_h)
         self.step_count += 1
         self._refresh()

@@ -73,6 +73,11 @@ class Task:
         """``[B, N, D]`` per-herder observation of the current state."""
         raise NotImplementedError
 
+    def observe_extra(self, sim: ShepherdSim) -> dict[str, Tensor]:
+        """More per-herder keys ``[B, N, ...]`` for the ``herders`` group (e.g. which global target
+        each observed slot is, under topological sensing); none by default."""
+        return {}
+
     def step(self, sim: ShepherdSim, action: Tensor, selected: Tensor | None = None
              ) -> tuple[Tensor, Tensor, Tensor]:
         """Advance ``sim`` by one environment step. Returns ``(reward [B, N], terminated [B],

@@ -23,7 +23,7 @@ from matplotlib.colors import LinearSegmentedColormap, to_rgb
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-__all__ = ["render_frame", "write_animation", "plot_trajectory",
+__all__ = ["render_frame", "write_animation", "plot_trajectory", "plot_tracking",
            "HERDER_COLOR", "TARGET_COLOR", "GOAL_COLOR"]
 
 HERDER_COLOR = "#1f4fd8"
@@ -461,3 +461,48 @@ def plot_trajectory(ax: Axes, herders: ArrayLike, targets: ArrayLike, centers: A
         ax.set_title(title)
     return ax
 
+
+
+def plot_tracking(ax: Axes, herders: ArrayLike, targets: ArrayLike, centers: ArrayLike, goal_radius: float,
+                  start_radius: float, *, snapshots: int = 3, title: str | None = None) -> Axes:
+    """The paper's tracking figure (``fig:tracking_example``) for one episode on ``ax``.
+
+    The goal's path is shaded (the disk of radius ``goal_radius`` swept along the centre's path),
+    the targets' mean position over time is a magenta line, and ``snapshots`` moments (first,
+    evenly spaced, last) show the herders (blue diamonds), targets (magenta dots) and the goal disk
+    at that time, labelled t_0, t_1, ...
+    Positions ``[T, N, 2]``, ``[T, M, 2]``, ``[T, 2]`` (m); the start disk (radius ``start_radius``) is dashed.
+    """
+    h = _as_array(herders, "herders", 3, 2)
+    t = _as_array(targets, "targets", 3, 2)
+    c = _as_array(centers, "centers", 2, 2)
+    green = to_rgb(GOAL_COLOR)
+    ax.add_patch(Circle((0.0, 0.0), start_radius, fill=False, linestyle=":", edgecolor="0.5", linewidth=1.0))
+    # the swept goal disk: a thick line of width 2 rho_G in data units, drawn as many faint disks
+    for k in _subsample(len(c), 200):
+        ax.add_patch(Circle(tuple(c[k]), goal_radius, facecolor=(*green, 0.04), edgecolor="none", zorder=1))
+    ax.plot(c[:, 0], c[:, 1], linestyle="--", color=GOAL_COLOR, linewidth=1.0, zorder=2, label="goal centre c(t)")
+    mean = t.mean(axis=1)
+    ax.plot(mean[:, 0], mean[:, 1], color=TARGET_COLOR, linewidth=1.6, zorder=3, label="targets' mean")
+    picks = np.unique(np.linspace(0, len(c) - 1, max(2, snapshots)).round().astype(int))
+    for i, k in enumerate(picks):
+        shade = 0.35 + 0.65 * i / max(1, len(picks) - 1)
+        ax.add_patch(Circle(tuple(c[k]), goal_radius, facecolor=(*green, 0.25), edgecolor=(*green, 0.9),
+                            linewidth=1.0, zorder=2))
+        ax.plot(t[k, :, 0], t[k, :, 1], "o", color=TARGET_COLOR, alpha=shade, markersize=4, zorder=5)
+        ax.plot(h[k, :, 0], h[k, :, 1], "D", color=HERDER_COLOR, alpha=shade, markersize=6, zorder=6,
+                markeredgecolor="black", markeredgewidth=0.5)
+        ax.annotate(f"$t_{i}$", c[k], textcoords="offset points", xytext=(0, goal_radius + 6), ha="center",
+                    fontsize=9, color="0.2", zorder=7)
+    ax.plot([], [], "o", color=TARGET_COLOR, label="targets")
+    ax.plot([], [], "D", color=HERDER_COLOR, label="herders")
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
+    lim = start_radius * 1.05
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    if title is not None:
+        ax.set_title(title)
+    return ax
