@@ -79,3 +79,15 @@ def test_scaling_presets_compose(compose):
 def test_bad_scaling_settings_name_the_key(compose, tmp_path, overrides, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         run(compose("evaluate", [*overrides, "episodes=1", *QUIET]), tmp_path)
+
+
+def test_robust_draws_are_saved_with_the_trajectories(compose, tmp_path, read_csv):
+    import numpy as np
+
+    run(compose("evaluate", ["env=robust", "controller=p2p", "baseline=null", "episodes=3", "level.horizon=1",
+                             "save_trajectories=true", *QUIET]), tmp_path)
+    saved = np.load(tmp_path / "trajectories.npz")
+    rows = read_csv(tmp_path / "episodes.csv")
+    for k in ("sigma", "zeta", "beta"):
+        assert saved[k].shape == (3,)
+        assert [f"{v:.6g}" for v in saved[k].astype(float)] == [r[k] for r in rows]
