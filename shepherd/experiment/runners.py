@@ -45,7 +45,10 @@ class CollectorRunner:
 
     def __init__(self, env, learner: CollectorLearner, frames_per_batch: int, containment_time: float):
         self.learner, self.containment_time = learner, containment_time
-        self.collector = Collector(env, learner.policy, frames_per_batch=frames_per_batch, total_frames=-1)
+        # no policy here needs a transform the env lacks (InitTracker is for recurrent policies):
+        # say so explicitly, so torchrl 0.16's automatic registration changes nothing
+        self.collector = Collector(env, learner.policy, frames_per_batch=frames_per_batch, total_frames=-1,
+                                   auto_register_policy_transforms=False)
 
     def __iter__(self) -> Iterator[Iteration]:
         t_last = time.perf_counter()
