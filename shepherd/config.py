@@ -142,6 +142,12 @@ class TrainConfig:
     time_budget_s: Optional[float] = None  # stop after this much training time (s); None = total_frames only
 
 
+def _opt(node: Any, key: str, default: Any) -> Any:
+    """``node.key`` for a dataclass or a (struct or plain) DictConfig; ``default`` where it is absent."""
+    value = getattr(node, key, default)
+    return default if value is None else value
+
+
 def _check(ok: bool, key: str, value: Any, allowed: str) -> None:
     if not ok:
         raise ConfigError(f"{key}={value!r} is out of range: allowed {allowed}")
@@ -155,7 +161,7 @@ def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConf
     _check(level.horizon > 0, "level.horizon", level.horizon, "> 0 (s)")
     _check(level.containment_time >= 0, "level.containment_time", level.containment_time, ">= 0 (s)")
     _check(0 < level.chi_star <= 1, "level.chi_star", level.chi_star, "in (0, 1]")
-    sensed = int(level.get("sensed_targets", 0) if isinstance(level, DictConfig) else level.sensed_targets)
+    sensed = int(_opt(level, "sensed_targets", 0))
     _check(sensed >= 0, "level.sensed_targets", sensed, "an integer >= 0 (0: every target is observed)")
     if sensed:
         _check(level.n_targets >= sensed, "level.n_targets", level.n_targets,
@@ -189,7 +195,7 @@ def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConf
         _check(level.horizon >= path.duration, "level.horizon", level.horizon,
                f">= {path.duration:.1f} s, the time the goal takes along its {path.length:.1f} m path at "
                f"env.goal.speed={g.speed} m/s")
-    q = env.get("perturbation") if isinstance(env, DictConfig) else getattr(env, "perturbation", None)
+    q = _opt(env, "perturbation", None)
     if q is not None:
         _check(q.scale >= 0 and math.isfinite(q.scale), "env.perturbation.scale", q.scale,
                ">= 0 (standard deviation as a fraction of the nominal value; 0 = off)")
@@ -201,18 +207,16 @@ def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConf
 def build_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConfig) -> ScenarioParams:
     """Validated :class:`ScenarioParams` from the ``level`` and ``env`` config nodes."""
     validate_scenario(level, env)
-    sensed = int(level.get("sensed_targets", 0) if isinstance(level, DictConfig) else level.sensed_targets)
     physics = PhysicsParams(**{k: float(v) for k, v in _plain(env.physics).items()})
-    q = env.get("perturbation") if isinstance(env, DictConfig) else getattr(env, "perturbation", None)
+    q = _opt(env, "perturbation", None)
     perturbation = (Perturbation(float(q.scale), float(q.floor), tuple(q.params)) if q is not None
                     else Perturbation())
     return ScenarioParams(
         n_herders=int(level.n_herders), n_targets=int(level.n_targets), start_radius=float(env.start_radius),
         goal_radius=float(env.goal.radius), horizon=float(level.horizon),
         containment_time=float(level.containment_time), chi_star=float(level.chi_star),
-        terminate_on_containment=bool(level.get("terminate_on_containment", True)
-                                      if isinstance(level, DictConfig) else level.terminate_on_containment),
-        sensed_targets=sensed,
+        terminate_on_containment=bool(_opt(level, "terminate_on_containment", True)),
+        sensed_targets=int(_opt(level, "sensed_targets", 0)),
         physics=physics,
         perturbation=perturbation)
 

@@ -64,8 +64,8 @@ class ShepherdEnv(EnvBase):
         dev = self.device
         obs_dim = 2 * (n + m)
         herder_keys = {"observation": Unbounded(shape=(b, n, self.task.observation_dim), device=dev)}
-        for key, value in self.task.observe_extra(self.sim).items():
-            herder_keys[key] = Unbounded(shape=tuple(value.shape), dtype=value.dtype, device=dev)
+        herder_keys.update({key: Unbounded(shape=(b, n, *shape), dtype=dtype, device=dev)
+                            for key, (shape, dtype) in self.task.extra_keys().items()})
         self.observation_spec = Composite(
             herders=Composite(**herder_keys, shape=(b, n)),
             state=Unbounded(shape=(b, obs_dim), device=dev),
@@ -126,7 +126,7 @@ class ShepherdEnv(EnvBase):
         center = sim.goal_center()
         h_rel = sim.herders - center.unsqueeze(-2)
         t_rel = sim.targets - center.unsqueeze(-2)
-        herders = {"observation": self.task.observe(sim), **self.task.observe_extra(sim)}
+        herders = self.task.observations(sim)
         if reward is not None:
             herders["reward"] = reward.unsqueeze(-1)
         out = {

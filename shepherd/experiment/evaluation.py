@@ -3,7 +3,8 @@
 Episode ``e`` of seed ``s`` starts from positions that depend only on ``(s, e)``
 (:func:`shepherd.physics.episode_initial_conditions`), and, with a perturbed scenario
 (``env=robust``), draws its sigma, zeta and beta from ``(s, e)`` too
-(:func:`shepherd.physics.episode_physics`), so every controller sees the same episodes. The target noise comes from the env's generator, seeded with ``s`` and the batch
+(:func:`shepherd.physics.episode_physics`), so every controller sees the same episodes. The
+target noise comes from the env's generator, seeded with ``s`` and the batch
 index: the same ``(seed, episodes, batch_size)`` gives the same numbers.
 """
 
@@ -76,7 +77,7 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
             physics, floored = episode_physics(seed, ids, scenario.physics, scenario.perturbation)
             infos.append({**physics._asdict(), **{f"{k}_floored": floored[:, j] for j, k in enumerate(PERTURBABLE)}})
         rec = _rollout(env, controller, ids, seed, keep, progress, desc=f"{name} [{i + 1}/{n_batches}]",
-                       physics=physics, series=tracking or scaling)
+                       physics=physics, record_series=tracking or scaling)
         chunks.append(episode_metrics(rec["inside"], rec["lengths"], scenario.physics.dt,
                                       scenario.containment_steps, scenario.horizon_steps,
                                       rec["increments"], rec["cooperation"]))
@@ -118,10 +119,10 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
 
 @torch.no_grad()
 def _rollout(env: ShepherdEnv, controller: Policy, ids: torch.Tensor, seed: int, keep_positions: str | None,
-             progress: bool, desc: str, physics: EnvPhysics | None = None, series: bool = False
+             progress: bool, desc: str, physics: EnvPhysics | None = None, record_series: bool = False
              ) -> dict[str, torch.Tensor]:
     """Run one batch to its end. ``keep_positions``: ``"all"`` environments' positions at every
-    step, only the ``"first"`` one's (for the example plots), or None. ``series``: also record, at
+    step, only the ``"first"`` one's (for the example plots), or None. ``record_series``: also record, at
     every state, chi, the targets' centroid distance from the goal centre and the mean and std of
     the targets' distances from it (m)."""
     s = env.scenario
@@ -143,7 +144,7 @@ def _rollout(env: ShepherdEnv, controller: Policy, ids: torch.Tensor, seed: int,
     pos = {"herders": [], "targets": [], "centers": []}
     td = reset_td
     inside[:, 0] = td["chi"].squeeze(-1) >= s.chi_star
-    series = {k: torch.zeros(b, k_max + 1, device=dev) for k in SERIES} if series else None
+    series = {k: torch.zeros(b, k_max + 1, device=dev) for k in SERIES} if record_series else None
     if series:
         _record_series(series, td, 0)
     rows = slice(None) if keep_positions == "all" else slice(0, 1)

@@ -73,10 +73,15 @@ class Task:
         """``[B, N, D]`` per-herder observation of the current state."""
         raise NotImplementedError
 
-    def observe_extra(self, sim: ShepherdSim) -> dict[str, Tensor]:
-        """More per-herder keys ``[B, N, ...]`` for the ``herders`` group (e.g. which global target
-        each observed slot is, under topological sensing); none by default."""
+    def extra_keys(self) -> dict[str, tuple[tuple[int, ...], torch.dtype]]:
+        """The keys :meth:`observations` returns beside ``observation``: per-herder shape and dtype."""
         return {}
+
+    def observations(self, sim: ShepherdSim) -> dict[str, Tensor]:
+        """Every per-herder key ``[B, N, ...]`` of the ``herders`` group: ``observation`` and, for a
+        task that has them, more (which global target each sensed slot is, under topological
+        sensing). Override it to compute them in one pass."""
+        return {"observation": self.observe(sim)}
 
     def step(self, sim: ShepherdSim, action: Tensor, selected: Tensor | None = None
              ) -> tuple[Tensor, Tensor, Tensor]:

@@ -42,17 +42,17 @@ class TopologicalTask(HerdingTask):
         self.k = int(k)
         self.observation_dim = 2 * (2 + self.k)
 
-    def _sense(self, sim: ShepherdSim) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    def extra_keys(self) -> dict[str, tuple[tuple[int, ...], torch.dtype]]:
+        return {"target_index": ((self.k,), torch.long)}
+
+    def observations(self, sim: ShepherdSim) -> dict[str, Tensor]:
+        """The observation and ``target_index`` ``[B, N, k]``, from one neighbour search."""
         herders, targets = goal_frame(sim)
         other, seen = nearest_neighbours(herders, targets, self.k)
-        return herders, targets, other, seen
-
-    def observe(self, sim: ShepherdSim) -> Tensor:
-        herders, targets, other, seen = self._sense(sim)
         b, n, _ = herders.shape
         near = herders.gather(1, other.unsqueeze(-1).expand(b, n, 2))
         visible = targets.gather(1, seen.reshape(b, n * self.k, 1).expand(-1, -1, 2)).reshape(b, n, 2 * self.k)
-        return torch.cat([herders, near, visible], dim=-1)
+        return {"observation": torch.cat([herders, near, visible], dim=-1), "target_index": seen}
 
-    def observe_extra(self, sim: ShepherdSim) -> dict[str, Tensor]:
-        return {"target_index": self._sense(sim)[3]}
+    def observe(self, sim: ShepherdSim) -> Tensor:
+        return self.observations(sim)["observation"]

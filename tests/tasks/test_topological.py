@@ -31,6 +31,9 @@ def test_observation_is_the_two_by_five_layout_of_the_nearest_agents():
     td = env.reset()
     obs, idx = td["herders", "observation"], td["herders", "target_index"]
     assert obs.shape == (2, 5, 14) and idx.shape == (2, 5, 5)
+    from torchrl.envs.utils import check_env_specs
+
+    check_env_specs(env)  # extra_keys() declares what observations() returns
     h, t = td["herder_pos"] - td["goal_center"].unsqueeze(1), td["target_pos"] - td["goal_center"].unsqueeze(1)
     for b in range(2):
         for j in range(5):
