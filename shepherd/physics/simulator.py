@@ -17,6 +17,7 @@ from torch import Tensor
 from shepherd.physics.dynamics import PERTURBABLE, EnvPhysics, PhysicsParams, dynamics_step
 from shepherd.physics.goal import StaticGoal, fraction_inside
 from shepherd.physics.initial import uniform_disk
+from shepherd.physics.noise import counter_normal
 from shepherd.physics.perturbation import Perturbation, draw_physics
 
 
@@ -52,6 +53,11 @@ class ShepherdSim:
     ``velocities [B, M, 2]``, ``step_count [B]`` (steps since reset), ``streak [B]`` (consecutive
     states with chi >= chi*, including the current one), and ``env_physics`` (per-environment
     sigma, zeta, beta ``[B]``; None while every environment runs the scalar constants).
+
+    Target noise comes from :attr:`generator` (one stream for the batch: training), or, in the
+    environments given a key at :meth:`reset` (``noise_keys [B]`` int32, the evaluation protocol), from
+    :func:`~shepherd.physics.noise.counter_normal` of ``(key, step_count)``, so that an episode's
+    noise does not depend on the batch it runs in.
     """
 
     def __init__(self, scenario: ScenarioParams, batch_size: int, *, goal: Callable[[Tensor], Tensor] | None = None,
@@ -70,6 +76,9 @@ class ShepherdSim:
         self.streak = torch.zeros(b, dtype=torch.long, device=self.device)
         self.last_u = z(b, n, 2)
         self.env_physics: EnvPhysics | None = None
+        self.noise_keys: Tensor | None = None  # [B] int32 once any environment is reset with a key
+        self._noise_block: Tensor | None = None  # counter noise of the next steps, [B, S, M, 2]
+        self._noise_used = 0  # steps of the block already consumed
         if scenario.perturbation.active:
             self.env_physics = EnvPhysics.nominal(self.physics, b, self.device)
         self._refresh()
@@ -112,13 +121,15 @@ class ShepherdSim:
 
     # ----------------------------------------------------------------- transitions
     def reset(self, mask: Tensor | None = None, herders: Tensor | None = None, targets: Tensor | None = None,
-              physics: EnvPhysics | None = None) -> None:
+              physics: EnvPhysics | None = None, noise_keys: Tensor | None = None) -> None:
         """Reset the environments where ``mask`` ``[B]`` is true (all if None).
 
         Start positions are drawn area-uniform in the start disk (targets at rest) unless
         ``herders [k, N, 2]`` / ``targets [k, M, 2]`` are given for the ``k`` reset environments.
         ``physics`` (``[k]`` each) sets their sigma, zeta, beta; without it a perturbed scenario
-        draws them (after the positions, from the same generator).
+        draws them (after the positions, from the same generator). ``noise_keys`` ``[k]`` (int32):
+        these environments' noise is counter-based from now on (:func:`counter_normal`); once
+        one environment has a key, every reset must give one.
         """
         if mask is None:
             mask = torch.ones(self.batch_size, dtype=torch.bool, device=self.device)
@@ -143,6 +154,15 @@ class ShepherdSim:
                 if tuple(value.shape) != (k,):
                     raise ValueError(f"initial {name} must have shape ({k},), got {tuple(value.shape)}")
                 getattr(self.env_physics, name)[mask] = value.to(self.herders)
+        if noise_keys is not None:
+            if tuple(noise_keys.shape) != (k,):
+                raise ValueError(f"noise_keys must have shape ({k},), got {tuple(noise_keys.shape)}")
+            if self.noise_keys is None:
+                self.noise_keys = torch.zeros(self.batch_size, dtype=torch.int32, device=self.device)
+            self.noise_keys[mask] = noise_keys.to(self.noise_keys)
+            self._noise_block = None  # the reset environments' step counts restart
+        elif self.noise_keys is not None:
+            raise ValueError("this simulator's noise is counter-based: reset needs noise_keys for the reset environments")
         self.herders[mask] = herders.to(self.herders)
         self.targets[mask] = targets.to(self.targets)
         self.velocities[mask] = 0.0
@@ -153,13 +173,45 @@ class ShepherdSim:
 
     def step(self, u: Tensor) -> None:
         """Apply herder velocities ``u [B, N, 2]`` (m/s, clipped to v_h) for one step of ``dt``."""
-        noise = torch.randn(self.targets.shape, generator=self.generator, device=self.device)
+        noise = self._counter_noise() if self.noise_keys is not None else torch.randn(
+            self.targets.shape, generator=self.generator, device=self.device)
         self.herders, self.targets, self.velocities = self._step_fn(
             self.herders, self.targets, self.velocities, u, noise, self.physics, self.env_physics)
         self.last_u = u.clamp(-self.physics.v_h, self.physics.v_h)
         self.step_count += 1
         self._refresh()
         self.streak = torch.where(self._inside_all(), self.streak + 1, torch.zeros_like(self.streak))
+
+    NOISE_BLOCK = 16  # steps of counter noise drawn in one call: one hash is ~40 small tensor ops
+
+    def _counter_noise(self) -> Tensor:
+        """This step's counter-based noise ``[B, M, 2]``, drawn :attr:`NOISE_BLOCK` steps ahead at
+        once (every environment advances one step per :meth:`step`, so the block stays aligned
+        until a reset, which discards it)."""
+        if self._noise_block is None or self._noise_used == self._noise_block.shape[1]:
+            ahead = torch.arange(self.NOISE_BLOCK, device=self.device)
+            steps = (self.step_count.unsqueeze(-1) + ahead).reshape(-1)
+            keys = self.noise_keys.unsqueeze(-1).expand(-1, self.NOISE_BLOCK).reshape(-1)
+            m = self.scenario.n_targets
+            self._noise_block = counter_normal(keys, steps, (m, 2)).reshape(self.batch_size, self.NOISE_BLOCK, m, 2)
+            self._noise_used = 0
+        noise = self._noise_block[:, self._noise_used]
+        self._noise_used += 1
+        return noise
+
+    def keep(self, index: Tensor) -> None:
+        """Keep only the environments ``index`` ``[B']`` (long), in that order: the batch shrinks to
+        ``B'``. The evaluator drops finished episodes this way."""
+        for name in ("herders", "targets", "velocities", "step_count", "streak", "last_u", "center", "chi_now",
+                     "noise_keys"):
+            value = getattr(self, name)
+            if value is not None:
+                setattr(self, name, value[index])
+        if self.env_physics is not None:
+            self.env_physics = EnvPhysics(*(v[index] for v in self.env_physics))
+        if self._noise_block is not None:
+            self._noise_block = self._noise_block[index]
+        self.batch_size = int(index.shape[0])
 
     def _inside_all(self) -> Tensor:
         return self.chi() >= self.scenario.chi_star
