@@ -13,6 +13,7 @@ import torch
 from tensordict import TensorDictBase
 from torch import Tensor
 
+from shepherd.physics.angles import atan2
 from shepherd.tasks.decisions import DecisionSchedule
 
 
@@ -23,6 +24,10 @@ class Controller:
 
     def reset(self, mask: Tensor | None = None) -> None:
         """Forget per-environment state where ``mask`` ``[B]`` is true (everywhere if None)."""
+
+    def keep(self, index: Tensor) -> None:
+        """Keep per-environment state only for the environments ``index`` ``[B']`` (long), in that
+        order: the evaluator drops finished episodes from the batch (``ShepherdSim.keep``)."""
 
     def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
         """Return ``(u [B, N, 2], selected [B, N] long)`` for goal-centred positions."""
@@ -47,15 +52,13 @@ class ScheduledController(Controller):
     def reset(self, mask: Tensor | None = None) -> None:
         self.schedule.reset(mask)
 
+    def keep(self, index: Tensor) -> None:
+        self.schedule.keep(index)
+
 
 def polar(x: Tensor) -> tuple[Tensor, Tensor]:
     """Radius (m) and angle (rad) of goal-centred points ``[..., 2]``."""
-    return x.norm(dim=-1), torch.atan2(x[..., 1], x[..., 0])
-
-
-def wrap_angle(a: Tensor) -> Tensor:
-    """Map angles to ``(-pi, pi]``."""
-    return torch.atan2(torch.sin(a), torch.cos(a))
+    return x.norm(dim=-1), atan2(x[..., 1], x[..., 0])
 
 
 def unit(x: Tensor, eps: float = 1e-9) -> Tensor:

@@ -13,7 +13,8 @@ import torch
 from tensordict import TensorDictBase
 from torch import Tensor
 
-from shepherd.controllers.base import Controller, ScheduledController, polar, saturate, unit, wrap_angle
+from shepherd.controllers.base import Controller, ScheduledController, polar, saturate, unit
+from shepherd.physics.angles import wrap_angle
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.tasks.decisions import DecisionSchedule
 

@@ -18,6 +18,7 @@ from torch import Tensor, nn
 from torchrl.modules import MultiAgentMLP
 
 from shepherd.models.mlp import mlp
+from shepherd.physics.angles import atan2, wrap_angle
 
 SELECTION_FEATURES = ("raw", "polar")
 
@@ -47,16 +48,16 @@ class SelectionFeatures(nn.Module):
         n, m = self.n, self.m
         pts = obs.unflatten(-1, (n + m, 2))
         h, others, t = pts[..., 0, :], pts[..., 1:n, :], pts[..., n:, :]
-        th_h = torch.atan2(h[..., 1], h[..., 0])
+        th_h = atan2(h[..., 1], h[..., 0])
         r_t = t.norm(dim=-1)
-        th_t = torch.atan2(t[..., 1], t[..., 0])
+        th_t = atan2(t[..., 1], t[..., 0])
 
         def gap(a: Tensor) -> Tensor:
-            return torch.atan2(torch.sin(a), torch.cos(a)).abs() / math.pi
+            return wrap_angle(a).abs() / math.pi
 
         own_gap = gap(th_t - th_h.unsqueeze(-1))
         if n > 1:
-            th_o = torch.atan2(others[..., 1], others[..., 0])
+            th_o = atan2(others[..., 1], others[..., 0])
             other_gap = gap(th_t.unsqueeze(-1) - th_o.unsqueeze(-2)).amin(dim=-1)
         else:
             other_gap = torch.ones_like(own_gap)

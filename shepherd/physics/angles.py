@@ -1,0 +1,32 @@
+"""Angles computed the same way for every element of a batch.
+
+``torch.atan2`` on CPU takes a vectorised (SLEEF) path for most elements of a tensor and a
+scalar path for the rest, and the two differ in the last bit; which elements take which path
+depends on the tensor's size. One episode's angles then change with the batch it runs in, and the
+chaotic herding dynamics amplify a last-bit change into a different episode. ``torch.atan`` and
+``torch.remainder`` do not have that problem (checked element by element in
+tests/physics/test_angles.py), so the functions here are built from them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor
+
+
+def atan2(y: Tensor, x: Tensor) -> Tensor:
+    """The angle of ``(x, y)`` in ``[-pi, pi]`` (rad), as ``torch.atan2`` but batch-layout independent.
+
+    ``atan2(0, 0) = 0``; on the negative x axis ``y = +-0`` both give ``+pi``.
+    """
+    base = torch.atan(y / torch.where(x == 0, torch.ones_like(x), x))
+    half = torch.where(y > 0, math.pi / 2, torch.where(y < 0, -math.pi / 2, 0.0)).to(base.dtype)
+    shift = torch.where(y < 0, -math.pi, math.pi).to(base.dtype)
+    return torch.where(x > 0, base, torch.where(x < 0, base + shift, half))
+
+
+def wrap_angle(a: Tensor) -> Tensor:
+    """Map angles (rad) to ``[-pi, pi)``."""
+    return torch.remainder(a + math.pi, 2.0 * math.pi) - math.pi
