@@ -3,9 +3,14 @@
 Episode ``e`` of seed ``s`` starts from positions that depend only on ``(s, e)``
 (:func:`shepherd.physics.episode_initial_conditions`), and, with a perturbed scenario
 (``env=robust``), draws its sigma, zeta and beta from ``(s, e)`` too
-(:func:`shepherd.physics.episode_physics`), so every controller sees the same episodes. The
-target noise comes from the env's generator, seeded with ``s`` and the batch
-index: the same ``(seed, episodes, batch_size)`` gives the same numbers.
+(:func:`shepherd.physics.episode_physics`), so every controller sees the same episodes. Their
+target noise is counter-based, a function of ``(s, e, step)`` only
+(:func:`shepherd.physics.noise.counter_normal`): the per-episode results do not depend on the
+batch size or the device, to float tolerance.
+
+Episodes run on the simulator and the level's task directly, without TorchRL (the env's
+TensorDict bookkeeping cost more than the physics), and a batch drops its finished episodes as
+it goes, so the longest episode no longer steps the whole batch.
 """
 
 from __future__ import annotations
@@ -16,16 +21,18 @@ from typing import Callable
 
 import numpy as np
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
+from torch import Tensor
 from tqdm.auto import tqdm
 
-from shepherd.envs.shepherd_env import ShepherdEnv
+from shepherd.controllers.base import Controller
 from shepherd.metrics import (cooperation_series, episode_metrics, scaling_metrics, summarize, summarize_scaling,
                               summarize_tracking, tracking_metrics)
 from shepherd.physics.dynamics import PERTURBABLE, EnvPhysics
 from shepherd.physics.initial import episode_initial_conditions
 from shepherd.physics.perturbation import episode_physics
-from shepherd.physics.simulator import ScenarioParams
+from shepherd.physics.noise import episode_keys
+from shepherd.physics.simulator import ScenarioParams, ShepherdSim
 from shepherd.tasks import HerdingTask, Task
 
 Policy = Callable[[TensorDictBase], TensorDictBase]
@@ -69,15 +76,13 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
     n_batches = (episodes + batch_size - 1) // batch_size
     for i in range(n_batches):
         ids = torch.arange(i * batch_size, min((i + 1) * batch_size, episodes))
-        env = ShepherdEnv(scenario, len(ids), goal=goal, device=device, seed=seed * 7919 + i,
-                          compile_physics=compile_physics, task=task(scenario))
         keep = "all" if save_trajectories else ("first" if i == 0 else None)
         physics = None
         if scenario.perturbation.active:
             physics, floored = episode_physics(seed, ids, scenario.physics, scenario.perturbation)
             infos.append({**physics._asdict(), **{f"{k}_floored": floored[:, j] for j, k in enumerate(PERTURBABLE)}})
-        rec = _rollout(env, controller, ids, seed, keep, progress, desc=f"{name} [{i + 1}/{n_batches}]",
-                       physics=physics, record_series=tracking or scaling)
+        batch = _start_batch(controller, scenario, ids, seed, goal, device, compile_physics, task, physics)
+        rec = _rollout(batch, keep, progress, desc=f"{name} [{i + 1}/{n_batches}]", record_series=tracking or scaling)
         chunks.append(episode_metrics(rec["inside"], rec["lengths"], scenario.physics.dt,
                                       scenario.containment_steps, scenario.horizon_steps,
                                       rec["increments"], rec["cooperation"]))
@@ -117,91 +122,172 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
     return EvaluationResult(name, per_episode, summary, wall, example, traj, info)
 
 
+MIN_BATCH = 16  # fewest environments stepped together (see _start_batch)
+
+
+def _start_batch(controller: Policy, scenario: ScenarioParams, ids: Tensor, seed: int, goal, device: str,
+                 compile_physics: bool, task: Callable[[ScenarioParams], Task], physics: EnvPhysics | None) -> "_Batch":
+    """Episodes ``ids`` of ``seed`` at their start: positions, constants and noise keys from ``(seed, episode)``.
+
+    A batch of fewer than :data:`MIN_BATCH` episodes is padded with copies of its last one (whose
+    records are dropped): BLAS multiplies a handful of rows with other kernels than many, which
+    round differently, and an episode's results must not depend on the batch it runs in.
+    """
+    pad = max(0, MIN_BATCH - len(ids))
+    ids = torch.cat([ids, ids[-1:].expand(pad)])
+    if physics is not None:
+        physics = EnvPhysics(*(torch.cat([v, v[-1:].expand(pad)]).to(device) for v in physics))
+    sim = ShepherdSim(scenario, len(ids), goal=goal, device=device, compile_physics=compile_physics)
+    herders0, targets0 = episode_initial_conditions(seed, ids, scenario.n_herders, scenario.n_targets,
+                                                    scenario.start_radius)
+    sim.reset(None, herders=herders0.to(sim.device), targets=targets0.to(sim.device), physics=physics,
+              noise_keys=episode_keys(seed, ids).to(sim.device))
+    the_task = task(scenario).to(sim.device)
+    the_task.reset(sim, torch.ones(len(ids), dtype=torch.bool, device=sim.device))
+    if hasattr(controller, "reset"):
+        controller.reset(None)
+    return _Batch(sim, the_task, controller, episodes=len(ids) - pad)
+
+
+class _Batch:
+    """One batch of episodes stepped without TorchRL: the simulator, the task that observes it and
+    the controller, advanced by :meth:`advance` (one physics step for every running episode).
+
+    Finished episodes are dropped from the batch (:meth:`keep`), so the tail of long episodes
+    does not step the whole batch; the controller reads the task's observations in a plain dict
+    keyed as the env's TensorDict (``("herders", "observation")`` ...).
+    """
+
+    def __init__(self, sim: ShepherdSim, task: Task, controller: Policy, episodes: int):
+        self.sim, self.task, self.controller = sim, task, controller
+        self.episodes = episodes  # the first rows are the batch's episodes, any further ones padding
+        self.direct = isinstance(controller, Controller) and type(controller).__call__ is Controller.__call__
+
+    def advance(self) -> tuple[Tensor, Tensor]:
+        """Step every environment once; returns ``(selected [B, N] or None, herder path increment
+        [B] (m, mean over herders))``."""
+        sim = self.sim
+        center = sim.center
+        h_rel = sim.herders - center.unsqueeze(-2)
+        t_rel = sim.targets - center.unsqueeze(-2)
+        obs = {("herders", k): v for k, v in self.task.observations(sim).items()}
+        if self.direct:
+            u, selected = self.controller.act(h_rel, t_rel, center, obs)
+        else:  # any callable on the env's TensorDict
+            td = self.controller(_as_tensordict(sim, obs))
+            u, selected = td.get(("herders", "action")), td.get(("herders", "selected"), None)
+        before = sim.herders
+        self.task.step(sim, u, selected)
+        return selected, (sim.herders - before).norm(dim=-1).mean(dim=-1)
+
+    def keep(self, index: Tensor) -> None:
+        self.sim.keep(index)
+        self.task.keep(index)
+        if hasattr(self.controller, "keep"):
+            self.controller.keep(index)
+
+
+def _as_tensordict(sim: ShepherdSim, obs: dict) -> TensorDictBase:
+    """The raw-state keys of :class:`ShepherdEnv`'s TensorDict (for controllers that read it)."""
+    b, n = sim.batch_size, sim.scenario.n_herders
+    herders = TensorDict({k[1]: v for k, v in obs.items()}, batch_size=(b, n))
+    return TensorDict({"herders": herders, "herder_pos": sim.herders, "target_pos": sim.targets,
+                       "target_vel": sim.velocities, "goal_center": sim.center, "time": sim.time.unsqueeze(-1),
+                       "chi": sim.chi_now.unsqueeze(-1)}, batch_size=(b,))
+
+
 @torch.no_grad()
-def _rollout(env: ShepherdEnv, controller: Policy, ids: torch.Tensor, seed: int, keep_positions: str | None,
-             progress: bool, desc: str, physics: EnvPhysics | None = None, record_series: bool = False
-             ) -> dict[str, torch.Tensor]:
+def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: str, record_series: bool = False,
+             sync_every: int = 20) -> dict[str, torch.Tensor]:
     """Run one batch to its end. ``keep_positions``: ``"all"`` environments' positions at every
     step, only the ``"first"`` one's (for the example plots), or None. ``record_series``: also record, at
     every state, chi, the targets' centroid distance from the goal centre and the mean and std of
-    the targets' distances from it (m)."""
-    s = env.scenario
-    b, n, k_max = len(ids), s.n_herders, s.horizon_steps
-    herders0, targets0 = episode_initial_conditions(seed, ids, s.n_herders, s.n_targets, s.start_radius)
-    init = {"init_herder_pos": herders0.to(env.device), "init_target_pos": targets0.to(env.device)}
-    if physics is not None:
-        init.update({f"init_{k}": v.to(env.device) for k, v in physics._asdict().items()})
-    reset_td = env.reset(env.full_done_spec.zero().update(init))
-    if hasattr(controller, "reset"):
-        controller.reset(None)
-    dev = env.device
+    the targets' distances from it (m).
+
+    Every ``sync_every`` steps the batch drops the episodes that have ended (one host sync); an
+    episode stepped past its end in between has its records cut at its own length, as the
+    metrics read them.
+    """
+    sim = batch.sim
+    s = sim.scenario
+    b, n, k_max = sim.batch_size, s.n_herders, s.horizon_steps
+    dev = sim.device
     inside = torch.zeros(b, k_max + 1, dtype=torch.bool, device=dev)
     increments = torch.zeros(b, k_max, device=dev)
-    cooperation = torch.zeros(b, k_max, device=dev)
     selected_all = torch.full((b, k_max, n), -1, dtype=torch.long, device=dev)
     lengths = torch.full((b,), k_max, dtype=torch.long, device=dev)
     done = torch.zeros(b, dtype=torch.bool, device=dev)
-    pos = {"herders": [], "targets": [], "centers": []}
-    td = reset_td
-    inside[:, 0] = td["chi"].squeeze(-1) >= s.chi_star
+    rows = torch.arange(b, device=dev)  # batch row of each running environment
+    inside[:, 0] = sim.chi_now >= s.chi_star
     series = {k: torch.zeros(b, k_max + 1, device=dev) for k in SERIES} if record_series else None
     if series:
-        _record_series(series, td, 0)
-    rows = slice(None) if keep_positions == "all" else slice(0, 1)
+        _record_series(series, sim, rows, 0)
+    pos = {"herders": [], "targets": [], "centers": []}
+    last = {"herders": sim.herders.clone(), "targets": sim.targets.clone(), "centers": sim.center.clone()}
     if keep_positions:
-        _append_positions(pos, td, rows)
+        _append_positions(pos, last, keep_positions)
     bar = tqdm(total=k_max, desc=desc, disable=not progress, unit="step", leave=False, mininterval=0.5)
     k = 0
     for k in range(k_max):
-        td = controller(td)
-        selected = td.get(("herders", "selected"), None)
+        selected, step_length = batch.advance()
         if selected is not None:
-            selected_all[:, k] = selected
-        h_before = td["herder_pos"]
-        nxt = env.step(td)["next"]
-        increments[:, k] = (nxt["herder_pos"] - h_before).norm(dim=-1).mean(dim=-1)
-        inside[:, k + 1] = nxt["chi"].squeeze(-1) >= s.chi_star
+            selected_all[rows, k] = selected
+        increments[rows, k] = step_length
+        inside[rows, k + 1] = sim.chi_now >= s.chi_star
         if series:
-            _record_series(series, nxt, k + 1)
-        ended = nxt["done"].squeeze(-1)
-        lengths = torch.where(ended & ~done, torch.full_like(lengths, k + 1), lengths)
-        done = done | ended
+            _record_series(series, sim, rows, k + 1)
+        ended = sim.terminated | sim.truncated
+        lengths[rows] = torch.where(ended & ~done[rows], k + 1, lengths[rows])
+        done[rows] |= ended
         if keep_positions:
-            _append_positions(pos, nxt, rows)
-        td = nxt
-        if (k + 1) % 50 == 0:  # syncing on done.all() every step would cost more than the check saves
-            bar.update(50)
-            bar.set_postfix(running=int((~done).sum()), refresh=False)
-            if bool(done.all()):
+            moving = rows[~done[rows] | ended]  # an ended episode keeps the positions of its last state
+            live = (~done[rows] | ended).nonzero().squeeze(-1)
+            for key, value in (("herders", sim.herders), ("targets", sim.targets), ("centers", sim.center)):
+                last[key][moving] = value[live]
+            _append_positions(pos, last, keep_positions)
+        if (k + 1) % sync_every == 0:
+            running = ~done[rows]
+            count = int(running.sum())
+            bar.update(sync_every)
+            bar.set_postfix(running=count, refresh=False)
+            if count == 0:
                 break
+            if count < rows.numel() and rows.numel() > MIN_BATCH:
+                # keep the running ones, and enough ended ones to stay at MIN_BATCH (see _start_batch)
+                order = torch.argsort((~running).to(torch.int8), stable=True)
+                index = order[: max(count, MIN_BATCH)].sort().values
+                batch.keep(index)
+                rows = rows[index]
     bar.close()
-    steps = k + 1
-    cooperation[:, :steps] = cooperation_series(selected_all[:, :steps]) if n > 1 else float("nan")
-    rec = {"inside": inside[:, : steps + 1], "increments": increments[:, :steps], "lengths": lengths,
-           "cooperation": cooperation[:, :steps], "selected": selected_all[:, :steps]}
+    steps, e = k + 1, batch.episodes
+    cooperation = cooperation_series(selected_all[:e, :steps]) if n > 1 else torch.full((e, steps), float("nan"))
+    rec = {"inside": inside[:e, : steps + 1], "increments": increments[:e, :steps], "lengths": lengths[:e],
+           "cooperation": cooperation, "selected": selected_all[:e, :steps]}
     if keep_positions:
-        rec.update({key: torch.stack(v, dim=1) for key, v in pos.items()})
+        rec.update({key: torch.stack(v, dim=1)[:e] for key, v in pos.items()})
     if series:
-        rec.update({key: v[:, : steps + 1] for key, v in series.items()})
+        rec.update({key: v[:e, : steps + 1] for key, v in series.items()})
     return rec
 
 
 SERIES = ("chi", "centroid", "mean_distance", "std_distance")
 
 
-def _record_series(series: dict[str, torch.Tensor], td: TensorDictBase, k: int) -> None:
-    center = td["goal_center"]
-    dist = (td["target_pos"] - center.unsqueeze(-2)).norm(dim=-1)
-    series["chi"][:, k] = td["chi"].squeeze(-1)
-    series["centroid"][:, k] = (td["target_pos"].mean(dim=-2) - center).norm(dim=-1)
-    series["mean_distance"][:, k] = dist.mean(dim=-1)
-    series["std_distance"][:, k] = dist.std(dim=-1)
+def _record_series(series: dict[str, torch.Tensor], sim: ShepherdSim, rows: Tensor, k: int) -> None:
+    center = sim.center
+    dist = (sim.targets - center.unsqueeze(-2)).norm(dim=-1)
+    series["chi"][rows, k] = sim.chi_now
+    series["centroid"][rows, k] = (sim.targets.mean(dim=-2) - center).norm(dim=-1)
+    series["mean_distance"][rows, k] = dist.mean(dim=-1)
+    series["std_distance"][rows, k] = dist.std(dim=-1)
 
 
-def _append_positions(pos: dict[str, list], td: TensorDictBase, rows: slice) -> None:
-    pos["herders"].append(td["herder_pos"][rows])
-    pos["targets"].append(td["target_pos"][rows])
-    pos["centers"].append(td["goal_center"][rows])
+def _append_positions(pos: dict[str, list], last: dict[str, Tensor], keep: str) -> None:
+    """Append every environment's positions (``keep="all"``) or the first one's; an ended episode
+    keeps its last positions."""
+    rows = slice(None) if keep == "all" else slice(0, 1)
+    for key, value in last.items():
+        pos[key].append(value[rows].clone())
 
 
 def _stack_trajectories(parts: list[dict[str, np.ndarray]], dt: float) -> dict[str, np.ndarray]:

@@ -69,6 +69,9 @@ class Task:
     def reset(self, sim: ShepherdSim, mask: Tensor) -> None:
         """Called after ``sim.reset(mask)``: reset the task's own per-environment state there."""
 
+    def keep(self, index: Tensor) -> None:
+        """Called with ``sim.keep(index)``: keep the task's per-environment state only for ``index``."""
+
     def observe(self, sim: ShepherdSim) -> Tensor:
         """``[B, N, D]`` per-herder observation of the current state."""
         raise NotImplementedError

@@ -30,6 +30,11 @@ class DecisionSchedule:
         else:
             self.age[mask] = self.decision_steps  # forces a fresh decision at the next step
 
+    def keep(self, index: Tensor) -> None:
+        """Keep only the environments ``index`` ``[B']`` (see :meth:`ShepherdSim.keep`)."""
+        if self.age is not None:
+            self.age, self.selected = self.age[index], self.selected[index]
+
     def due(self, batch: int, n: int, device: torch.device) -> Tensor:
         """``[B]`` bool: the environments whose choice is to be re-decided at this step."""
         if self.age is None or self.age.shape[0] != batch:

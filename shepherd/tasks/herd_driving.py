@@ -53,6 +53,10 @@ class HerdDrivingTask(Task):
         herders, targets = goal_frame(sim)  # a reset decides afresh for the reset envs only
         self.selected = self.schedule.decide(mask, self.chooser(herders, targets))
 
+    def keep(self, index: Tensor) -> None:
+        self.schedule.keep(index)
+        self.selected = self.selected[index]
+
     def observe(self, sim: ShepherdSim) -> Tensor:
         herders, targets = goal_frame(sim)
         b, n = herders.shape[:2]
