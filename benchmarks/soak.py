@@ -65,7 +65,12 @@ class Scenario:
     start: str
     action: str
     reset_prob: float = 0.0  # chance per step of a reset mid-episode (partial resets with masks)
-    extreme_constants: bool = False  # perturbed set only: zeta at its floor, sigma and beta at +5 sd
+    constants: str = "drawn"  # perturbed set only, else: "extreme" (zeta at its floor, sigma and beta at
+    # +5 sd), "unstable" (zeta = UNSTABLE_ZETA_DT / dt, as a draw at scale 20 can give)
+
+    @property
+    def perturbed_only(self) -> bool:
+        return self.constants != "drawn"
 
 
 SCENARIOS = (
@@ -82,31 +87,50 @@ SCENARIOS = (
     Scenario("radius_1e-6", "tiny", "uniform"),
     Scenario("radius_0", "zero", "uniform"),
     Scenario("partial_resets", "disk", "uniform", reset_prob=0.01),
-    Scenario("extreme_constants", "coincident", "chase_target", extreme_constants=True),
+    Scenario("extreme_constants", "coincident", "chase_target", constants="extreme"),
 )
 NAN_ACTION = Scenario("nan_action", "disk", "nan")
+# A known failure of the physics (docs/benchmarks.md, "Soak test"): draw_physics floors the drawn
+# constants but puts no ceiling on zeta, so at a large enough env.perturbation.scale (which the
+# config accepts) an episode can get zeta * dt >= 2, where the explicit Euler damping
+# v <- (1 - zeta dt) v diverges and the velocities overflow to inf, then NaN, within ~100-300
+# steps. At the paper's scale 0.2 this needs a draw 245 standard deviations out: never. Run by
+# --known-failures; move it into SCENARIOS once zeta is kept below 2 / dt.
+UNSTABLE_ZETA_DT = 2.3  # zeta * dt of the unstable slice (zeta = 230 1/s at dt = 0.01)
+UNSTABLE_ZETA = Scenario("unstable_zeta", "disk", "uniform", constants="unstable")
+KNOWN_FAILURES = (UNSTABLE_ZETA,)
 
 
-def extreme_constants(scenario: ScenarioParams, k: int, device: torch.device) -> EnvPhysics:
-    """The corner of the perturbed distribution that is hardest on the bounds: the smallest
-    damping the floor allows, noise and repulsion 5 standard deviations above nominal."""
+def fixed_constants(kind: str, scenario: ScenarioParams, k: int, device: torch.device) -> EnvPhysics:
+    """``extreme``: the corner of the perturbed distribution that is hardest on the bounds, the
+    smallest damping the floor allows, noise and repulsion 5 standard deviations above nominal.
+    ``unstable``: nominal sigma and beta, zeta = UNSTABLE_ZETA_DT / dt (the known failure)."""
     p, q = scenario.physics, scenario.perturbation
     full = lambda v: torch.full((k,), float(v), device=device)
+    if kind == "unstable":
+        return EnvPhysics(sigma=full(p.sigma), zeta=full(UNSTABLE_ZETA_DT / p.dt), beta=full(p.beta))
+    if kind != "extreme":
+        raise ValueError(f"unknown constants {kind!r}")
     return EnvPhysics(sigma=full(p.sigma * (1 + 5 * q.scale)), zeta=full(p.zeta * q.floor),
                       beta=full(p.beta * (1 + 5 * q.scale)))
 
 
 def speed_bound(scenario: ScenarioParams, zeta: Tensor, sigma: Tensor) -> Tensor:
-    """Closed-form bound on the target speed (m/s) per environment: ``F_max / zeta`` plus
-    ``NOISE_SDS`` stationary standard deviations of one component of the noise's response.
+    """Closed-form bound on the target speed (m/s) per environment: ``dt * F_max / (1 - |1 - zeta dt|)``
+    (``F_max / zeta`` for zeta dt <= 1) plus ``NOISE_SDS`` stationary standard deviations of one
+    component of the noise's response, ``sigma / sqrt(zeta (2 - zeta dt))``; inf (no bound) where
+    zeta dt >= 2, where the Euler step diverges.
 
     ``F_max = cap * (N + (N + M - 1))``: each of the N herders contributes a capped long-range
     term and a capped short-range one, each of the M - 1 other targets a capped short-range one.
     """
     p, n, m = scenario.physics, scenario.n_herders, scenario.n_targets
     f_max = p.force_cap * (n + (n + m - 1 if p.alpha > 0 else 0))
-    noise_sd = sigma / torch.sqrt(zeta * (2.0 - zeta * p.dt))
-    return f_max / zeta + NOISE_SDS * noise_sd
+    zdt = zeta * p.dt
+    contraction = 1.0 - (1.0 - zdt).abs()
+    stable = contraction > 0
+    noise_sd = sigma / torch.sqrt((zeta * (2.0 - zdt)).clamp_min(1e-30))
+    return torch.where(stable, p.dt * f_max / contraction.clamp_min(1e-30) + NOISE_SDS * noise_sd, math.inf)
 
 
 def herder_speed_bound(scenario: ScenarioParams) -> float:
@@ -179,14 +203,14 @@ class _Slices:
         """Reset the envs in ``mask`` (all if None), each with its own scenario's start state."""
         sim = self.sim
         mask = torch.ones(sim.batch_size, dtype=torch.bool) if mask is None else mask
-        herders, targets, extreme = [], [], []
+        herders, targets, kinds = [], [], []
         for s, (lo, hi) in zip(self.scenarios, self.ranges):
             k = int(mask[lo:hi].sum())
             if k:
                 h, t = self.start(s, k)
                 herders.append(h)
                 targets.append(t)
-                extreme.append(torch.full((k,), s.extreme_constants))
+                kinds.append((s.constants, k))
                 self.chosen[lo:hi][mask[lo:hi]] = torch.randint(
                     sim.scenario.n_targets, (k, sim.scenario.n_herders), generator=sim.generator)
         if not herders:
@@ -195,10 +219,10 @@ class _Slices:
         if sim.scenario.perturbation.active:
             k = int(mask.sum())
             physics, _ = draw_physics(sim.physics, sim.scenario.perturbation, k, sim.generator)
-            ext = torch.cat(extreme)
-            if ext.any():
-                corner = extreme_constants(sim.scenario, k, sim.device)
-                physics = EnvPhysics(*(torch.where(ext, c, v) for c, v in zip(corner, physics)))
+            for kind in {c for c, _ in kinds} - {"drawn"}:
+                rows = torch.cat([torch.full((n,), c == kind) for c, n in kinds])
+                fixed = fixed_constants(kind, sim.scenario, k, sim.device)
+                physics = EnvPhysics(*(torch.where(rows, f, v) for f, v in zip(fixed, physics)))
         sim.reset(mask, torch.cat(herders), torch.cat(targets), physics)
 
     @staticmethod
@@ -247,7 +271,7 @@ def soak_physics(name: str, iterations: int, batch: int, scenarios: list[Scenari
                  seed: int) -> dict:
     """``iterations`` steps of ``batch`` envs under the constants ``PHYSICS_SETS[name]``."""
     sc = PHYSICS_SETS[name]
-    active = [s for s in scenarios if not s.extreme_constants or sc.perturbation.active]
+    active = [s for s in scenarios if not s.perturbed_only or sc.perturbation.active]
     sim = ShepherdSim(sc, batch, seed=seed, compile_physics=compile_physics)
     slices = _Slices(sim, active)
     slices.reset()
@@ -255,7 +279,9 @@ def soak_physics(name: str, iterations: int, batch: int, scenarios: list[Scenari
     zeros = lambda dtype=torch.float32: torch.zeros(b, dtype=dtype)
     nonfinite, max_speed, max_hspeed, max_pos = zeros(torch.long), zeros(), zeros(), zeros()
     max_ratio, max_steps, resets = zeros(), zeros(torch.long), zeros(torch.long)
-    min_zeta = torch.full((b,), sc.physics.zeta)
+    min_zeta, max_zeta = torch.full((b,), sc.physics.zeta), torch.full((b,), sc.physics.zeta)
+    if sim.env_physics is not None:
+        min_zeta, max_zeta = sim.env_physics.zeta.clone(), sim.env_physics.zeta.clone()
     first_bad: dict | None = None
     nonfinite += _nonfinite_per_env(sim)
     hbound = herder_speed_bound(sc)
@@ -282,7 +308,8 @@ def soak_physics(name: str, iterations: int, batch: int, scenarios: list[Scenari
             else:
                 bound = speed_bound(sc, sim.env_physics.zeta, sim.env_physics.sigma)
                 min_zeta = torch.minimum(min_zeta, sim.env_physics.zeta)
-            max_ratio = torch.fmax(max_ratio, speed / bound)
+                max_zeta = torch.maximum(max_zeta, sim.env_physics.zeta)
+            max_ratio = torch.fmax(max_ratio, torch.where(torch.isinf(bound), math.inf, speed / bound))
             max_steps = torch.maximum(max_steps, sim.step_count)
             done = sim.terminated | sim.truncated
             if slices.partial:
@@ -301,7 +328,7 @@ def soak_physics(name: str, iterations: int, batch: int, scenarios: list[Scenari
             "max_speed": float(max_speed[sl].max()), "max_speed_over_bound": float(max_ratio[sl].max()),
             "max_herder_speed": float(max_hspeed[sl].max()), "max_abs_position": float(max_pos[sl].max()),
             "longest_episode_s": float(max_steps[sl].max()) * dt, "resets": int(resets[sl].sum()),
-            "min_zeta": float(min_zeta[sl].min()),
+            "zeta_range": [float(min_zeta[sl].min()), float(max_zeta[sl].max())],
         }
     nominal_bound = float(speed_bound(sc, torch.tensor(sc.physics.zeta), torch.tensor(sc.physics.sigma)))
     timed = iterations - 1 if iterations > 1 else iterations
@@ -380,11 +407,13 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     ap.add_argument("--inject-nan", action="store_true", help="add the nan_action scenario (must exit 1)")
+    ap.add_argument("--known-failures", action="store_true",
+                    help="add the scenarios of KNOWN_FAILURES (unstable_zeta; exits 1 until the physics is fixed)")
     ap.add_argument("--out", type=Path, default=Path("outputs/soak/soak.json"))
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     modes = {"compiled": (True,), "eager": (False,), "both": (False, True)}[args.physics]
-    scenarios = SCENARIOS + ((NAN_ACTION,) if args.inject_nan else ())
+    scenarios = SCENARIOS + ((NAN_ACTION,) if args.inject_nan else ()) + (KNOWN_FAILURES if args.known_failures else ())
     t0 = time.perf_counter()
     result = soak(args.steps, args.batch, tuple(args.sets), modes, args.seed, scenarios)
     result.update(command_wall_s=time.perf_counter() - t0, torch=torch.__version__, threads=torch.get_num_threads(),

@@ -31,7 +31,7 @@ def test_soak_sees_no_nonfinite_value_and_stays_inside_the_bounds(soak_module):
     assert result["nonfinite"] == 0, result["runs"]
     for run in result["runs"]:
         names = set(run["scenarios"])
-        assert {s.name for s in soak_module.SCENARIOS if not s.extreme_constants} <= names
+        assert {s.name for s in soak_module.SCENARIOS if not s.perturbed_only} <= names
         assert ("extreme_constants" in names) == (run["physics"] == "perturbed")
         assert run["first_nonfinite"] is None
         assert 0 < run["max_speed"] and run["max_speed_over_bound"] < 1
@@ -48,3 +48,13 @@ def test_soak_reports_a_nan_action(soak_module):
     assert result["nonfinite"] > 0
     assert run["first_nonfinite"]["scenario"] == "nan_action" and run["first_nonfinite"]["iteration"] == 0
     assert {name for name, s in run["scenarios"].items() if s["nonfinite"]} == {"nan_action"}
+
+
+@pytest.mark.xfail(strict=True, reason="draw_physics puts no ceiling on zeta: zeta * dt >= 2 diverges (known failure)")
+def test_known_failure_unstable_zeta(soak_module):
+    """zeta * dt = 2.3, which env.perturbation.scale=20 draws for about 1% of episodes. When the
+    physics keeps zeta below 2 / dt this passes, strict xfail fails, and the scenario moves into
+    SCENARIOS."""
+    result = soak_module.soak(steps=400 * 64, batch=64, physics=("perturbed",), compile_physics=False,
+                              scenarios=(soak_module.SCENARIOS[0], soak_module.UNSTABLE_ZETA))
+    assert result["nonfinite"] == 0
