@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass, field, fields, make_dataclass
 from typing import Any, Optional
 
+import torch
 from omegaconf import DictConfig, OmegaConf
 
 from shepherd.physics.dynamics import PERTURBABLE, PhysicsParams
@@ -202,6 +203,76 @@ def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConf
         _check(0 < q.floor < 1, "env.perturbation.floor", q.floor, "in (0, 1) (fraction of the nominal value)")
         for name in q.params:
             _check(name in PERTURBABLE, "env.perturbation.params", list(q.params), f"a subset of {list(PERTURBABLE)}")
+
+
+SEED_MAX = 2**32 - 1  # evaluation seeds env generators with seed * 7919 + batch: far from torch's 64-bit limit
+
+
+def validate_seed(seed: Any, key: str = "seed") -> None:
+    """``seed`` must be an integer in ``[0, SEED_MAX]`` (torch refuses seeds past 64 bits with a traceback)."""
+    _check(isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed <= SEED_MAX, key, seed,
+           f"an integer in [0, {SEED_MAX}]")
+
+
+def available_devices() -> list[str]:
+    """The device names this machine can run on: ``cpu``, then ``cuda``, ``cuda:<i>``, ``mps`` where present."""
+    names = ["cpu"]
+    if torch.cuda.is_available():
+        names += ["cuda"] + [f"cuda:{i}" for i in range(torch.cuda.device_count())]
+    if getattr(torch.backends, "mps", None) is not None and torch.backends.mps.is_available():
+        names.append("mps")
+    return names
+
+
+def validate_device(device: Any, key: str = "device") -> torch.device:
+    """The ``torch.device`` named by ``device``; a name torch does not know, or a device this machine
+    lacks (``cuda`` without CUDA, ``cuda:3`` with two GPUs), is a :class:`ConfigError` listing the
+    available ones, instead of torch's assertion deep inside the first tensor op."""
+    allowed = f"one of {available_devices()} on this machine"
+    try:
+        dev = torch.device(str(device))
+    except (RuntimeError, ValueError, TypeError):  # torch's own parse error for a name it does not know
+        raise ConfigError(f"{key}={device!r} is not a device name: allowed {allowed}") from None
+    if dev.type == "cpu":
+        return dev
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ConfigError(f"{key}={device!r} is not available: this machine has no CUDA device "
+                              f"(torch {torch.__version__}): allowed {allowed}")
+        if dev.index is not None and dev.index >= torch.cuda.device_count():
+            raise ConfigError(f"{key}={device!r} is not available: this machine has "
+                              f"{torch.cuda.device_count()} CUDA device(s): allowed {allowed}")
+        return dev
+    if dev.type == "mps" and "mps" in available_devices():
+        return dev
+    raise ConfigError(f"{key}={device!r} is not available: allowed {allowed}")
+
+
+def validate_evaluation(cfg: DictConfig) -> None:
+    """The run-wide keys of ``evaluate.py`` (the scenario: :func:`validate_scenario`, the controllers:
+    :func:`shepherd.controllers.make_controller`)."""
+    _check(cfg.episodes >= 1, "episodes", cfg.episodes, "an integer >= 1")
+    _check(cfg.batch_size is None or cfg.batch_size >= 1, "batch_size", cfg.batch_size, "an integer >= 1 or null")
+    validate_seed(cfg.seed)
+    validate_device(cfg.device)
+
+
+def validate_training(cfg: DictConfig) -> None:
+    """The run-wide keys of ``train.py`` (the scenarios: :func:`validate_scenario`, ``algo``:
+    :func:`shepherd.experiment.builders.algo_config`)."""
+    validate_seed(cfg.seed)
+    validate_device(cfg.device)
+    v = cfg.validation
+    for key in ("episodes", "final_episodes", "every_frames"):
+        _check(v[key] >= 1, f"validation.{key}", v[key], "an integer >= 1")
+    _check(v.batch_size is None or v.batch_size >= 1, "validation.batch_size", v.batch_size, "an integer >= 1 or null")
+    _check(0 <= v.target_success <= 1, "validation.target_success", v.target_success, "in [0, 1] (a success rate)")
+    validate_seed(v.seed, "validation.seed")
+    _check(cfg.checkpoint_every_s >= 0, "checkpoint_every_s", cfg.checkpoint_every_s,
+           ">= 0 (s; 0 = after every iteration)")
+    budget = cfg.get("time_budget_s")
+    _check(budget is None or (budget > 0 and not math.isnan(budget)), "time_budget_s", budget,
+           "> 0 (s) or null (no budget)")
 
 
 def build_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConfig) -> ScenarioParams:

@@ -18,12 +18,12 @@ from torchrl.envs import EnvBase, RewardSum, TransformedEnv
 
 from shepherd.algorithms import ALGORITHMS, CollectorLearner, Learner
 from shepherd.algorithms.base import GROUP, SelectionOptions
-from shepherd.config import ConfigError, build_goal, build_scenario
+from shepherd.config import ConfigError, build_goal, build_scenario, validate_training
 from shepherd.controllers import Controller, DrivingController, HierarchicalController
 from shepherd.envs import ShepherdEnv, get_level
 from shepherd.models.driving import DrivingPolicy
 from shepherd.physics.simulator import ScenarioParams
-from shepherd.policy_io import load_driving_policy, resolve_policy
+from shepherd.policy_io import PolicyFileError, load_driving_policy, resolve_policy
 from shepherd.tasks import RewardParams
 
 EPISODE_RETURN = (GROUP, "episode_reward")  # RewardSum's running return, per herder
@@ -62,12 +62,13 @@ def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
 
 
 def resolve_driver(name: str) -> tuple[DrivingPolicy, Path]:
-    """A frozen driving policy: a shipped name (``driving_ppo``, ``driving_herd``...) or a ``.pt`` path."""
+    """A frozen driving policy: a shipped name (``driving_ppo``, ``driving_herd``...) or a ``.pt`` path;
+    a missing, corrupt or non-driving file is a :class:`ConfigError` naming ``algo.driver``."""
     try:
         path = resolve_policy(name, key="algo.driver", prefix="driving_")
-    except FileNotFoundError as err:
+        return load_driving_policy(path), path
+    except (FileNotFoundError, PolicyFileError) as err:
         raise ConfigError(str(err)) from None
-    return load_driving_policy(path), path
 
 
 @dataclass
@@ -97,6 +98,7 @@ def build_training(cfg: DictConfig) -> TrainingSetup:
     cls, a = algo_config(cfg)
     level = get_level(cfg.level.name)
     scenario, val_scenario = build_scenario(cfg.level, cfg.env), build_scenario(cfg.level, cfg.eval_env)
+    validate_training(cfg)  # seed, device, validation, budgets: before anything is built on them
     seed, device = int(cfg.seed), torch.device(cfg.device)
     torch.manual_seed(seed)
     generator = torch.Generator(device=device).manual_seed(seed)

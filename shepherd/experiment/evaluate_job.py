@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 
-from shepherd.config import ConfigError, build_goal, build_scenario
+from shepherd.config import ConfigError, build_goal, build_scenario, validate_evaluation
 from shepherd.controllers import controller_config, make_controller
 from shepherd.envs import get_level
 from shepherd.experiment.evaluation import EvaluationResult, evaluate_controller
@@ -61,10 +61,7 @@ def run(cfg: DictConfig, out_dir: Path) -> list[EvaluationResult]:
     """Evaluate the configured controller (or each of ``cfg.compare``) and write everything to ``out_dir``."""
     scenario = build_scenario(cfg.level, cfg.env)
     goal = build_goal(cfg.env)
-    if cfg.episodes < 1:
-        raise ConfigError(f"episodes={cfg.episodes} is out of range: allowed an integer >= 1")
-    if cfg.batch_size is not None and cfg.batch_size < 1:
-        raise ConfigError(f"batch_size={cfg.batch_size} is out of range: allowed an integer >= 1 or null")
+    validate_evaluation(cfg)  # episodes, batch_size, seed, device: before any controller loads a file
     configs = controller_configs(cfg)
     names = list(configs)
     controllers = {n: make_controller(values, scenario, key) for n, (key, values) in configs.items()}
