@@ -17,6 +17,7 @@ from typing import Any
 
 import torch
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from shepherd.config import ConfigError, TrainConfig
 from shepherd.experiment.run_info import json_restore, json_safe
@@ -26,12 +27,22 @@ log = logging.getLogger(__name__)
 NAME = "checkpoint.pt"
 
 
-def load(path: str | Path) -> Any:
-    """A checkpoint's content (``weights_only=True``); ``FileNotFoundError`` naming a missing file."""
+# what a checkpoint must hold for restore(); written by save()
+REQUIRED = ("algo", "counters", "config", "torch_rng", "generator")
+
+
+def load(path: str | Path, key: str = "resume") -> Any:
+    """A checkpoint's content (``weights_only=True``); ``FileNotFoundError`` naming a missing file,
+    :class:`~shepherd.policy_io.PolicyFileError` naming ``key`` for one that is not a torch file."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no checkpoint at {path}")
-    return load_torch(path)
+    return load_torch(path, key)
+
+
+def _summary(err: BaseException) -> str:
+    text = " ".join(str(err).split())
+    return f"{type(err).__name__}: {text[:200]}"
 
 
 def save(trainer, path: Path) -> None:
@@ -49,13 +60,20 @@ def save(trainer, path: Path) -> None:
 def restore(trainer, path: Path) -> None:
     """Load ``path`` into ``trainer`` (its run directory's CSVs are truncated to the checkpoint)."""
     s, state = trainer.setup, load(path)
-    s.learner.load_state_dict(state["algo"])
-    trainer.counters.update(state["counters"])
-    torch.set_rng_state(state["torch_rng"])
-    s.generator.set_state(state["generator"])
-    if s.base_env is not None:
-        s.base_env.sim.generator.set_state(state["env_generator"])
-    trainer.ranking.load_state_dict(state)
+    try:
+        s.learner.load_state_dict(state["algo"])
+        trainer.counters.update(state["counters"])
+        torch.set_rng_state(state["torch_rng"])
+        s.generator.set_state(state["generator"])
+        if s.base_env is not None:
+            s.base_env.sim.generator.set_state(state["env_generator"])
+        trainer.ranking.load_state_dict(state)
+    except (KeyError, RuntimeError, TypeError, ValueError) as err:
+        # only the file's content is applied here: a learner state of another algorithm or
+        # architecture (a checkpoint.pt copied from another run), or a damaged RNG state
+        raise ConfigError(f"resume={str(trainer.run_dir)!r}: {path.name} does not fit the run's "
+                          f"algo.name={s.algo_cfg.name!r} ({_summary(err)}): allowed a checkpoint written by "
+                          f"train.py for that run's algorithm and config") from None
     for name in ("progress.csv", "validation.csv"):
         truncate_csv(trainer.run_dir / name, trainer.counters["frames"])
     log.info("resumed from %s at %d frames", path, trainer.counters["frames"])
@@ -79,9 +97,35 @@ def resume_config(resume: str, overrides: DictConfig) -> DictConfig:
     """The config of the run in directory ``resume``; only ``overrides`` typed on this command line change it."""
     ckpt = Path(resume) / NAME
     if not ckpt.exists():
-        raise ConfigError(f"resume={resume!r}: no {NAME} in that directory")
-    saved = json_restore(load(ckpt)["config"])
-    return OmegaConf.merge(OmegaConf.structured(TrainConfig), saved, overrides, {"resume": str(resume)})
+        raise ConfigError(f"resume={resume!r}: no {NAME} in that directory: allowed the directory of a train.py run")
+    state = load(ckpt)
+    missing = [k for k in REQUIRED if k not in state] if isinstance(state, dict) else list(REQUIRED)
+    if not missing and not (isinstance(state["config"], dict) and isinstance(state["config"].get("algo"), dict)):
+        missing = ["config.algo"]
+    if missing:
+        raise ConfigError(f"resume={resume!r}: {ckpt} is not a train.py checkpoint (it lacks {missing}): "
+                          f"allowed the directory of a train.py run")
+    saved = json_restore(state["config"])
+    _check_no_group_change(saved, OmegaConf.to_container(overrides), resume)
+    try:
+        return OmegaConf.merge(OmegaConf.structured(TrainConfig), saved, overrides, {"resume": str(resume)})
+    except OmegaConfBaseException as err:  # a config saved by another version of the schema
+        raise ConfigError(f"resume={resume!r}: the config saved in {NAME} does not fit this version's schema "
+                          f"({_summary(err)}): allowed a checkpoint written by this version of train.py") from None
+
+
+def _check_no_group_change(saved: dict, overrides: dict, resume: str, prefix: str = "") -> None:
+    """A resumed run keeps its algorithm, level and envs: ``algo=dqn`` on the command line of a ppo
+    run's resume would replace a whole config node by a name; only single values may change."""
+    for key, value in overrides.items():
+        old = saved.get(key) if isinstance(saved, dict) else None
+        if isinstance(old, dict) and isinstance(value, dict):
+            _check_no_group_change(old, value, resume, f"{prefix}{key}.")
+        elif isinstance(old, dict):
+            was = f"{prefix}{key}={old['name']!r}" if "name" in old else f"its own {prefix}{key}"
+            raise ConfigError(f"{prefix}{key}={value!r} cannot change when resuming: the run in resume={resume!r} "
+                              f"was trained with {was}; allowed overrides of single values (e.g. "
+                              f"algo.total_frames=...), or a new run without resume=")
 
 
 def cli_overrides() -> DictConfig:
