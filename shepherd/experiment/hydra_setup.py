@@ -4,11 +4,18 @@ top-level schemas, every registered algorithm (``algo/<name>``) and controller
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
 from hydra.core.config_store import ConfigStore
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
 
 import shepherd.algorithms  # noqa: F401  (registers algo/<name>)
 import shepherd.controllers  # noqa: F401  (registers controller/<name>)
-from shepherd.config import EvaluateConfig, TrainConfig
+from shepherd.config import ConfigError, EvaluateConfig, TrainConfig
+from shepherd.policy_io import PolicyFileError, WriteError
 
 
 def register_configs() -> None:
@@ -17,18 +24,30 @@ def register_configs() -> None:
     cs.store(name="train_schema", node=TrainConfig)
 
 
-def run_job(job, cfg) -> None:
-    """Run ``job(cfg, run_dir)`` in Hydra's output directory; a :class:`ConfigError` is one line on
-    stderr and exit status 2 (a bad value, not a crash)."""
-    import sys
-    from pathlib import Path
+def run_job(job: Callable[[DictConfig, Path], Any], cfg: DictConfig, run_dir: Path | None = None) -> None:
+    """Run ``job(cfg, run_dir)`` (default: Hydra's output directory). A bad input is one line on
+    stderr and exit status 2 (a bad value, not a crash); anything else keeps its traceback.
 
-    from hydra.core.hydra_config import HydraConfig
-
-    from shepherd.config import ConfigError
-
+    Bad inputs are exactly these types, each raised where the message can name the key:
+    :class:`ConfigError` (a config value), :class:`PolicyFileError` (a file a key names, raised at
+    load by :mod:`shepherd.policy_io`) and :class:`WriteError` (an output file the OS refused to
+    write, under ``hydra.run.dir``; the file that was there is untouched).
+    """
+    dir_key = "hydra.run.dir"
+    if run_dir is None:
+        hydra_cfg = HydraConfig.get()
+        run_dir = Path(hydra_cfg.runtime.output_dir)
+        if hydra_cfg.mode.name == "MULTIRUN":
+            dir_key = "hydra.sweep.dir"
     try:
-        job(cfg, Path(HydraConfig.get().runtime.output_dir))
-    except ConfigError as err:
-        print(f"config error: {err}", file=sys.stderr)
-        sys.exit(2)
+        job(cfg, Path(run_dir))
+    except (ConfigError, PolicyFileError) as err:
+        _fail(f"config error: {err}")
+    except WriteError as err:
+        _fail(f"output error: {dir_key}={str(run_dir)!r}: {err}: allowed a writable directory with free space")
+
+
+def _fail(message: str) -> None:
+    # one line, whatever the message quotes (a file name with a newline, an exception's text)
+    print(" ".join(message.split("\n")), file=sys.stderr)
+    sys.exit(2)
