@@ -154,9 +154,10 @@ def _check(ok: bool, key: str, value: Any, allowed: str) -> None:
         raise ConfigError(f"{key}={value!r} is out of range: allowed {allowed}")
 
 
-def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConfig) -> None:
-    """Raise :class:`ConfigError` for any out-of-range value in ``level`` and ``env``."""
-    p, g = env.physics, env.goal
+def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConfig, env_key: str = "env") -> None:
+    """Raise :class:`ConfigError` for any out-of-range value in ``level`` and ``env``; ``env_key`` is
+    the config key of ``env`` in the messages (``eval_env``: ``train.py``'s validation physics)."""
+    p, g, e = env.physics, env.goal, env_key
     _check(level.n_herders >= 1, "level.n_herders", level.n_herders, "an integer >= 1")
     _check(level.n_targets >= 1, "level.n_targets", level.n_targets, "an integer >= 1")
     _check(level.horizon > 0, "level.horizon", level.horizon, "> 0 (s)")
@@ -169,40 +170,40 @@ def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConf
                f">= level.sensed_targets = {sensed} (topological sensing of the {sensed} nearest targets)")
         _check(level.n_herders >= 2, "level.n_herders", level.n_herders,
                "an integer >= 2 (topological sensing: each herder sees its nearest other herder)")
-    _check(p.dt > 0 and math.isfinite(p.dt), "env.physics.dt", p.dt, "a finite value > 0 (s)")
-    _check(p.dt <= level.horizon, "env.physics.dt", p.dt, f"<= level.horizon = {level.horizon} (s)")
+    _check(p.dt > 0 and math.isfinite(p.dt), f"{e}.physics.dt", p.dt, "a finite value > 0 (s)")
+    _check(p.dt <= level.horizon, f"{e}.physics.dt", p.dt, f"<= level.horizon = {level.horizon} (s)")
     for key in ("sigma", "beta", "alpha"):
-        _check(getattr(p, key) >= 0, f"env.physics.{key}", getattr(p, key), ">= 0")
-    _check(p.zeta >= 0, "env.physics.zeta", p.zeta, ">= 0 (1/s)")
-    _check(p.zeta * p.dt < 2, "env.physics.zeta", p.zeta, f"< 2/dt = {2 / p.dt:g} (Euler stability)")
-    _check(p.r_c >= 0, "env.physics.r_c", p.r_c, ">= 0 (m)")
-    _check(p.v_h > 0, "env.physics.v_h", p.v_h, "> 0 (m/s)")
-    _check(p.force_cap > 0, "env.physics.force_cap", p.force_cap, "> 0 (use .inf to disable the cap)")
-    _check(0 < p.min_distance < 1, "env.physics.min_distance", p.min_distance, "in (0, 1) (m)")
-    _check(env.start_radius > 0, "env.start_radius", env.start_radius, "> 0 (m)")
-    _check(0 < g.radius < env.start_radius, "env.goal.radius", g.radius,
-           f"in (0, env.start_radius = {env.start_radius}) (m)")
-    _check(g.trajectory in GOAL_TRAJECTORIES, "env.goal.trajectory", g.trajectory, f"one of {sorted(GOAL_TRAJECTORIES)}")
+        _check(getattr(p, key) >= 0, f"{e}.physics.{key}", getattr(p, key), ">= 0")
+    _check(p.zeta >= 0, f"{e}.physics.zeta", p.zeta, ">= 0 (1/s)")
+    _check(p.zeta * p.dt < 2, f"{e}.physics.zeta", p.zeta, f"< 2/dt = {2 / p.dt:g} (Euler stability)")
+    _check(p.r_c >= 0, f"{e}.physics.r_c", p.r_c, ">= 0 (m)")
+    _check(p.v_h > 0, f"{e}.physics.v_h", p.v_h, "> 0 (m/s)")
+    _check(p.force_cap > 0, f"{e}.physics.force_cap", p.force_cap, "> 0 (use .inf to disable the cap)")
+    _check(0 < p.min_distance < 1, f"{e}.physics.min_distance", p.min_distance, "in (0, 1) (m)")
+    _check(env.start_radius > 0, f"{e}.start_radius", env.start_radius, "> 0 (m)")
+    _check(0 < g.radius < env.start_radius, f"{e}.goal.radius", g.radius,
+           f"in (0, {e}.start_radius = {env.start_radius}) (m)")
+    _check(g.trajectory in GOAL_TRAJECTORIES, f"{e}.goal.trajectory", g.trajectory, f"one of {sorted(GOAL_TRAJECTORIES)}")
     for key in ("center", "velocity", "start", "end"):
-        _check(len(getattr(g, key)) == 2, f"env.goal.{key}", list(getattr(g, key)), "a list of 2 numbers (x, y)")
-    _check(g.duration > 0, "env.goal.duration", g.duration, "> 0 (s)")
+        _check(len(getattr(g, key)) == 2, f"{e}.goal.{key}", list(getattr(g, key)), "a list of 2 numbers (x, y)")
+    _check(g.duration > 0, f"{e}.goal.duration", g.duration, "> 0 (s)")
     if g.trajectory == "tracking":
-        _check(g.corner > 0, "env.goal.corner", g.corner, "> 0 (m)")
-        _check(g.speed > 0 and math.isfinite(g.speed), "env.goal.speed", g.speed, "a finite value > 0 (m/s)")
+        _check(g.corner > 0, f"{e}.goal.corner", g.corner, "> 0 (m)")
+        _check(g.speed > 0 and math.isfinite(g.speed), f"{e}.goal.speed", g.speed, "a finite value > 0 (m/s)")
         path = TrackingGoal(g.corner, g.speed, g.steepness)
-        _check(path.max_radius + g.radius <= env.start_radius, "env.goal.corner", g.corner,
+        _check(path.max_radius + g.radius <= env.start_radius, f"{e}.goal.corner", g.corner,
                f"a path with |c(t)| + rho_G <= rho_0 = {env.start_radius} m (this one reaches "
                f"{path.max_radius:.2f} + {g.radius} m; corner <= {(env.start_radius - g.radius) / math.sqrt(2):.2f} m)")
         _check(level.horizon >= path.duration, "level.horizon", level.horizon,
                f">= {path.duration:.1f} s, the time the goal takes along its {path.length:.1f} m path at "
-               f"env.goal.speed={g.speed} m/s")
+               f"{e}.goal.speed={g.speed} m/s")
     q = _opt(env, "perturbation", None)
     if q is not None:
-        _check(q.scale >= 0 and math.isfinite(q.scale), "env.perturbation.scale", q.scale,
+        _check(q.scale >= 0 and math.isfinite(q.scale), f"{e}.perturbation.scale", q.scale,
                ">= 0 (standard deviation as a fraction of the nominal value; 0 = off)")
-        _check(0 < q.floor < 1, "env.perturbation.floor", q.floor, "in (0, 1) (fraction of the nominal value)")
+        _check(0 < q.floor < 1, f"{e}.perturbation.floor", q.floor, "in (0, 1) (fraction of the nominal value)")
         for name in q.params:
-            _check(name in PERTURBABLE, "env.perturbation.params", list(q.params), f"a subset of {list(PERTURBABLE)}")
+            _check(name in PERTURBABLE, f"{e}.perturbation.params", list(q.params), f"a subset of {list(PERTURBABLE)}")
 
 
 SEED_MAX = 2**32 - 1  # evaluation seeds env generators with seed * 7919 + batch: far from torch's 64-bit limit
@@ -253,6 +254,10 @@ def validate_evaluation(cfg: DictConfig) -> None:
     :func:`shepherd.controllers.make_controller`)."""
     _check(cfg.episodes >= 1, "episodes", cfg.episodes, "an integer >= 1")
     _check(cfg.batch_size is None or cfg.batch_size >= 1, "batch_size", cfg.batch_size, "an integer >= 1 or null")
+    names = list(cfg.compare or [])
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ConfigError(f"compare={names} lists {', '.join(twice)} twice: allowed distinct controller names")
     validate_seed(cfg.seed)
     validate_device(cfg.device)
 
@@ -275,9 +280,11 @@ def validate_training(cfg: DictConfig) -> None:
            "> 0 (s) or null (no budget)")
 
 
-def build_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConfig) -> ScenarioParams:
-    """Validated :class:`ScenarioParams` from the ``level`` and ``env`` config nodes."""
-    validate_scenario(level, env)
+def build_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConfig, env_key: str = "env"
+                   ) -> ScenarioParams:
+    """Validated :class:`ScenarioParams` from the ``level`` and ``env`` config nodes (``env_key``: see
+    :func:`validate_scenario`)."""
+    validate_scenario(level, env, env_key)
     physics = PhysicsParams(**{k: float(v) for k, v in _plain(env.physics).items()})
     q = _opt(env, "perturbation", None)
     perturbation = (Perturbation(float(q.scale), float(q.floor), tuple(q.params)) if q is not None

@@ -97,7 +97,7 @@ def build_training(cfg: DictConfig) -> TrainingSetup:
     """Seed torch, then build the level's env (with ``RewardSum`` for episode returns) and the learner."""
     cls, a = algo_config(cfg)
     level = get_level(cfg.level.name)
-    scenario, val_scenario = build_scenario(cfg.level, cfg.env), build_scenario(cfg.level, cfg.eval_env)
+    scenario, val_scenario = build_scenario(cfg.level, cfg.env), build_scenario(cfg.level, cfg.eval_env, "eval_env")
     validate_training(cfg)  # seed, device, validation, budgets: before anything is built on them
     seed, device = int(cfg.seed), torch.device(cfg.device)
     torch.manual_seed(seed)
