@@ -20,14 +20,15 @@ import torch
 from omegaconf import DictConfig
 
 from shepherd.config import ConfigError, build_goal, build_scenario, validate_evaluation
-from shepherd.controllers import controller_config, make_controller
+from shepherd.controllers import CONTROLLERS, HierarchyParams, LearnedParams, controller_config, make_controller
 from shepherd.envs import get_level
 from shepherd.experiment.evaluation import EvaluationResult, evaluate_controller
 from shepherd.experiment.plots import boxplots, scaling_plot, tracking_plot, trajectory_plot
 from shepherd.experiment.report import format_table, metrics_json, write_episode_table, write_trajectories
 from shepherd.experiment.run_info import run_info
 from shepherd.experiment.statistics import mann_whitney
-from shepherd.policy_io import write_json
+from shepherd.policy_io import (DRIVING_FORMAT, FORMATS, SELECTION_FORMAT, PolicyFileError, load_torch, resolve_policy,
+                                write_json)
 
 log = logging.getLogger(__name__)
 
@@ -57,12 +58,39 @@ def controller_configs(cfg: DictConfig) -> dict[str, tuple[str, dict]]:
     return out
 
 
+# which policy file format a learned controller's ``checkpoint`` holds, by its parameter class
+POLICY_FORMATS = {LearnedParams: DRIVING_FORMAT, HierarchyParams: SELECTION_FORMAT}
+
+
+def check_policy_files(configs: dict[str, tuple[str, dict]]) -> None:
+    """Check every ``<key>.checkpoint`` given on the command line before a controller loads it, so
+    that a corrupt file or one of the other format is named by its own key (``baseline.checkpoint``,
+    ``controller.checkpoint``) and the message says which controllers take what it holds."""
+    for key, values in configs.values():
+        fmt = POLICY_FORMATS.get(CONTROLLERS[values["name"]][1])
+        if fmt is None or not values.get("checkpoint"):
+            continue
+        prefix = "driving_" if fmt == DRIVING_FORMAT else "selection_"  # the shipped names it may be
+        try:
+            path = resolve_policy(values["checkpoint"], key=f"{key}.checkpoint", prefix=prefix)  # readable, whole
+        except FileNotFoundError as err:
+            raise ConfigError(str(err)) from None
+        blob = load_torch(path)
+        found = blob.get("format") if isinstance(blob, dict) else type(blob).__name__
+        if found != fmt:
+            takers = sorted(n for n, (_, params) in CONTROLLERS.items() if POLICY_FORMATS.get(params) == found)
+            hint = f"; a {found} file is evaluated with {key}={' or '.join(takers)}" if takers else ""
+            raise PolicyFileError(f"{key}.checkpoint={str(path)!r} is not a {fmt} file (found {found!r}): "
+                                  f"allowed {FORMATS[fmt]}{hint}")
+
+
 def run(cfg: DictConfig, out_dir: Path) -> list[EvaluationResult]:
     """Evaluate the configured controller (or each of ``cfg.compare``) and write everything to ``out_dir``."""
     scenario = build_scenario(cfg.level, cfg.env)
     goal = build_goal(cfg.env)
     validate_evaluation(cfg)  # episodes, batch_size, seed, device: before any controller loads a file
     configs = controller_configs(cfg)
+    check_policy_files(configs)
     names = list(configs)
     controllers = {n: make_controller(values, scenario, key) for n, (key, values) in configs.items()}
     level = get_level(cfg.level.name)
