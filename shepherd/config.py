@@ -183,7 +183,8 @@ def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConf
     _check(env.start_radius > 0, f"{e}.start_radius", env.start_radius, "> 0 (m)")
     _check(0 < g.radius < env.start_radius, f"{e}.goal.radius", g.radius,
            f"in (0, {e}.start_radius = {env.start_radius}) (m)")
-    _check(g.trajectory in GOAL_TRAJECTORIES, f"{e}.goal.trajectory", g.trajectory, f"one of {sorted(GOAL_TRAJECTORIES)}")
+    _check(g.trajectory in GOAL_TRAJECTORIES, f"{e}.goal.trajectory", g.trajectory,
+           f"one of {sorted(GOAL_TRAJECTORIES)}")
     for key in ("center", "velocity", "start", "end"):
         _check(len(getattr(g, key)) == 2, f"{e}.goal.{key}", list(getattr(g, key)), "a list of 2 numbers (x, y)")
     _check(g.duration > 0, f"{e}.goal.duration", g.duration, "> 0 (s)")

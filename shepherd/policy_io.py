@@ -276,7 +276,8 @@ def driving_from_blob(blob: dict[str, Any], where: str = "driving policy") -> Dr
     :class:`PolicyFileError` led by ``where``."""
     a = _check_fields(blob, where, DRIVING_KINDS)
     _check_hidden(a, where)
-    _require(a.get("features") in FEATURES, where, f"has arch.features={a.get('features')!r}", f"one of {list(FEATURES)}")
+    _require(a.get("features") in FEATURES, where, f"has arch.features={a.get('features')!r}",
+             f"one of {list(FEATURES)}")
     for k in ("v_h", "feature_scale"):
         _require(_is_positive(a.get(k)), where, f"has arch.{k}={a.get(k)!r}", "a finite number > 0")
     _require(_is_int(a.get("bins", 5), 2), where, f"has arch.bins={a.get('bins')!r}", "an integer >= 2")
@@ -354,7 +355,7 @@ def load_hierarchy(path: str | Path, key: str | None = None) -> tuple[SelectionP
 
 
 __all__ = ["PRETRAINED", "DRIVING_FORMAT", "SELECTION_FORMAT", "FORMATS", "PolicyFileError", "WriteError", "PolicyPath",
-           "write_atomic", "save_torch", "write_json", "write_text", "load_torch", "shipped_policy_path", "shipped_names",
-           "resolve_policy", "check_policy_blob", "driving_arch", "driving_blob", "driving_from_blob", "selection_arch",
-           "save_driving_policy", "read_blob", "load_driving_policy", "save_hierarchy", "selection_from_blob",
-           "load_hierarchy"]
+           "write_atomic", "save_torch", "write_json", "write_text", "load_torch", "shipped_policy_path",
+           "shipped_names", "resolve_policy", "check_policy_blob", "driving_arch", "driving_blob", "driving_from_blob",
+           "selection_arch", "save_driving_policy", "read_blob", "load_driving_policy", "save_hierarchy",
+           "selection_from_blob", "load_hierarchy"]
