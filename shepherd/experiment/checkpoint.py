@@ -93,7 +93,7 @@ def truncate_csv(path: Path, max_frames: int) -> None:
     write_text(path, text.getvalue())  # atomic: a crash here must not lose the rows before the checkpoint
 
 
-def resume_config(resume: str, overrides: DictConfig) -> DictConfig:
+def resume_config(resume: str, overrides: DictConfig | dict) -> DictConfig:
     """The config of the run in directory ``resume``; only ``overrides`` typed on this command line change it."""
     ckpt = Path(resume) / NAME
     if not ckpt.exists():
@@ -106,7 +106,8 @@ def resume_config(resume: str, overrides: DictConfig) -> DictConfig:
         raise ConfigError(f"resume={resume!r}: {ckpt} is not a train.py checkpoint (it lacks {missing}): "
                           f"allowed the directory of a train.py run")
     saved = json_restore(state["config"])
-    _check_no_group_change(saved, OmegaConf.to_container(overrides), resume)
+    plain = OmegaConf.to_container(overrides) if OmegaConf.is_config(overrides) else dict(overrides)
+    _check_no_group_change(saved, plain, resume)
     try:
         return OmegaConf.merge(OmegaConf.structured(TrainConfig), saved, overrides, {"resume": str(resume)})
     except OmegaConfBaseException as err:  # a config saved by another version of the schema
