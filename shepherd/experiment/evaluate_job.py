@@ -67,7 +67,8 @@ def check_policy_files(configs: dict[str, tuple[str, dict]]) -> None:
     that a corrupt file or one of the other format is named by its own key (``baseline.checkpoint``,
     ``controller.checkpoint``) and the message says which controllers take what it holds."""
     for key, values in configs.values():
-        fmt = POLICY_FORMATS.get(CONTROLLERS[values["name"]][1])
+        _, params = CONTROLLERS.get(values["name"], (None, None))  # an unknown name: make_controller says so
+        fmt = POLICY_FORMATS.get(params)
         if fmt is None or not values.get("checkpoint"):
             continue
         prefix = "driving_" if fmt == DRIVING_FORMAT else "selection_"  # the shipped names it may be

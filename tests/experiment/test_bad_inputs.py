@@ -151,6 +151,7 @@ CASES: dict[str, Case] = {
     "eval-level-name-unknown": E("level.name=nope", needles=("level.name", "nope", "driving")),
     "eval-compare-unknown": E("compare=[p2p,nope]", needles=("compare", "nope", "lama")),
     "eval-compare-twice": E("compare=[p2p,p2p]", needles=("compare", "p2p")),
+    "eval-controller-name-unknown": E("controller=ppo", "controller.name=foo", needles=("controller.name", "foo", "p2p")),
     "eval-decision-interval": E("level=selection", "controller=mappo", "controller.decision_interval=-1",
                                 needles=("controller.decision_interval", "-1", ">= 0")),
     # ---- train.py
