@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass, field, fields, make_dataclass
 from typing import Any, Optional
 
+import torch
 from omegaconf import DictConfig, OmegaConf
 
 from shepherd.physics.dynamics import PERTURBABLE, PhysicsParams
@@ -153,9 +154,10 @@ def _check(ok: bool, key: str, value: Any, allowed: str) -> None:
         raise ConfigError(f"{key}={value!r} is out of range: allowed {allowed}")
 
 
-def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConfig) -> None:
-    """Raise :class:`ConfigError` for any out-of-range value in ``level`` and ``env``."""
-    p, g = env.physics, env.goal
+def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConfig, env_key: str = "env") -> None:
+    """Raise :class:`ConfigError` for any out-of-range value in ``level`` and ``env``; ``env_key`` is
+    the config key of ``env`` in the messages (``eval_env``: ``train.py``'s validation physics)."""
+    p, g, e = env.physics, env.goal, env_key
     _check(level.n_herders >= 1, "level.n_herders", level.n_herders, "an integer >= 1")
     _check(level.n_targets >= 1, "level.n_targets", level.n_targets, "an integer >= 1")
     _check(level.horizon > 0, "level.horizon", level.horizon, "> 0 (s)")
@@ -168,45 +170,122 @@ def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConf
                f">= level.sensed_targets = {sensed} (topological sensing of the {sensed} nearest targets)")
         _check(level.n_herders >= 2, "level.n_herders", level.n_herders,
                "an integer >= 2 (topological sensing: each herder sees its nearest other herder)")
-    _check(p.dt > 0 and math.isfinite(p.dt), "env.physics.dt", p.dt, "a finite value > 0 (s)")
-    _check(p.dt <= level.horizon, "env.physics.dt", p.dt, f"<= level.horizon = {level.horizon} (s)")
+    _check(p.dt > 0 and math.isfinite(p.dt), f"{e}.physics.dt", p.dt, "a finite value > 0 (s)")
+    _check(p.dt <= level.horizon, f"{e}.physics.dt", p.dt, f"<= level.horizon = {level.horizon} (s)")
     for key in ("sigma", "beta", "alpha"):
-        _check(getattr(p, key) >= 0, f"env.physics.{key}", getattr(p, key), ">= 0")
-    _check(p.zeta >= 0, "env.physics.zeta", p.zeta, ">= 0 (1/s)")
-    _check(p.zeta * p.dt < 2, "env.physics.zeta", p.zeta, f"< 2/dt = {2 / p.dt:g} (Euler stability)")
-    _check(p.r_c >= 0, "env.physics.r_c", p.r_c, ">= 0 (m)")
-    _check(p.v_h > 0, "env.physics.v_h", p.v_h, "> 0 (m/s)")
-    _check(p.force_cap > 0, "env.physics.force_cap", p.force_cap, "> 0 (use .inf to disable the cap)")
-    _check(0 < p.min_distance < 1, "env.physics.min_distance", p.min_distance, "in (0, 1) (m)")
-    _check(env.start_radius > 0, "env.start_radius", env.start_radius, "> 0 (m)")
-    _check(0 < g.radius < env.start_radius, "env.goal.radius", g.radius,
-           f"in (0, env.start_radius = {env.start_radius}) (m)")
-    _check(g.trajectory in GOAL_TRAJECTORIES, "env.goal.trajectory", g.trajectory, f"one of {sorted(GOAL_TRAJECTORIES)}")
+        _check(getattr(p, key) >= 0, f"{e}.physics.{key}", getattr(p, key), ">= 0")
+    _check(p.zeta >= 0, f"{e}.physics.zeta", p.zeta, ">= 0 (1/s)")
+    _check(p.zeta * p.dt < 2, f"{e}.physics.zeta", p.zeta, f"< 2/dt = {2 / p.dt:g} (Euler stability)")
+    _check(p.r_c >= 0, f"{e}.physics.r_c", p.r_c, ">= 0 (m)")
+    _check(p.v_h > 0, f"{e}.physics.v_h", p.v_h, "> 0 (m/s)")
+    _check(p.force_cap > 0, f"{e}.physics.force_cap", p.force_cap, "> 0 (use .inf to disable the cap)")
+    _check(0 < p.min_distance < 1, f"{e}.physics.min_distance", p.min_distance, "in (0, 1) (m)")
+    _check(env.start_radius > 0, f"{e}.start_radius", env.start_radius, "> 0 (m)")
+    _check(0 < g.radius < env.start_radius, f"{e}.goal.radius", g.radius,
+           f"in (0, {e}.start_radius = {env.start_radius}) (m)")
+    _check(g.trajectory in GOAL_TRAJECTORIES, f"{e}.goal.trajectory", g.trajectory,
+           f"one of {sorted(GOAL_TRAJECTORIES)}")
     for key in ("center", "velocity", "start", "end"):
-        _check(len(getattr(g, key)) == 2, f"env.goal.{key}", list(getattr(g, key)), "a list of 2 numbers (x, y)")
-    _check(g.duration > 0, "env.goal.duration", g.duration, "> 0 (s)")
+        _check(len(getattr(g, key)) == 2, f"{e}.goal.{key}", list(getattr(g, key)), "a list of 2 numbers (x, y)")
+    _check(g.duration > 0, f"{e}.goal.duration", g.duration, "> 0 (s)")
     if g.trajectory == "tracking":
-        _check(g.corner > 0, "env.goal.corner", g.corner, "> 0 (m)")
-        _check(g.speed > 0 and math.isfinite(g.speed), "env.goal.speed", g.speed, "a finite value > 0 (m/s)")
+        _check(g.corner > 0, f"{e}.goal.corner", g.corner, "> 0 (m)")
+        _check(g.speed > 0 and math.isfinite(g.speed), f"{e}.goal.speed", g.speed, "a finite value > 0 (m/s)")
         path = TrackingGoal(g.corner, g.speed, g.steepness)
-        _check(path.max_radius + g.radius <= env.start_radius, "env.goal.corner", g.corner,
+        _check(path.max_radius + g.radius <= env.start_radius, f"{e}.goal.corner", g.corner,
                f"a path with |c(t)| + rho_G <= rho_0 = {env.start_radius} m (this one reaches "
                f"{path.max_radius:.2f} + {g.radius} m; corner <= {(env.start_radius - g.radius) / math.sqrt(2):.2f} m)")
         _check(level.horizon >= path.duration, "level.horizon", level.horizon,
                f">= {path.duration:.1f} s, the time the goal takes along its {path.length:.1f} m path at "
-               f"env.goal.speed={g.speed} m/s")
+               f"{e}.goal.speed={g.speed} m/s")
     q = _opt(env, "perturbation", None)
     if q is not None:
-        _check(q.scale >= 0 and math.isfinite(q.scale), "env.perturbation.scale", q.scale,
+        _check(q.scale >= 0 and math.isfinite(q.scale), f"{e}.perturbation.scale", q.scale,
                ">= 0 (standard deviation as a fraction of the nominal value; 0 = off)")
-        _check(0 < q.floor < 1, "env.perturbation.floor", q.floor, "in (0, 1) (fraction of the nominal value)")
+        _check(0 < q.floor < 1, f"{e}.perturbation.floor", q.floor, "in (0, 1) (fraction of the nominal value)")
         for name in q.params:
-            _check(name in PERTURBABLE, "env.perturbation.params", list(q.params), f"a subset of {list(PERTURBABLE)}")
+            _check(name in PERTURBABLE, f"{e}.perturbation.params", list(q.params), f"a subset of {list(PERTURBABLE)}")
 
 
-def build_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConfig) -> ScenarioParams:
-    """Validated :class:`ScenarioParams` from the ``level`` and ``env`` config nodes."""
-    validate_scenario(level, env)
+SEED_MAX = 2**32 - 1  # evaluation seeds env generators with seed * 7919 + batch: far from torch's 64-bit limit
+
+
+def validate_seed(seed: Any, key: str = "seed") -> None:
+    """``seed`` must be an integer in ``[0, SEED_MAX]`` (torch refuses seeds past 64 bits with a traceback)."""
+    _check(isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed <= SEED_MAX, key, seed,
+           f"an integer in [0, {SEED_MAX}]")
+
+
+def available_devices() -> list[str]:
+    """The device names this machine can run on: ``cpu``, then ``cuda``, ``cuda:<i>``, ``mps`` where present."""
+    names = ["cpu"]
+    if torch.cuda.is_available():
+        names += ["cuda"] + [f"cuda:{i}" for i in range(torch.cuda.device_count())]
+    if getattr(torch.backends, "mps", None) is not None and torch.backends.mps.is_available():
+        names.append("mps")
+    return names
+
+
+def validate_device(device: Any, key: str = "device") -> torch.device:
+    """The ``torch.device`` named by ``device``; a name torch does not know, or a device this machine
+    lacks (``cuda`` without CUDA, ``cuda:3`` with two GPUs), is a :class:`ConfigError` listing the
+    available ones, instead of torch's assertion deep inside the first tensor op."""
+    allowed = f"one of {available_devices()} on this machine"
+    try:
+        dev = torch.device(str(device))
+    except (RuntimeError, ValueError, TypeError):  # torch's own parse error for a name it does not know
+        raise ConfigError(f"{key}={device!r} is not a device name: allowed {allowed}") from None
+    if dev.type == "cpu":
+        return dev
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise ConfigError(f"{key}={device!r} is not available: this machine has no CUDA device "
+                              f"(torch {torch.__version__}): allowed {allowed}")
+        if dev.index is not None and dev.index >= torch.cuda.device_count():
+            raise ConfigError(f"{key}={device!r} is not available: this machine has "
+                              f"{torch.cuda.device_count()} CUDA device(s): allowed {allowed}")
+        return dev
+    if dev.type == "mps" and "mps" in available_devices():
+        return dev
+    raise ConfigError(f"{key}={device!r} is not available: allowed {allowed}")
+
+
+def validate_evaluation(cfg: DictConfig) -> None:
+    """The run-wide keys of ``evaluate.py`` (the scenario: :func:`validate_scenario`, the controllers:
+    :func:`shepherd.controllers.make_controller`)."""
+    _check(cfg.episodes >= 1, "episodes", cfg.episodes, "an integer >= 1")
+    _check(cfg.batch_size is None or cfg.batch_size >= 1, "batch_size", cfg.batch_size, "an integer >= 1 or null")
+    names = list(cfg.compare or [])
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ConfigError(f"compare={names} lists {', '.join(twice)} twice: allowed distinct controller names")
+    validate_seed(cfg.seed)
+    validate_device(cfg.device)
+
+
+def validate_training(cfg: DictConfig) -> None:
+    """The run-wide keys of ``train.py`` (the scenarios: :func:`validate_scenario`, ``algo``:
+    :func:`shepherd.experiment.builders.algo_config`)."""
+    validate_seed(cfg.seed)
+    validate_device(cfg.device)
+    v = cfg.validation
+    for key in ("episodes", "final_episodes", "every_frames"):
+        _check(v[key] >= 1, f"validation.{key}", v[key], "an integer >= 1")
+    _check(v.batch_size is None or v.batch_size >= 1, "validation.batch_size", v.batch_size, "an integer >= 1 or null")
+    _check(0 <= v.target_success <= 1, "validation.target_success", v.target_success, "in [0, 1] (a success rate)")
+    validate_seed(v.seed, "validation.seed")
+    _check(cfg.checkpoint_every_s >= 0, "checkpoint_every_s", cfg.checkpoint_every_s,
+           ">= 0 (s; 0 = after every iteration)")
+    budget = cfg.get("time_budget_s")
+    _check(budget is None or (budget > 0 and not math.isnan(budget)), "time_budget_s", budget,
+           "> 0 (s) or null (no budget)")
+
+
+def build_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConfig, env_key: str = "env"
+                   ) -> ScenarioParams:
+    """Validated :class:`ScenarioParams` from the ``level`` and ``env`` config nodes (``env_key``: see
+    :func:`validate_scenario`)."""
+    validate_scenario(level, env, env_key)
     physics = PhysicsParams(**{k: float(v) for k, v in _plain(env.physics).items()})
     q = _opt(env, "perturbation", None)
     perturbation = (Perturbation(float(q.scale), float(q.floor), tuple(q.params)) if q is not None
