@@ -1,4 +1,10 @@
-"""Training loggers: CSV (default, always on), wandb (``logger=wandb``; offline without a network)."""
+"""Training loggers: CSV (default, always on), wandb (``logger=wandb``; offline without a network).
+
+With ``logger=wandb`` a run logs every ``progress.csv`` row as scalars (step = frames), each
+validation as ``validation/<key>`` scalars, the whole ``validation.csv`` as the table
+``validation_table`` when it closes, and one validation episode as the GIF video ``episode``
+(rendered by :mod:`shepherd.viz` with Pillow: no ffmpeg needed).
+"""
 
 from __future__ import annotations
 
@@ -48,6 +54,9 @@ class CSVLogger:
         with open(self.path, "a", newline="") as f:
             csv.DictWriter(f, fieldnames=self.fields).writerow(row)
 
+    def log_validation(self, row: dict[str, Any]) -> None:
+        """One validation (a ``validation.csv`` row, written by the trainer); only wandb shows it too."""
+
     def log_video(self, path: Path, step: int) -> None:
         pass
 
@@ -66,15 +75,35 @@ class WandbLogger(CSVLogger):
         import wandb
 
         self._wandb = wandb
+        self._step = 0  # wandb drops rows logged at a step below the last one
         self.run = wandb.init(project=project, name=name, group=group, config=config, dir=str(run_dir),
                               mode=mode or os.environ.get("WANDB_MODE", "offline"), reinit="finish_previous")
 
+    def _log(self, data: dict[str, Any], step: int) -> None:
+        self._step = max(self._step, int(step))
+        self.run.log(data, step=self._step)
+
     def log(self, metrics: dict[str, Any]) -> None:
         super().log(metrics)
-        self.run.log({k: v for k, v in metrics.items() if v is not None}, step=int(metrics.get("frames", 0)))
+        self._log({k: v for k, v in metrics.items() if v is not None}, int(metrics.get("frames", 0)))
+
+    def log_validation(self, row: dict[str, Any]) -> None:
+        self._log({f"validation/{k}": v for k, v in row.items() if v is not None and k != "frames"},
+                  int(row["frames"]))
 
     def log_video(self, path: Path, step: int) -> None:
-        self.run.log({"episode": self._wandb.Video(str(path), format="gif")}, step=step)
+        self._log({"episode": self._wandb.Video(str(path), format="gif")}, step)
+
+    def log_validation_table(self) -> None:
+        """``validation.csv`` (every validation of the run, resumed parts included) as one wandb table."""
+        path = self.path.parent / "validation.csv"
+        if not path.exists():
+            return
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
+        if len(rows) > 1:
+            data = [[_number(v) for v in r] for r in rows[1:]]
+            self._log({"validation_table": self._wandb.Table(columns=rows[0], data=data)}, self._step)
 
     def log_episode(self, controller, scenario, seed: int, step: int) -> None:
         """Render one validation episode of ``controller`` to ``episode.gif`` and log it as a video."""
@@ -87,7 +116,18 @@ class WandbLogger(CSVLogger):
         self.log_video(path, step)
 
     def close(self) -> None:
+        self.log_validation_table()
         self.run.finish()
+
+
+def _number(text: str) -> float | int | None:
+    """A CSV cell back as a number (empty: None)."""
+    if text == "":
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        return float(text)
 
 
 def make_logger(cfg: DictConfig, run_dir: Path, name: str) -> CSVLogger:

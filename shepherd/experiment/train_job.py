@@ -73,6 +73,7 @@ class Trainer:
                "settling_time_median": (m["settling_time"] or {}).get("median"),
                "path_length_final_median": (m["path_length_final"] or {}).get("median")}
         self._val_log.log(row)
+        self._logger.log_validation(row)
         pbar.write(f"validation @ {c['frames']:,} frames ({c['wall_time_s']:.0f} s): "
                    f"{100 * m['success_rate']:.1f}% of {m['episodes']} episodes")
         if (c["frames"] > 0 or not self.warm_started) and self.ranking.is_best(m, full):
@@ -85,7 +86,7 @@ class Trainer:
 
     def run(self) -> dict[str, Any]:
         cfg, a, c, s = self.cfg, self.algo_cfg, self.counters, self.setup
-        logger = make_logger(cfg, self.run_dir, name=f"{cfg.level.name}-{a.name}-s{cfg.seed}")
+        logger = self._logger = make_logger(cfg, self.run_dir, name=f"{cfg.level.name}-{a.name}-s{cfg.seed}")
         self._val_log = CSVLogger(self.run_dir / "validation.csv")
         runner = (GradientRunner(s.learner) if isinstance(s.learner, GradientLearner) else
                   CollectorRunner(s.env, s.learner, a.num_envs * a.rollout_steps, s.scenario.containment_time))

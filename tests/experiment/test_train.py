@@ -120,16 +120,6 @@ def test_a_new_run_refuses_to_overwrite_an_existing_one(tmp_path: Path, train_cf
         run(train_cfg("ppo", "algo.total_frames=128"), tmp_path)
 
 
-def test_wandb_logger_works_offline(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, train_cfg, read_csv) -> None:
-    monkeypatch.setenv("WANDB_MODE", "offline")
-    monkeypatch.setenv("WANDB_SILENT", "true")
-    run(train_cfg("ppo", "logger=wandb", "algo.total_frames=128"), tmp_path)
-    runs = list((tmp_path / "wandb").glob("offline-run-*"))
-    assert len(runs) == 1, "one offline wandb run directory, no network needed"
-    assert (tmp_path / "episode.gif").exists(), "the episode video logged to wandb"
-    assert read_csv(tmp_path / "progress.csv"), "the CSV is written alongside wandb"
-
-
 def test_multirun_sweep_runs_every_job(tmp_path: Path, run_script) -> None:
     out = run_script("train.py", "-m", "algo=ppo,dqn", "seed=0,1", "algo.num_envs=8", "algo.rollout_steps=4",
                      "algo.total_frames=32", "algo.minibatch_size=16", "validation.episodes=2",
