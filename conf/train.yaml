@@ -12,12 +12,12 @@ defaults:
   - level: driving             # after env: a level may set env.goal
   - algo: ppo
   - logger: csv
-  - override hydra/launcher: joblib
+  - override hydra/launcher: local   # joblib, 2 jobs (conf/hydra/launcher/local.yaml)
   - _self_
 
 seed: 0
 device: cpu
-resume: null
+resume: null                   # a run directory to continue, or auto: this run's own directory if it holds checkpoint.pt
 progress: true
 checkpoint_every_s: 60         # seconds between checkpoints (also written at the end)
 time_budget_s: null            # stop after this much training time (s); null = algo.total_frames only
@@ -37,7 +37,5 @@ hydra:
   sweep:
     dir: multirun/train/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${level.name}_${algo.name}_${algo.preset}_s${seed}
-  launcher:
-    n_jobs: 2
   job:
     chdir: false

@@ -5,6 +5,10 @@
 commit, torch's global RNG, the minibatch and env generators, and the best validation so far.
 Resuming truncates ``progress.csv`` and ``validation.csv`` to the checkpoint's frame count, so
 rows logged after it (training that is now redone) are never duplicated.
+
+``resume=auto`` resumes the run's own directory when it already holds ``checkpoint.pt`` and starts
+afresh otherwise: a SLURM job requeued after preemption or a timeout is re-run by submitit with
+its original arguments, hence in the same Hydra output directory, and continues from there.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from shepherd.policy_io import load_torch, save_torch, write_text
 
 log = logging.getLogger(__name__)
 NAME = "checkpoint.pt"
+AUTO = "auto"  # resume=auto: this run's own directory, if it holds a checkpoint
 
 
 def load(path: str | Path) -> Any:
@@ -73,6 +78,17 @@ def truncate_csv(path: Path, max_frames: int) -> None:
     w.writeheader()
     w.writerows(rows)
     write_text(path, text.getvalue())  # atomic: a crash here must not lose the rows before the checkpoint
+
+
+def resume_dir(resume: str | None, run_dir: Path) -> str | None:
+    """The directory to resume from: ``resume`` as given, or for ``resume=auto`` ``run_dir`` if it
+    holds a checkpoint (``None``: a fresh run)."""
+    if resume != AUTO:
+        return resume
+    if (Path(run_dir) / NAME).exists():
+        log.info("resume=auto: continuing the run in %s", run_dir)
+        return str(run_dir)
+    return None
 
 
 def resume_config(resume: str, overrides: DictConfig) -> DictConfig:

@@ -97,7 +97,8 @@ class Trainer:
             self.maybe_validate(pbar, force=True)  # the starting policy first
         t_last = t_checkpoint = time.perf_counter()
         try:
-            for it in runner:
+            # a run resumed after its last iteration (a requeued job preempted while exporting) trains no more
+            for it in (runner if c["frames"] < a.total_frames else ()):
                 c["frames"] += it.frames
                 c["iterations"] += 1
                 c["episodes"] += int(it.episodes.get("episodes_ended", 0))
@@ -142,13 +143,18 @@ class Trainer:
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
-    """Train as ``cfg`` says in ``run_dir``, or resume the run in ``cfg.resume``."""
-    run_dir, resume = Path(run_dir), cfg.get("resume")
+    """Train as ``cfg`` says in ``run_dir``, or resume the run in ``cfg.resume`` (``auto``: ``run_dir``
+    itself when it holds a checkpoint, a fresh run otherwise)."""
+    run_dir = Path(run_dir)
+    resume = checkpoint.resume_dir(cfg.get("resume"), run_dir)
     if resume:
         cfg, run_dir = checkpoint.resume_config(resume, checkpoint.cli_overrides()), Path(resume)
     elif (run_dir / checkpoint.NAME).exists():
         raise ConfigError(f"hydra.run.dir={str(run_dir)!r} already holds a training run: "
                           f"continue it with resume={run_dir} or choose another directory")
+    else:  # a fresh start: rows left by an attempt that died before its first checkpoint are dropped
+        for name in ("progress.csv", "validation.csv"):
+            checkpoint.truncate_csv(run_dir / name, -1)
     run_dir.mkdir(parents=True, exist_ok=True)
     write_json(run_dir / ("run_info.json" if not resume else f"run_info_resume_{int(time.time())}.json"), run_info(cfg))
     trainer = Trainer(cfg, run_dir)
