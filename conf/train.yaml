@@ -39,3 +39,7 @@ hydra:
     subdir: ${level.name}_${algo.name}_${algo.preset}_s${seed}
   job:
     chdir: false
+  job_logging:
+    handlers:
+      console:
+        stream: ext://sys.stderr   # stdout: one line per validation; log records go to stderr
