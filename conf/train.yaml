@@ -1,6 +1,7 @@
 # python train.py level=driving algo=ppo|ppo_paper|dqn|dqn_paper [seed=0] [logger=wandb]
 # python train.py resume=<run dir>
 # python train.py -m level=driving algo=ppo,dqn seed=0,1,2      (parallel local jobs via joblib)
+# python train.py -m hydra/launcher=slurm resume=auto algo=ppo,dqn seed=0,1,2   (SLURM array; docs/cluster.md)
 # python train.py level=selection algo=mappo|mappo_paper|dqn_ps|dqn_ps_paper
 # python train.py level=herd_driving algo=apg env=training_herd
 # algo=<name> composes the algorithm's config dataclass (shepherd/algorithms/<name>.py): its

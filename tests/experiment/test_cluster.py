@@ -109,7 +109,7 @@ def test_resume_auto_starts_fresh_then_continues_its_own_directory(tmp_path: Pat
     assert [int(r["frames"]) for r in read_csv(tmp_path / "progress.csv")] == [128, 256]
 
 
-def _hydra_launcher(conf_dir: Path, launcher: str):
+def _compose_with_hydra(conf_dir: Path, overrides: list[str]):
     import hydra
     from hydra.core.global_hydra import GlobalHydra
 
@@ -118,16 +118,22 @@ def _hydra_launcher(conf_dir: Path, launcher: str):
     register_configs()
     GlobalHydra.instance().clear()
     with hydra.initialize_config_dir(config_dir=str(conf_dir), version_base="1.3"):
-        cfg = hydra.compose("train", overrides=[f"hydra/launcher={launcher}"], return_hydra_config=True)
+        cfg = hydra.compose("train", overrides=overrides, return_hydra_config=True)
     GlobalHydra.instance().clear()
-    return cfg.hydra.launcher
+    return cfg
 
 
 def test_slurm_launcher_requeues_preempted_and_timed_out_jobs(repo_root: Path) -> None:
-    slurm = _hydra_launcher(repo_root / "conf", "slurm")
-    assert slurm._target_.endswith("submitit_launcher.SlurmLauncher")
-    assert slurm.timeout_min > 0 and slurm.array_parallelism > 0 and slurm.cpus_per_task > 0 and slurm.mem_gb > 0
+    # the README's command (less the sweep lists)
+    cfg = _compose_with_hydra(repo_root / "conf", ["hydra/launcher=slurm", "hydra.launcher.partition=gpu", "resume=auto",
+                                                   "hydra.launcher.timeout_min=240",
+                                                   "hydra.launcher.array_parallelism=16", "algo=dqn", "seed=2"])
+    slurm = cfg.hydra.launcher
+    assert slurm._target_.endswith("submitit_launcher.SlurmLauncher") and slurm.partition == "gpu"
+    assert (slurm.timeout_min, slurm.array_parallelism) == (240, 16)
+    assert slurm.cpus_per_task > 0 and slurm.mem_gb > 0
     assert slurm.max_num_timeout > 0, "a job that hits timeout_min is requeued and resumes"
     assert slurm.additional_parameters.requeue is True, "sbatch --requeue"
-    local = _hydra_launcher(repo_root / "conf", "local")  # the default: joblib, two jobs at a time
+    assert cfg.resume == "auto"
+    local = _compose_with_hydra(repo_root / "conf", []).hydra.launcher  # the default: joblib, two jobs at a time
     assert local._target_.endswith("JoblibLauncher") and local.n_jobs == 2
