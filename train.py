@@ -28,7 +28,7 @@ def main(cfg: DictConfig) -> None:
     from shepherd.experiment.train_job import run
 
     if HydraConfig.get().mode.name == "MULTIRUN":  # parallel local jobs share the cores; a SLURM job has its own
-        torch.set_num_threads(int(os.environ.get("SLURM_CPUS_PER_TASK", 1)))
+        torch.set_num_threads(int(os.environ.get("SLURM_CPUS_PER_TASK", "1")))
     run_job(run, cfg)
 
 

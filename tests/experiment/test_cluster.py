@@ -15,8 +15,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-
 from shepherd.experiment.train_job import run
 
 FRAMES_PER_ITERATION = 128  # algo.num_envs * algo.rollout_steps below
@@ -27,8 +25,9 @@ SWEEP = ["algo.num_envs=16", "algo.rollout_steps=8", f"algo.total_frames={TOTAL_
          "eval_env.physics.dt=0.05", "checkpoint_every_s=0.3", "progress=false"]
 
 
-def _submitit_tasks(folder: Path) -> list[int]:
-    """Pids of the running submitit task processes (``python -m submitit.core._submit <folder>``) of this sweep."""
+def _submitit_processes(folder: Path, module: str) -> list[int]:
+    """Pids of this sweep's running submitit processes ``python -m <module> ... <folder>...``: the
+    tasks (``submitit.core._submit``) or their local controllers (``submitit.local._local``)."""
     pids = []
     for proc in Path("/proc").iterdir():
         if not proc.name.isdigit():
@@ -37,7 +36,7 @@ def _submitit_tasks(folder: Path) -> list[int]:
             cmd = (proc / "cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
-        if b"submitit.core._submit" in cmd and any(str(folder).encode() in c for c in cmd):
+        if module.encode() in cmd and any(str(folder).encode() in c for c in cmd):
             pids.append(int(proc.name))
     return pids
 
@@ -66,14 +65,20 @@ def test_submitit_local_sweep_runs_both_jobs_and_a_preempted_job_resumes(tmp_pat
     try:
         # both jobs train and have checkpointed; then preempt one of them as SLURM would
         _wait_for(lambda: all((sweep / n / "checkpoint.pt").exists() for n in names), proc, "both checkpoints")
-        tasks = _submitit_tasks(sweep / ".submitit")
+        tasks = _submitit_processes(sweep / ".submitit", "submitit.core._submit")
         assert tasks, "no running submitit task to preempt"
         os.kill(tasks[0], signal.SIGUSR2)
-        out, err = proc.communicate(timeout=120)
+        _, err = proc.communicate(timeout=120)
     finally:
-        if proc.poll() is None:
+        if proc.poll() is None:  # a failed test leaves no sweep, controller or task of its own running
             proc.kill()
             proc.wait()
+            for module in ("submitit.local._local", "submitit.core._submit"):
+                for pid in _submitit_processes(sweep / ".submitit", module):
+                    try:
+                        os.kill(pid, signal.SIGKILL)
+                    except ProcessLookupError:
+                        pass
     assert proc.returncode == 0, err[-3000:]
 
     resumed = []

@@ -4,6 +4,7 @@ times) and resumed with ``resume=<run dir>`` continues from its last checkpoint:
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 import subprocess
@@ -66,13 +67,13 @@ def test_sigkill_mid_run_then_resume_continues_from_the_last_checkpoint(tmp_path
     assert [int(r["iteration"]) for r in rows] == list(range(1, len(rows) + 1))
     assert rows[:at // BATCH] == before[:at // BATCH], "the rows up to the checkpoint are kept as they were"
     wall = [float(r["wall_time_s"]) for r in rows]
-    assert all(a < b for a, b in zip(wall, wall[1:])), "training time continues from the checkpoint's"
+    assert all(a < b for a, b in itertools.pairwise(wall)), "training time continues from the checkpoint's"
     summary = read_json(run_dir / "train_summary.json")
     assert (summary["frames"], summary["iterations"]) == (end, end // BATCH)
     assert summary["wall_time_s"] > saved["wall_time_s"]
 
     val = [int(r["frames"]) for r in read_csv(run_dir / "validation.csv")]
-    assert all(a < b for a, b in zip(val, val[1:])), f"no duplicate validations: {val}"
+    assert all(a < b for a, b in itertools.pairwise(val)), f"no duplicate validations: {val}"
     assert val[-1] == end, "the final policy is validated"
     assert (run_dir / "policy.pt").exists() and (run_dir / "policy.json").exists()
     assert list(run_dir.glob("run_info_resume_*.json"))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import struct
+import time
 import zlib
 from pathlib import Path
 
@@ -34,6 +35,8 @@ def read_records(path: Path) -> list:
             pos += _BLOCK - pos % _BLOCK
             continue
         crc, length, kind = struct.unpack("<IHB", data[pos:pos + _HEADER])
+        if pos + _HEADER + length > len(data):  # a tail still being written
+            break
         chunk = data[pos + _HEADER:pos + _HEADER + length]
         pos += _HEADER + length
         if kind == 0 and length == 0:  # zero padding
@@ -45,6 +48,18 @@ def read_records(path: Path) -> list:
             record.ParseFromString(pending)
             records.append(record)
     return records
+
+
+def read_finished_run(path: Path, timeout: float = 30.0) -> list:
+    """The records of ``path`` once its ``exit`` record is on disk (wandb-core may still be
+    flushing the file when ``run.finish()`` returns)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        records = read_records(path)
+        if any(r.WhichOneof("record_type") == "exit" for r in records):
+            return records
+        assert time.monotonic() < deadline, f"no exit record in {path} after {timeout} s ({len(records)} records)"
+        time.sleep(0.1)
 
 
 def history(records: list) -> dict[int, dict]:
@@ -73,14 +88,16 @@ def test_wandb_offline_run_holds_scalars_validation_table_and_video(tmp_path: Pa
     runs = list((run_dir / "wandb").glob("offline-run-*"))
     assert len(runs) == 1, "one offline wandb run in the run directory"
     (log_file,) = runs[0].glob("run-*.wandb")
-    records = read_records(log_file)
+    records = read_finished_run(log_file)
     kinds = {r.WhichOneof("record_type") for r in records}
     assert {"run", "history", "exit"} <= kinds, kinds
     steps = history(records)
+    assert {int(r["frames"]) for r in progress} <= set(steps), f"history steps {sorted(steps)}"
 
     # scalars: each progress.csv row at step = frames, with the same values
     for row in progress:
         logged = steps[int(row["frames"])]
+        assert {"iteration", "fps", "update_s"} <= set(logged), sorted(logged)
         assert logged["iteration"] == int(row["iteration"])
         assert logged["fps"] == pytest.approx(float(row["fps"]))
         assert logged["update_s"] == pytest.approx(float(row["update_s"]))
@@ -91,7 +108,7 @@ def test_wandb_offline_run_holds_scalars_validation_table_and_video(tmp_path: Pa
 
     # the validation table: a table file with validation.csv's columns and rows
     last = steps[max(steps)]
-    assert last["validation_table/_type"] == "table-file"
+    assert last.get("validation_table/_type") == "table-file", sorted(last)
     table = json.loads((runs[0] / "files" / last["validation_table/path"]).read_text())
     assert table["columns"] == list(validation[0].keys())
     assert len(table["data"]) == len(validation)
@@ -99,7 +116,7 @@ def test_wandb_offline_run_holds_scalars_validation_table_and_video(tmp_path: Pa
     assert [r[col] for r in table["data"]] == [int(r["frames"]) for r in validation]
 
     # the episode video: a GIF (Pillow, no ffmpeg), the same bytes as the run's episode.gif
-    assert last["episode/_type"] == "video-file"
+    assert last.get("episode/_type") == "video-file", sorted(last)
     video = runs[0] / "files" / last["episode/path"]
     assert video.suffix == ".gif" and video.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
     assert video.read_bytes() == (run_dir / "episode.gif").read_bytes()
