@@ -9,6 +9,8 @@ rows logged after it (training that is now redone) are never duplicated.
 ``resume=auto`` resumes the run's own directory when it already holds ``checkpoint.pt`` and starts
 afresh otherwise: a SLURM job requeued after preemption or a timeout is re-run by submitit with
 its original arguments, hence in the same Hydra output directory, and continues from there.
+:class:`HeldSignal` makes that requeue signal wait for the end of a training iteration, where the
+trainer checkpoints first: a requeued job redoes no training.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ from __future__ import annotations
 import csv
 import io
 import logging
+import signal
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +33,37 @@ from shepherd.policy_io import load_torch, save_torch, write_text
 log = logging.getLogger(__name__)
 NAME = "checkpoint.pt"
 AUTO = "auto"  # resume=auto: this run's own directory, if it holds a checkpoint
+
+
+class HeldSignal:
+    """Holds back ``signum`` while its handler is a Python callable: submitit's preemption/timeout
+    handler (USR2) in a SLURM or ``submitit_local`` job, which requeues the job and exits from
+    wherever the process happens to be. The trainer polls :attr:`pending` at the end of each
+    iteration, checkpoints and stops, then :meth:`release` runs the handler. Elsewhere (the signal's
+    default action, not the main thread) nothing changes."""
+
+    def __init__(self, signum: int = signal.SIGUSR2):
+        self.signum, self.pending, self._handler = signum, None, None
+        handler = signal.getsignal(signum)
+        if callable(handler) and threading.current_thread() is threading.main_thread():
+            self._handler = handler
+            signal.signal(signum, self._hold)
+
+    def _hold(self, signum: int, frame) -> None:
+        log.warning("signal %d received: stopping at the end of this iteration to checkpoint", signum)
+        self.pending = (signum, frame)
+
+    def restore(self) -> None:
+        """Put the held handler back."""
+        if self._handler is not None and signal.getsignal(self.signum) == self._hold:
+            signal.signal(self.signum, self._handler)
+
+    def release(self) -> None:
+        """Restore the handler and run it on a held signal (submitit's requeues the job and exits)."""
+        self.restore()
+        if self.pending is not None and self._handler is not None:
+            pending, self.pending = self.pending, None
+            self._handler(*pending)
 
 
 def load(path: str | Path) -> Any:

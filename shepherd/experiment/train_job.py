@@ -96,6 +96,7 @@ class Trainer:
         if (cfg.validation.get("at_start") or self.warm_started) and c["frames"] == 0:
             self.maybe_validate(pbar, force=True)  # the starting policy first
         t_last = t_checkpoint = time.perf_counter()
+        held = checkpoint.HeldSignal()  # a submitit job's requeue signal waits for the end of an iteration
         try:
             # a run resumed after its last iteration (a requeued job preempted while exporting) trains no more
             for it in (runner if c["frames"] < a.total_frames else ()):
@@ -112,10 +113,13 @@ class Trainer:
                 pbar.set_postfix(ret=f"{it.episodes.get('episode_return', float('nan')):.0f}",
                                  succ=f"{it.episodes.get('train_success', float('nan')):.2f}", refresh=False)
                 met = self.maybe_validate(pbar)
-                if time.perf_counter() - t_checkpoint >= cfg.checkpoint_every_s:
+                if held.pending or time.perf_counter() - t_checkpoint >= cfg.checkpoint_every_s:
                     checkpoint.save(self, self.run_dir / checkpoint.NAME)
                     t_checkpoint = time.perf_counter()
                 t_last = time.perf_counter()  # validation and checkpoints are not training time
+                if held.pending:
+                    stop_reason = "preempted"  # the requeued job resumes from this checkpoint
+                    break
                 if met and cfg.validation.stop_on_target:
                     stop_reason = "validation target met"
                     break
@@ -124,12 +128,14 @@ class Trainer:
                 if cfg.get("time_budget_s") and c["wall_time_s"] >= cfg.time_budget_s:
                     stop_reason = "time budget"
                     break
-            if stop_reason != "validation target met" and c["frames"] > c["last_validation_frames"]:
+            if stop_reason not in ("validation target met", "preempted") and c["frames"] > c["last_validation_frames"]:
                 self.maybe_validate(pbar, force=True)  # the final policy is always validated: it may be the best
         finally:
+            held.restore()
             runner.close()
             pbar.close()
         checkpoint.save(self, self.run_dir / checkpoint.NAME)
+        held.release()  # a held signal now runs submitit's handler: it requeues the job and exits
         if not (self.run_dir / "policy.pt").exists():
             self.export(None)
         summary = {"stop_reason": stop_reason, **c, "best_success": self.ranking.best_success}

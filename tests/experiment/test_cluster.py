@@ -15,6 +15,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from shepherd.experiment.train_job import run
 
 FRAMES_PER_ITERATION = 128  # algo.num_envs * algo.rollout_steps below
@@ -99,6 +101,7 @@ def test_submitit_local_sweep_runs_both_jobs_and_a_preempted_job_resumes(tmp_pat
     assert len(resumed) == 1, f"exactly the preempted job resumed from its checkpoint: {resumed}"
     logs = "".join(p.read_text() for p in (sweep / ".submitit").rglob("*_log.*"))
     assert "Requeued job" in logs and "this job is preempted" in logs, logs[-3000:]
+    assert "stopping at the end of this iteration to checkpoint" in logs, "the trainer held the signal"
 
 
 def test_resume_auto_starts_fresh_then_continues_its_own_directory(tmp_path: Path, train_cfg, read_csv) -> None:
@@ -142,3 +145,47 @@ def test_slurm_launcher_requeues_preempted_and_timed_out_jobs(repo_root: Path) -
     assert cfg.resume == "auto"
     local = _compose_with_hydra(repo_root / "conf", []).hydra.launcher  # the default: joblib, two jobs at a time
     assert local._target_.endswith("JoblibLauncher") and local.n_jobs == 2
+
+
+def test_a_requeue_signal_waits_for_the_end_of_an_iteration(tmp_path: Path, train_cfg, read_csv,
+                                                            monkeypatch) -> None:
+    """submitit's USR2 handler requeues the job and exits from wherever the process is (inside
+    TorchRL's collector, say). The trainer holds the signal until its iteration ends, checkpoints,
+    and only then lets the handler run; the requeued run resumes from exactly there."""
+    from shepherd.experiment.train_job import Trainer
+
+    calls = []
+
+    def submitit_like(signum, frame):  # requeue (here: nothing) and exit, as submitit does
+        calls.append(signum)
+        raise SystemExit(173)
+
+    validate = Trainer.maybe_validate
+
+    def validate_then_preempt(self, pbar, force=False):
+        met = validate(self, pbar, force)
+        if self.counters["iterations"] == 3 and not calls:
+            os.kill(os.getpid(), signal.SIGUSR2)  # arrives mid-iteration
+        return met
+
+    monkeypatch.setattr(Trainer, "maybe_validate", validate_then_preempt)
+    previous = signal.signal(signal.SIGUSR2, submitit_like)
+    try:
+        cfg = train_cfg("ppo", "algo.total_frames=768", "resume=auto")  # 6 iterations, validated after each
+        with pytest.raises(SystemExit) as exit_:
+            run(cfg, tmp_path)
+        assert exit_.value.code == 173 and calls == [signal.SIGUSR2], "the handler ran, once, after the checkpoint"
+        assert signal.getsignal(signal.SIGUSR2) is submitit_like, "the handler is back in place"
+        from shepherd.experiment.checkpoint import load
+
+        assert load(tmp_path / "checkpoint.pt")["counters"]["frames"] == 3 * 128
+        assert [int(r["frames"]) for r in read_csv(tmp_path / "progress.csv")] == [128, 256, 384]
+        assert [int(r["frames"]) for r in read_csv(tmp_path / "validation.csv")] == [128, 256, 384]
+        assert not (tmp_path / "train_summary.json").exists()
+
+        summary = run(cfg, tmp_path)  # the requeued job: the same command
+        assert (summary["frames"], summary["iterations"]) == (768, 6)
+        assert [int(r["frames"]) for r in read_csv(tmp_path / "progress.csv")] == list(range(128, 769, 128))
+        assert [int(r["frames"]) for r in read_csv(tmp_path / "validation.csv")] == list(range(128, 769, 128))
+    finally:
+        signal.signal(signal.SIGUSR2, previous)
