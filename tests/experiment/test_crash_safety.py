@@ -58,7 +58,8 @@ def test_sigkill_mid_run_then_resume_continues_from_the_last_checkpoint(tmp_path
     assert not (run_dir / "train_summary.json").exists()
 
     end = at + 4 * BATCH
-    out = run_script("train.py", f"resume={run_dir}", f"algo.total_frames={end}", timeout=120)
+    out = run_script("train.py", f"resume={run_dir}", f"algo.total_frames={end}", f"hydra.run.dir={tmp_path / 'resume'}",
+                     timeout=120)
     assert out.returncode == 0, out.stderr[-3000:]
 
     rows = read_csv(run_dir / "progress.csv")
