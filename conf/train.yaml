@@ -1,6 +1,7 @@
 # python train.py level=driving algo=ppo|ppo_paper|dqn|dqn_paper [seed=0] [logger=wandb]
 # python train.py resume=<run dir>
 # python train.py -m level=driving algo=ppo,dqn seed=0,1,2      (parallel local jobs via joblib)
+# python train.py -m hydra/launcher=slurm resume=auto algo=ppo,dqn seed=0,1,2   (SLURM array; docs/cluster.md)
 # python train.py level=selection algo=mappo|mappo_paper|dqn_ps|dqn_ps_paper
 # python train.py level=herd_driving algo=apg env=training_herd
 # algo=<name> composes the algorithm's config dataclass (shepherd/algorithms/<name>.py): its
@@ -12,12 +13,12 @@ defaults:
   - level: driving             # after env: a level may set env.goal
   - algo: ppo
   - logger: csv
-  - override hydra/launcher: joblib
+  - override hydra/launcher: local   # joblib, 2 jobs (conf/hydra/launcher/local.yaml)
   - _self_
 
 seed: 0
 device: cpu
-resume: null
+resume: null                   # a run directory to continue, or auto: this run's own directory if it holds checkpoint.pt
 progress: true
 checkpoint_every_s: 60         # seconds between checkpoints (also written at the end)
 time_budget_s: null            # stop after this much training time (s); null = algo.total_frames only
@@ -37,7 +38,9 @@ hydra:
   sweep:
     dir: multirun/train/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${level.name}_${algo.name}_${algo.preset}_s${seed}
-  launcher:
-    n_jobs: 2
   job:
     chdir: false
+  job_logging:
+    handlers:
+      console:
+        stream: ext://sys.stderr   # stdout: one line per validation; log records go to stderr

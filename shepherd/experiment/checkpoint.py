@@ -5,6 +5,12 @@
 commit, torch's global RNG, the minibatch and env generators, and the best validation so far.
 Resuming truncates ``progress.csv`` and ``validation.csv`` to the checkpoint's frame count, so
 rows logged after it (training that is now redone) are never duplicated.
+
+``resume=auto`` resumes the run's own directory when it already holds ``checkpoint.pt`` and starts
+afresh otherwise: a SLURM job requeued after preemption or a timeout is re-run by submitit with
+its original arguments, hence in the same Hydra output directory, and continues from there.
+:class:`HeldSignal` makes that requeue signal wait for the end of a training iteration, where the
+trainer checkpoints first: a requeued job redoes no training.
 """
 
 from __future__ import annotations
@@ -12,6 +18,8 @@ from __future__ import annotations
 import csv
 import io
 import logging
+import signal
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +33,38 @@ from shepherd.policy_io import load_torch, save_torch, write_text
 
 log = logging.getLogger(__name__)
 NAME = "checkpoint.pt"
+AUTO = "auto"  # resume=auto: this run's own directory, if it holds a checkpoint
+
+
+class HeldSignal:
+    """Holds back ``signum`` while its handler is a Python callable: submitit's preemption/timeout
+    handler (USR2) in a SLURM or ``submitit_local`` job, which requeues the job and exits from
+    wherever the process happens to be. The trainer polls :attr:`pending` at the end of each
+    iteration, checkpoints and stops, then :meth:`release` runs the handler. Elsewhere (the signal's
+    default action, not the main thread) nothing changes."""
+
+    def __init__(self, signum: int = signal.SIGUSR2):
+        self.signum, self.pending, self._handler = signum, None, None
+        handler = signal.getsignal(signum)
+        if callable(handler) and threading.current_thread() is threading.main_thread():
+            self._handler = handler
+            signal.signal(signum, self._hold)
+
+    def _hold(self, signum: int, frame) -> None:
+        log.warning("signal %d received: stopping at the end of this iteration to checkpoint", signum)
+        self.pending = (signum, frame)
+
+    def restore(self) -> None:
+        """Put the held handler back."""
+        if self._handler is not None and signal.getsignal(self.signum) == self._hold:
+            signal.signal(self.signum, self._handler)
+
+    def release(self) -> None:
+        """Restore the handler and run it on a held signal (submitit's requeues the job and exits)."""
+        self.restore()
+        if self.pending is not None and self._handler is not None:
+            pending, self.pending = self.pending, None
+            self._handler(*pending)
 
 
 # what a checkpoint must hold for restore(); written by save()
@@ -93,8 +133,22 @@ def truncate_csv(path: Path, max_frames: int) -> None:
     write_text(path, text.getvalue())  # atomic: a crash here must not lose the rows before the checkpoint
 
 
-def resume_config(resume: str, overrides: DictConfig | dict) -> DictConfig:
-    """The config of the run in directory ``resume``; only ``overrides`` typed on this command line change it."""
+def resume_dir(resume: str | None, run_dir: Path) -> str | None:
+    """The directory to resume from: ``resume`` as given, or for ``resume=auto`` ``run_dir`` if it
+    holds a checkpoint (``None``: a fresh run)."""
+    if resume != AUTO:
+        return resume
+    if (Path(run_dir) / NAME).exists():
+        log.info("resume=auto: continuing the run in %s", run_dir)
+        return str(run_dir)
+    return None
+
+
+def resume_config(resume: str, overrides: DictConfig | dict, auto: bool = False) -> DictConfig:
+    """The config of the run in directory ``resume``; only ``overrides`` typed on this command line change it.
+
+    ``auto`` (``resume=auto``, a requeued job): the command line is the one that started the run,
+    so its group choices (``algo=dqn``) are already in the saved config and are skipped."""
     ckpt = Path(resume) / NAME
     if not ckpt.exists():
         raise ConfigError(f"resume={resume!r}: no {NAME} in that directory: allowed the directory of a train.py run")
@@ -107,6 +161,9 @@ def resume_config(resume: str, overrides: DictConfig | dict) -> DictConfig:
                           f"allowed the directory of a train.py run")
     saved = json_restore(state["config"])
     plain = OmegaConf.to_container(overrides) if OmegaConf.is_config(overrides) else dict(overrides)
+    if auto:
+        plain = {k: v for k, v in plain.items() if not (isinstance(saved.get(k), dict) and not isinstance(v, dict))}
+        overrides = OmegaConf.create(plain)
     _check_no_group_change(saved, plain, resume)
     try:
         return OmegaConf.merge(OmegaConf.structured(TrainConfig), saved, overrides, {"resume": str(resume)})

@@ -73,6 +73,7 @@ class Trainer:
                "settling_time_median": (m["settling_time"] or {}).get("median"),
                "path_length_final_median": (m["path_length_final"] or {}).get("median")}
         self._val_log.log(row)
+        self._logger.log_validation(row)
         pbar.write(f"validation @ {c['frames']:,} frames ({c['wall_time_s']:.0f} s): "
                    f"{100 * m['success_rate']:.1f}% of {m['episodes']} episodes")
         if (c["frames"] > 0 or not self.warm_started) and self.ranking.is_best(m, full):
@@ -85,7 +86,7 @@ class Trainer:
 
     def run(self) -> dict[str, Any]:
         cfg, a, c, s = self.cfg, self.algo_cfg, self.counters, self.setup
-        logger = make_logger(cfg, self.run_dir, name=f"{cfg.level.name}-{a.name}-s{cfg.seed}")
+        logger = self._logger = make_logger(cfg, self.run_dir, name=f"{cfg.level.name}-{a.name}-s{cfg.seed}")
         self._val_log = CSVLogger(self.run_dir / "validation.csv")
         runner = (GradientRunner(s.learner) if isinstance(s.learner, GradientLearner) else
                   CollectorRunner(s.env, s.learner, a.num_envs * a.rollout_steps, s.scenario.containment_time))
@@ -95,8 +96,10 @@ class Trainer:
         if (cfg.validation.get("at_start") or self.warm_started) and c["frames"] == 0:
             self.maybe_validate(pbar, force=True)  # the starting policy first
         t_last = t_checkpoint = time.perf_counter()
+        held = checkpoint.HeldSignal()  # a submitit job's requeue signal waits for the end of an iteration
         try:
-            for it in runner:
+            # a run resumed after its last iteration (a requeued job preempted while exporting) trains no more
+            for it in (runner if c["frames"] < a.total_frames else ()):
                 c["frames"] += it.frames
                 c["iterations"] += 1
                 c["episodes"] += int(it.episodes.get("episodes_ended", 0))
@@ -110,10 +113,13 @@ class Trainer:
                 pbar.set_postfix(ret=f"{it.episodes.get('episode_return', float('nan')):.0f}",
                                  succ=f"{it.episodes.get('train_success', float('nan')):.2f}", refresh=False)
                 met = self.maybe_validate(pbar)
-                if time.perf_counter() - t_checkpoint >= cfg.checkpoint_every_s:
+                if held.pending or time.perf_counter() - t_checkpoint >= cfg.checkpoint_every_s:
                     checkpoint.save(self, self.run_dir / checkpoint.NAME)
                     t_checkpoint = time.perf_counter()
                 t_last = time.perf_counter()  # validation and checkpoints are not training time
+                if held.pending:
+                    stop_reason = "preempted"  # the requeued job resumes from this checkpoint
+                    break
                 if met and cfg.validation.stop_on_target:
                     stop_reason = "validation target met"
                     break
@@ -122,12 +128,14 @@ class Trainer:
                 if cfg.get("time_budget_s") and c["wall_time_s"] >= cfg.time_budget_s:
                     stop_reason = "time budget"
                     break
-            if stop_reason != "validation target met" and c["frames"] > c["last_validation_frames"]:
+            if stop_reason not in ("validation target met", "preempted") and c["frames"] > c["last_validation_frames"]:
                 self.maybe_validate(pbar, force=True)  # the final policy is always validated: it may be the best
         finally:
+            held.restore()
             runner.close()
             pbar.close()
         checkpoint.save(self, self.run_dir / checkpoint.NAME)
+        held.release()  # a held signal now runs submitit's handler: it requeues the job and exits
         if not (self.run_dir / "policy.pt").exists():
             self.export(None)
         summary = {"stop_reason": stop_reason, **c, "best_success": self.ranking.best_success}
@@ -141,13 +149,19 @@ class Trainer:
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
-    """Train as ``cfg`` says in ``run_dir``, or resume the run in ``cfg.resume``."""
-    run_dir, resume = Path(run_dir), cfg.get("resume")
+    """Train as ``cfg`` says in ``run_dir``, or resume the run in ``cfg.resume`` (``auto``: ``run_dir``
+    itself when it holds a checkpoint, a fresh run otherwise)."""
+    run_dir = Path(run_dir)
+    resume = checkpoint.resume_dir(cfg.get("resume"), run_dir)
     if resume:
-        cfg, run_dir = checkpoint.resume_config(resume, checkpoint.cli_overrides()), Path(resume)
+        auto = cfg.get("resume") == checkpoint.AUTO
+        cfg, run_dir = checkpoint.resume_config(resume, checkpoint.cli_overrides(), auto=auto), Path(resume)
     elif (run_dir / checkpoint.NAME).exists():
         raise ConfigError(f"hydra.run.dir={str(run_dir)!r} already holds a training run: "
                           f"continue it with resume={run_dir} or choose another directory")
+    else:  # a fresh start: rows left by an attempt that died before its first checkpoint are dropped
+        for name in ("progress.csv", "validation.csv"):
+            checkpoint.truncate_csv(run_dir / name, -1)
     run_dir.mkdir(parents=True, exist_ok=True)
     write_json(run_dir / ("run_info.json" if not resume else f"run_info_resume_{int(time.time())}.json"), run_info(cfg))
     trainer = Trainer(cfg, run_dir)
