@@ -14,6 +14,7 @@ defaults:
   - algo: ppo
   - logger: csv
   - override hydra/launcher: local   # joblib, 2 jobs (conf/hydra/launcher/local.yaml)
+  - override hydra/job_logging: stderr   # log records on stderr, stdout one line per validation
   - _self_
 
 seed: 0
@@ -40,7 +41,3 @@ hydra:
     subdir: ${level.name}_${algo.name}_${algo.preset}_s${seed}
   job:
     chdir: false
-  job_logging:
-    handlers:
-      console:
-        stream: ext://sys.stderr   # stdout: one line per validation; log records go to stderr
