@@ -6,6 +6,11 @@ Each constant in :attr:`Perturbation.params` is drawn independently as
 ``nominal * (1 + scale * xi)``, ``xi ~ N(0, 1)``, and raised to ``floor * nominal`` if it falls
 below (a noise strength, damping or repulsion must stay positive). At ``scale = 0.2`` the floor
 of 5% of nominal is 4.75 standard deviations below the mean: about one draw in a million.
+
+The damping is also capped at ``1 / dt``: explicit Euler damps a velocity by ``1 - zeta dt`` per
+step and diverges once ``zeta dt >= 2`` (benchmarks/soak.py found it at ``scale = 20``). A capped
+draw is counted with the floored ones. At ``scale = 0.2`` and the paper's dt the cap is 124
+standard deviations above the mean.
 """
 
 from __future__ import annotations
@@ -30,12 +35,15 @@ class Perturbation:
 
 
 def _finish(nominal: PhysicsParams, perturbation: Perturbation, xi: Tensor) -> tuple[EnvPhysics, Tensor]:
-    """``xi [B, 3]`` standard normals (columns in PERTURBABLE order) -> values and the floored mask ``[B, 3]``."""
+    """``xi [B, 3]`` standard normals (columns in PERTURBABLE order) -> values and the mask ``[B, 3]`` of
+    draws moved to the floor (or, for zeta, the stability cap)."""
     mean = torch.tensor([float(getattr(nominal, k)) for k in PERTURBABLE], device=xi.device)
     drawn = torch.tensor([k in perturbation.params for k in PERTURBABLE], device=xi.device)
     values = mean * (1.0 + perturbation.scale * xi * drawn)
-    floored = values < perturbation.floor * mean
-    values = torch.maximum(values, perturbation.floor * mean)
+    low = perturbation.floor * mean
+    high = torch.tensor([float("inf") if k != "zeta" else 1.0 / nominal.dt for k in PERTURBABLE], device=xi.device)
+    floored = (values < low) | (values > high)
+    values = torch.minimum(torch.maximum(values, low), high)
     return EnvPhysics(*values.unbind(-1)), floored
 
 

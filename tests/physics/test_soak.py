@@ -50,11 +50,21 @@ def test_soak_reports_a_nan_action(soak_module):
     assert {name for name, s in run["scenarios"].items() if s["nonfinite"]} == {"nan_action"}
 
 
-@pytest.mark.xfail(strict=True, reason="draw_physics puts no ceiling on zeta: zeta * dt >= 2 diverges (known failure)")
-def test_known_failure_unstable_zeta(soak_module):
-    """zeta * dt = 2.3, which env.perturbation.scale=20 draws for about 1% of episodes. When the
-    physics keeps zeta below 2 / dt this passes, strict xfail fails, and the scenario moves into
-    SCENARIOS."""
-    result = soak_module.soak(steps=400 * 64, batch=64, physics=("perturbed",), compile_physics=False,
-                              scenarios=(soak_module.SCENARIOS[0], soak_module.UNSTABLE_ZETA))
-    assert result["nonfinite"] == 0
+def test_perturbed_damping_is_capped_below_euler_instability():
+    """env.perturbation.scale=20 used to draw zeta * dt >= 2 for about 1% of episodes (found by the
+    soak), where the Euler step diverges. Draws are now capped at zeta = 1 / dt (counted as floored),
+    and a batch of such draws stays finite."""
+    import torch
+
+    from shepherd.physics.perturbation import Perturbation
+    from shepherd.physics.simulator import ScenarioParams, ShepherdSim
+
+    scenario = ScenarioParams(perturbation=Perturbation(scale=20.0))
+    sim = ShepherdSim(scenario, 4096, seed=0)
+    sim.reset()
+    zeta = sim.env_physics.zeta
+    assert float(zeta.max()) == pytest.approx(1.0 / scenario.physics.dt)  # some draws hit the cap
+    for _ in range(400):
+        sim.step(torch.zeros(4096, scenario.n_herders, 2))
+    for state in (sim.herders, sim.targets, sim.velocities):
+        assert torch.isfinite(state).all()
