@@ -84,7 +84,8 @@ class ShepherdSim:
         self._refresh()
         self._step_fn = dynamics_step
         if compile_physics:
-            self._step_fn = torch.compile(dynamics_step, dynamic=False)
+            # dynamic=None: static at first, one dynamic recompile once the evaluator shrinks the batch
+            self._step_fn = torch.compile(dynamics_step, dynamic=None)
 
     def seed(self, seed: int) -> None:
         self.generator.manual_seed(int(seed))
