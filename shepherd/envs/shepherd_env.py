@@ -19,7 +19,9 @@ Keys (``B`` = batch, ``N`` herders, ``M`` targets):
 Reset: ``"_reset"`` ``[B, 1]`` resets only the flagged environments; ``init_herder_pos`` ``[B, N, 2]``
 and ``init_target_pos`` ``[B, M, 2]`` in the reset input give explicit start positions, and
 ``init_sigma``, ``init_zeta``, ``init_beta`` ``[B]`` explicit per-episode constants (a robustness
-analysis; without them a perturbed scenario draws its own).
+analysis; without them a perturbed scenario draws its own); ``init_noise_key`` ``[B]`` (int32,
+:func:`shepherd.physics.noise.episode_keys`) makes the noise counter-based, as in the evaluation
+protocol.
 """
 
 from __future__ import annotations
@@ -95,8 +97,9 @@ class ShepherdEnv(EnvBase):
 
     def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
         mask = None
-        herders = targets = physics = None
+        herders = targets = physics = keys = None
         if tensordict is not None:
+            keys = tensordict.get("init_noise_key", None)
             if "_reset" in tensordict.keys():
                 mask = tensordict.get("_reset").reshape(self.batch_size).to(torch.bool)
             herders = tensordict.get("init_herder_pos", None)
@@ -107,7 +110,9 @@ class ShepherdEnv(EnvBase):
             herders = herders[mask] if herders is not None else None
             targets = targets[mask] if targets is not None else None
             physics = EnvPhysics(*(v[mask] for v in physics)) if physics is not None else None
-        self.sim.reset(mask, herders=herders, targets=targets, physics=physics)
+            keys = keys[mask] if keys is not None else None
+        self.sim.reset(mask, herders=herders, targets=targets, physics=physics,
+                       noise_keys=keys.reshape(-1) if keys is not None else None)
         everywhere = torch.ones(self.batch_size, dtype=torch.bool, device=self.device)
         self.task.reset(self.sim, mask if mask is not None else everywhere)
         return self._observe(None, self.sim.terminated, self.sim.truncated)

@@ -1,0 +1,59 @@
+"""The evaluation protocol gives every episode the same result whatever batch it runs in, and its
+TorchRL-free stepping is the env's stepping."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from shepherd.controllers import controller_config, make_controller
+from shepherd.envs.shepherd_env import ShepherdEnv
+from shepherd.experiment.evaluation import evaluate_controller
+from shepherd.physics.initial import episode_initial_conditions
+from shepherd.physics.noise import episode_keys
+from shepherd.physics.simulator import ScenarioParams
+
+# short episodes: some settle (and leave the batch early), some reach the horizon
+SCENARIO = ScenarioParams(horizon=16.0, containment_time=3.0)
+
+
+@pytest.mark.parametrize("name", ["p2p", "mappo"])
+def test_per_episode_metrics_do_not_depend_on_the_batch_size(name):
+    results = {}
+    for batch_size in (None, 12, 5):
+        ctrl = make_controller(controller_config(name, "controller"), SCENARIO, "controller")
+        results[batch_size] = evaluate_controller(ctrl, SCENARIO, 20, seed=2, batch_size=batch_size,
+                                                  progress=False).per_episode
+    ref = results[None]
+    assert 0 < int(ref["success"].sum()) < 20  # both kinds of episode end are exercised
+    for batch_size in (12, 5):
+        for key, value in results[batch_size].items():
+            assert torch.allclose(value.double(), ref[key].double(), atol=1e-5, rtol=0, equal_nan=True), \
+                f"{name}: {key} differs between batch_size={batch_size} and null"
+
+
+@pytest.mark.parametrize("name", ["p2p", "mappo"])
+def test_evaluator_steps_exactly_as_the_torchrl_env(name):
+    """16 episodes (the evaluator's smallest batch) of 1.5 s: positions at every step agree bit for bit
+    with a plain TorchRL loop over ShepherdEnv given the same starts and noise keys."""
+    scenario = dataclasses.replace(SCENARIO, horizon=1.5)
+    ids = torch.arange(16)
+    ctrl = make_controller(controller_config(name, "controller"), scenario, "controller")
+    res = evaluate_controller(ctrl, scenario, 16, seed=5, save_trajectories=True, progress=False)
+
+    env = ShepherdEnv(scenario, 16)
+    herders0, targets0 = episode_initial_conditions(5, ids, scenario.n_herders, scenario.n_targets,
+                                                    scenario.start_radius)
+    init = env.full_done_spec.zero().update({"init_herder_pos": herders0, "init_target_pos": targets0,
+                                             "init_noise_key": episode_keys(5, ids)})
+    td = env.reset(init)
+    ctrl = make_controller(controller_config(name, "controller"), scenario, "controller")
+    herders = [td["herder_pos"]]
+    for _ in range(scenario.horizon_steps):
+        td = env.step(ctrl(td))["next"]
+        herders.append(td["herder_pos"])
+    expected = torch.stack(herders, dim=1).numpy()
+    assert np.array_equal(res.trajectories["herders"], expected)
