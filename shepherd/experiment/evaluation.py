@@ -177,7 +177,7 @@ class _Batch:
             td = self.controller(_as_tensordict(sim, obs))
             u, selected = td.get(("herders", "action")), td.get(("herders", "selected"), None)
         before = sim.herders
-        self.task.step(sim, u, selected)
+        self.task.advance(sim, u, selected)
         return selected, (sim.herders - before).norm(dim=-1).mean(dim=-1)
 
     def keep(self, index: Tensor) -> None:

@@ -93,6 +93,10 @@ class Task:
         driving reward."""
         raise NotImplementedError
 
+    def advance(self, sim: ShepherdSim, action: Tensor, selected: Tensor | None = None) -> None:
+        """:meth:`step` without the reward: what the evaluator calls (no reward is read there)."""
+        self.step(sim, action, selected)
+
 
 class HerdingTask(Task):
     """Every herder observes all positions and acts with a velocity; one step is one ``dt``."""
@@ -116,3 +120,9 @@ class HerdingTask(Task):
              ) -> tuple[Tensor, Tensor, Tensor]:
         sim.step(action)
         return herder_rewards(sim, self.reward_params, selected), sim.terminated, sim.truncated
+
+    def advance(self, sim: ShepherdSim, action: Tensor, selected: Tensor | None = None) -> None:
+        if type(self).step is HerdingTask.step:  # a subclass that redefines a step keeps its own
+            sim.step(action)
+        else:
+            self.step(sim, action, selected)
