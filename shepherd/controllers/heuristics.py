@@ -120,7 +120,7 @@ def aim_points(chased: Tensor, goal_radius: float, behind: float, park_margin: f
     Outside the goal: ``behind`` metres behind the point on the goal->point ray. Inside: the park
     point at radius ``goal_radius + park_margin`` on the same ray.
     """
-    r, _ = polar(chased)
+    r = chased.norm(dim=-1)  # the angle is not needed: polar() would compute it for nothing
     direction = unit(chased)
     behind_pt = chased + behind * direction
     park_pt = (goal_radius + park_margin) * direction
