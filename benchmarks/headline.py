@@ -35,20 +35,13 @@ from shepherd.physics.simulator import ShepherdSim
 from shepherd.tasks import HerdingTask, drive_selected
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # run from anywhere: the sibling benchmark's timer
+from env_throughput import _rate  # noqa: E402
 
 
-def per_call(fn, seconds: float = 1.0, repeats: int = 5) -> float:
-    """Median seconds per call of ``fn``."""
-    for _ in range(3):
-        fn()
-    times = []
-    for _ in range(repeats):
-        n, t0 = 0, time.perf_counter()
-        while time.perf_counter() - t0 < seconds / repeats:
-            fn()
-            n += 1
-        times.append((time.perf_counter() - t0) / n)
-    return statistics.median(times)
+def per_call(fn, seconds: float = 1.0) -> float:
+    """Median seconds per call of ``fn`` (env_throughput's timing loop, one "env" per call)."""
+    return 1.0 / _rate(fn, 1, seconds)
 
 
 def raw_physics(batch: int, compiled: bool) -> float:

@@ -38,6 +38,7 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
+from shepherd.experiment.run_info import json_safe  # non-finite floats as "inf"/"nan" strings
 from shepherd.physics import EnvPhysics, Perturbation, ScenarioParams, ShepherdSim, draw_physics, uniform_disk
 
 PERTURBATION = Perturbation(scale=0.2)  # the paper's robustness analysis (conf/env/robust.yaml)
@@ -387,16 +388,6 @@ def table(result: dict) -> str:
     return "\n".join(lines)
 
 
-def _finite_or_none(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _finite_or_none(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_finite_or_none(v) for v in x]
-    return x
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=float, default=1e7, help="env-steps in all (default 1e7)")
@@ -430,7 +421,7 @@ def main() -> int:
     print(f"{result['env_steps']:,} env-steps, {result['env_steps_per_s'] / 1e6:.2f}M env-steps/s overall, "
           f"{result['command_wall_s']:.0f} s; {verdict}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(_finite_or_none(result), indent=2) + "\n")
+    args.out.write_text(json.dumps(json_safe(result), indent=2) + "\n")
     return 0 if result["nonfinite"] == 0 else 1
 
 

@@ -155,7 +155,9 @@ class _Batch:
 
     Finished episodes are dropped from the batch (:meth:`keep`), so the tail of long episodes
     does not step the whole batch; the controller reads the task's observations in a plain dict
-    keyed as the env's TensorDict (``("herders", "observation")`` ...).
+    keyed as the env's TensorDict (``("herders", "observation")`` ...). Any other callable gets a
+    TensorDict; without a ``keep`` method it must hold no per-environment state, since the
+    batch shrinks under it.
     """
 
     def __init__(self, sim: ShepherdSim, task: Task, controller: Policy, episodes: int):

@@ -57,3 +57,19 @@ def test_evaluator_steps_exactly_as_the_torchrl_env(name):
         herders.append(td["herder_pos"])
     expected = torch.stack(herders, dim=1).numpy()
     assert np.array_equal(res.trajectories["herders"], expected)
+
+
+def test_a_plain_callable_on_the_tensordict_gets_the_same_episodes():
+    """A controller that is only a function of the env's TensorDict (no ``act``) runs through the
+    evaluator's TensorDict path and sees the same episodes as the Controller it wraps."""
+    scenario = dataclasses.replace(SCENARIO, horizon=8.0)
+    direct = evaluate_controller(make_controller(controller_config("p2p", "controller"), scenario, "controller"),
+                                 scenario, 6, seed=1, progress=False).per_episode
+    inner = make_controller(controller_config("p2p", "controller"), scenario, "controller")
+
+    def plain(td):
+        return inner(td)
+
+    wrapped = evaluate_controller(plain, scenario, 6, seed=1, progress=False).per_episode
+    for key, value in direct.items():
+        assert torch.allclose(value.double(), wrapped[key].double(), equal_nan=True), key
