@@ -26,7 +26,7 @@ time_budget_s: null            # stop after this much training time (s); null = 
 validation:
   episodes: 200                # quick check every `every_frames`
   final_episodes: 1000         # the paper's protocol, run when the quick check passes
-  every_frames: 1000000
+  every_frames: null           # null = algo.validate_every_frames (PPO 262144, the others 1000000)
   target_success: ${level.target_success}
   stop_on_target: ${level.stop_on_target}   # stop once final_episodes reach target_success
   seed: 1000                   # held out from evaluate.py's default seed 0, which reports results

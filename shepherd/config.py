@@ -128,7 +128,7 @@ class ValidationConfig:
 
     episodes: int = 200
     final_episodes: int = 1000
-    every_frames: int = 1_000_000
+    every_frames: Optional[int] = None  # None: the algorithm's validate_every_frames (PPO 262,144, others 1e6)
     target_success: float = 0.99
     stop_on_target: bool = True
     seed: int = 1000  # not 0: keep the episodes used to pick the policy apart from evaluate.py's default seed
@@ -294,8 +294,10 @@ def validate_training(cfg: DictConfig) -> None:
     validate_seed(cfg.seed)
     validate_device(cfg.device)
     v = cfg.validation
-    for key in ("episodes", "final_episodes", "every_frames"):
+    for key in ("episodes", "final_episodes"):
         _check(v[key] >= 1, f"validation.{key}", v[key], "an integer >= 1")
+    _check(v.every_frames is None or v.every_frames >= 1, "validation.every_frames", v.every_frames,
+           "an integer >= 1, or null (the algorithm's algo.validate_every_frames)")
     _check(v.batch_size is None or v.batch_size >= 1, "validation.batch_size", v.batch_size, "an integer >= 1 or null")
     _check(v.get("workers") is None or v.workers >= 1, "validation.workers", v.get("workers"),
            "an integer >= 1 or null (one per CPU core)")

@@ -11,3 +11,6 @@ epochs: 10
 minibatch_size: 128
 entropy_coeff: 0.1
 log_std_init: 0.0
+hidden: [64, 64, 64, 64, 64]   # Table A2: five hidden layers of 64 (the fast preset has three)
+lr: 5.0e-4
+validate_every_frames: 1000000

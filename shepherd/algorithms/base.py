@@ -43,6 +43,7 @@ class LearnerConfig:
     minibatch_size: int = 1024  # samples per gradient step
     lr: float = 1e-4  # Adam learning rate
     gamma: float = 0.99  # discount per env step
+    validate_every_frames: int = 1_000_000  # the quick check's cadence when validation.every_frames is null
 
 
 @dataclass

@@ -29,14 +29,18 @@ from shepherd.policy_io import PolicyFileError, driving_arch, load_driving_polic
 @dataclass
 class PPOConfig(ClipPPOConfig):
     name: str = "ppo"
-    num_envs: int = 1024  # paper: 8 actors
+    # 256 x 64 frames per iteration, 3 x 64 hidden, lr 7e-4 and a check every 262k frames reach the
+    # bar in fewer frames and seconds than 1024 x 64, 5 x 64, 5e-4 and 1M (docs/driving.md,
+    # "Training speed"): the update is compute-bound, so frames to the bar decide the wall time
+    num_envs: int = 256  # paper: 8 actors
     rollout_steps: int = 64  # paper: horizon 4096
     total_frames: int = 12_000_000
     minibatch_size: int = 4096  # paper: 128
-    lr: float = 5e-4
+    lr: float = 7e-4  # paper: 5e-4
     entropy_coeff: float = 0.02  # paper: 0.1 (drives the std up without bound with clipped actions)
     log_std_init: float = 1.0  # paper: not given
-    hidden: list[int] = field(default_factory=lambda: [64] * 5)
+    hidden: list[int] = field(default_factory=lambda: [64] * 3)  # paper: 5 x 64
+    validate_every_frames: int = 262_144
     features: str = "relative"  # [T, T - H] / rho_0
     reward: dict = field(default_factory=lambda: {"k_a": 0.05, "k_s": 0.1, "k_c": 0.001, "k_h": 5.0})
     init_actor: Optional[str] = None  # fine-tune from a driving policy (.pt path or shipped name); None = from scratch

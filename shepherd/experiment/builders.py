@@ -45,7 +45,7 @@ def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
     if unknown:
         raise ConfigError(f"algo.{unknown[0]} is not a parameter of {name!r}: allowed {sorted(allowed_keys)}")
     a = cls.config_class(**values)
-    for key in ("num_envs", "rollout_steps", "total_frames", "minibatch_size"):
+    for key in ("num_envs", "rollout_steps", "total_frames", "minibatch_size", "validate_every_frames"):
         if getattr(a, key) < 1:
             raise ConfigError(f"algo.{key}={getattr(a, key)} is out of range: allowed an integer >= 1")
     if a.lr <= 0:

@@ -64,7 +64,8 @@ class Trainer:
     def maybe_validate(self, pbar, force: bool = False) -> bool:
         """Validate if due (or ``force``); returns True when the bar is met on the full protocol."""
         v, c = self.cfg.validation, self.counters
-        if not force and c["frames"] - c["last_validation_frames"] < v.every_frames:
+        every = v.every_frames if v.every_frames is not None else self.algo_cfg.validate_every_frames
+        if not force and c["frames"] - c["last_validation_frames"] < every:
             return False
         c["last_validation_frames"] = c["frames"]
         m, full = self.validator.check(lambda: validation_controller(self.setup), self.algo_cfg.name)
