@@ -18,6 +18,10 @@ Definitions (chi* = 0.99):
 - ``d_g = d(t_g)``, ``d_f = d(t_end)`` with ``d(t)`` the mean herder path length up to ``t``.
 - ``Psi(t)``: time average of the cooperation series over ``[0, t)``; ``Psi(0)`` is taken as the
   first sample. ``Psi_g = Psi(t_g)``, ``Psi_f = Psi(t_end)``.
+- ``jumps``: the number of (herder, step) pairs of the episode in which a herder moved farther
+  than its control alone can take it, ``sqrt(2) v_H dt`` (each control component is bounded by
+  ``v_H``): a push by the short-range repulsion, which the force cap lets reach
+  ``force_cap * dt`` (10 m at cap 1000, dt 0.01) when two agents come within ``r_c``.
 """
 
 from __future__ import annotations
@@ -37,6 +41,15 @@ METRIC_NAMES = (
     "cooperation_gathering",
     "cooperation_final",
 )
+
+
+JUMP_TOLERANCE = 1e-3  # relative: a step at the control bound may round a hair above it in float32
+
+
+def jump_threshold(physics) -> float:
+    """The longest step (m) a herder's bounded control alone allows, ``sqrt(2) v_H dt``, plus
+    :data:`JUMP_TOLERANCE`; ``physics`` is a :class:`~shepherd.physics.dynamics.PhysicsParams`."""
+    return math.sqrt(2.0) * physics.v_h * physics.dt * (1.0 + JUMP_TOLERANCE)
 
 
 def cooperation_series(selections: Tensor) -> Tensor:
@@ -97,10 +110,12 @@ def _running_mean(x: Tensor) -> Tensor:
 
 
 def episode_metrics(inside_all: Tensor, lengths: Tensor, dt: float, containment_steps: int, horizon_steps: int,
-                    path_increments: Tensor, cooperation: Tensor | None = None) -> dict[str, Tensor]:
+                    path_increments: Tensor, cooperation: Tensor | None = None, jumps: Tensor | None = None
+                    ) -> dict[str, Tensor]:
     """All per-episode metrics; each value is ``[B]`` float (NaN where undefined) or bool.
 
-    Keys: ``success``, ``length`` (s), and :data:`METRIC_NAMES` (times in s, lengths in m).
+    Keys: ``success``, ``length`` (s), :data:`METRIC_NAMES` (times in s, lengths in m), and
+    ``jumps`` (a count, counted by the evaluator) when ``jumps [B]`` is given.
     """
     b, k1 = inside_all.shape
     if path_increments.shape != (b, k1 - 1):
@@ -125,6 +140,8 @@ def episode_metrics(inside_all: Tensor, lengths: Tensor, dt: float, containment_
         psi = _running_mean(cooperation.float())
         out["cooperation_gathering"] = _gather(psi, k_g)
         out["cooperation_final"] = _gather(psi, lengths)
+    if jumps is not None:
+        out["jumps"] = jumps.double()
     return out
 
 
@@ -244,4 +261,8 @@ def summarize(per_episode: dict[str, Tensor]) -> dict[str, object]:
     }
     for name in METRIC_NAMES:
         summary[name] = _stat(per_episode[name][success])
+    if "jumps" in per_episode:  # over every episode, failed ones too: a jump is an artifact wherever it happens
+        j = per_episode["jumps"].double()
+        summary["jumps"] = {"total": int(j.sum()), "per_episode_mean": float(j.mean()) if j.numel() else 0.0,
+                            "episodes_with_jumps": int((j > 0).sum())}
     return summary

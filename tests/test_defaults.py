@@ -62,3 +62,26 @@ def test_paper_presets_only_set_fields_of_their_algorithm(preset: str, compose) 
     assert composed.name == base and composed.preset == "paper"
     for key, value in raw.items():
         assert composed[key] == (pytest.approx(value) if isinstance(value, float) else value), key
+
+
+def test_epsilon_decay_is_read_per_episode_at_both_levels(compose) -> None:
+    """Table A2's "exploration rate decay 1e-3 (5e-5)" as one reading: a linear decrease per
+    episode, 1 -> 0.05 over 0.95 / decay episodes, of 600 env steps (driving: 60 s at dt 0.05,
+    about half of them run to the horizon early on) or 600 decisions (selection: 150 s / 0.25 s)."""
+    for preset, decay, per_episode in (("dqn_paper", 1e-3, 600), ("dqn_ps_paper", 5e-5, 600)):
+        algo = compose("train", [f"algo={preset}", f"level={'driving' if preset == 'dqn_paper' else 'selection'}"]).algo
+        assert algo.eps_init == 1.0 and algo.eps_end == 0.05, preset
+        episodes = (algo.eps_init - algo.eps_end) / decay
+        assert algo.eps_anneal_frames == pytest.approx(episodes * per_episode, rel=0.01), preset
+
+
+def test_dqn_ps_paper_reads_unscaled_positions(compose) -> None:
+    """The paper's selection DQN takes the raw positions (m); the fast preset's features are built
+    on positions / rho_0."""
+    from shepherd.experiment.builders import build_training
+
+    tiny = ["level=selection", "algo.num_envs=2", "algo.total_frames=8"]
+    paper = build_training(compose("train", [*tiny, "algo=dqn_ps_paper"])).learner
+    fast = build_training(compose("train", [*tiny, "algo=dqn_ps"])).learner
+    assert paper.q_net.scale == 1.0 and paper.q_net.features.mode == "raw"
+    assert fast.q_net.scale == 25.0

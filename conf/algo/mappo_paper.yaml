@@ -7,7 +7,7 @@ defaults:
 preset: paper
 num_envs: 32
 rollout_steps: 32
-total_frames: 20000000
+total_frames: 120000000   # the paper's 2e5 episodes at up to 600 decisions each (stop earlier with time_budget_s)
 epochs: 10
 minibatch_size: 1024      # = 32 x 32: the whole batch
 lr: 5.0e-4

@@ -12,6 +12,7 @@ one replay buffer, lr 1e-4, epsilon decay 5e-5 per step, target copy every 1e3 s
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Optional
 
 import torch
 from torch import nn
@@ -37,6 +38,7 @@ class DQNPSConfig(SelectionOptions, DQNConfig):
     eps_anneal_frames: int = 1_000_000
     hidden: list[int] = field(default_factory=lambda: [512, 256])
     features: str = "polar"  # obs / rho_0 plus angles around the goal (paper: raw)
+    feature_scale: Optional[float] = None  # features=raw divide by this (m); None = rho_0; paper: 1 (unscaled)
     warm_start: str | None = "p2p"
     reward: dict = field(default_factory=lambda: {"k_t": 1.0})
 
@@ -53,7 +55,9 @@ class DQNPS(DQN):
 
     def _q_net(self) -> tuple[nn.Module, int, nn.Module]:
         n, m, cfg = self.scenario.n_herders, self.scenario.n_targets, self.cfg
-        return QSelectionNet(n, m, cfg.hidden, self.scenario.start_radius, cfg.features), m, _OneHotToIndex()
+        # the paper feeds raw positions (dqn_ps_paper: feature_scale 1); the polar features are built on obs / rho_0
+        scale = cfg.feature_scale if cfg.features == "raw" and cfg.feature_scale is not None else self.scenario.start_radius
+        return QSelectionNet(n, m, cfg.hidden, scale, cfg.features), m, _OneHotToIndex()
 
     def warm_start_net(self) -> nn.Module:
         """Behaviour cloning fits the Q-network's argmax to P2P's choices (logits = Q-values)."""

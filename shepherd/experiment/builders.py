@@ -8,6 +8,7 @@ kind says whether it needs an env, and the level's :class:`~shepherd.envs.Level`
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -48,6 +49,10 @@ def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
     for key in ("num_envs", "rollout_steps", "total_frames", "minibatch_size", "validate_every_frames"):
         if getattr(a, key) < 1:
             raise ConfigError(f"algo.{key}={getattr(a, key)} is out of range: allowed an integer >= 1")
+    scale = getattr(a, "feature_scale", None)
+    if scale is not None and not (math.isfinite(scale) and scale > 0):
+        raise ConfigError(f"algo.feature_scale={scale} is out of range: allowed a finite number > 0 (m)"
+                          + (" or null (rho_0)" if isinstance(a, SelectionOptions) else ""))
     if a.lr <= 0:
         raise ConfigError(f"algo.lr={a.lr} is out of range: allowed > 0")
     if not 0 < a.gamma <= 1:

@@ -27,8 +27,8 @@ from torch import Tensor
 from tqdm.auto import tqdm
 
 from shepherd.controllers.base import Controller
-from shepherd.metrics import (cooperation_series, episode_metrics, scaling_metrics, summarize, summarize_scaling,
-                              summarize_tracking, tracking_metrics)
+from shepherd.metrics import (cooperation_series, episode_metrics, jump_threshold, scaling_metrics, summarize,
+                              summarize_scaling, summarize_tracking, tracking_metrics)
 from shepherd.physics.dynamics import PERTURBABLE, EnvPhysics
 from shepherd.physics.initial import episode_initial_conditions
 from shepherd.physics.perturbation import episode_physics
@@ -158,7 +158,7 @@ class _BatchJob:
                        desc=f"{self.name} [{i + 1}/{self.n_batches}]", record_series=self.tracking or self.scaling,
                        on_sync=on_sync)
         metrics = episode_metrics(rec["inside"], rec["lengths"], scenario.physics.dt, scenario.containment_steps,
-                                  scenario.horizon_steps, rec["increments"], rec["cooperation"])
+                                  scenario.horizon_steps, rec["increments"], rec["cooperation"], rec["jumps"])
         if self.tracking:
             metrics.update(tracking_metrics(rec["chi"], rec["centroid"], rec["lengths"], scenario.chi_star,
                                             scenario.goal_radius))
@@ -273,11 +273,13 @@ class _Batch:
     def __init__(self, sim: ShepherdSim, task: Task, controller: Policy, episodes: int):
         self.sim, self.task, self.controller = sim, task, controller
         self.episodes = episodes  # the first rows are the batch's episodes, any further ones padding
+        self.jump_threshold = jump_threshold(sim.scenario.physics)
         self.direct = isinstance(controller, Controller) and type(controller).__call__ is Controller.__call__
 
-    def advance(self) -> tuple[Tensor, Tensor]:
+    def advance(self) -> tuple[Tensor, Tensor, Tensor]:
         """Step every environment once; returns ``(selected [B, N] or None, herder path increment
-        [B] (m, mean over herders))``."""
+        [B] (m, mean over herders), jumps [B]``: herders whose step exceeded
+        :func:`~shepherd.metrics.jump_threshold`)."""
         sim = self.sim
         center = sim.center
         h_rel = sim.herders - center.unsqueeze(-2)
@@ -290,7 +292,8 @@ class _Batch:
             u, selected = td.get(("herders", "action")), td.get(("herders", "selected"), None)
         before = sim.herders
         self.task.advance(sim, u, selected)
-        return selected, (sim.herders - before).norm(dim=-1).mean(dim=-1)
+        step = (sim.herders - before).norm(dim=-1)  # [B, N] (m)
+        return selected, step.mean(dim=-1), (step > self.jump_threshold).sum(dim=-1)
 
     def keep(self, index: Tensor) -> None:
         self.sim.keep(index)
@@ -349,6 +352,7 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     dev = sim.device
     inside = torch.zeros(b, k_max + 1, dtype=torch.bool, device=dev)
     increments = torch.zeros(b, k_max, device=dev)
+    jumps = torch.zeros(b, dtype=torch.long, device=dev)
     selected_all = torch.full((b, k_max, n), -1, dtype=torch.long, device=dev)
     lengths = torch.full((b,), k_max, dtype=torch.long, device=dev)
     done = torch.zeros(b, dtype=torch.bool, device=dev)
@@ -364,13 +368,14 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     bar = tqdm(total=k_max, desc=desc, disable=not progress, unit="step", leave=False, mininterval=0.5)
     k = 0
     for k in range(k_max):
-        selected, step_length = batch.advance()
+        selected, step_length, step_jumps = batch.advance()
         if selected is not None:  # -1 after an episode's end (it may be stepped on until the batch drops it)
             selected_all[rows, k] = torch.where(done[rows].unsqueeze(-1), -1, selected)
         increments[rows, k] = step_length
         inside[rows, k + 1] = sim.chi_now >= s.chi_star
         if series:
             _record_series(series, sim, rows, k + 1)
+        jumps[rows] += torch.where(done[rows], 0, step_jumps)  # steps after an episode's end do not count
         ended = sim.terminated | sim.truncated
         newly = ended & ~done[rows]
         lengths[rows] = torch.where(newly, k + 1, lengths[rows])
@@ -404,7 +409,7 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     steps, e = k + 1, batch.episodes
     cooperation = cooperation_series(selected_all[:e, :steps]) if n > 1 else torch.full((e, steps), float("nan"))
     rec = {"inside": inside[:e, : steps + 1], "increments": increments[:e, :steps], "lengths": lengths[:e],
-           "cooperation": cooperation, "selected": selected_all[:e, :steps]}
+           "cooperation": cooperation, "selected": selected_all[:e, :steps], "jumps": jumps[:e]}
     if keep_positions:
         rec.update({key: torch.stack(v, dim=1)[:e] for key, v in pos.items()})
     if series:

@@ -29,11 +29,12 @@ LABELS = {
 
 
 def metrics_json(result: EvaluationResult) -> dict[str, Any]:
-    """The ``metrics.json`` content: exactly ``episodes``, ``success_rate``, ``wall_time_s`` and the six metrics."""
+    """The ``metrics.json`` content: ``episodes``, ``success_rate``, ``wall_time_s``, the six metrics and
+    ``jumps`` (and the level's extras: ``perturbation``, ``tracking``, ``scaling``)."""
     s = result.summary
     out: dict[str, Any] = {"episodes": s["episodes"], "success_rate": s["success_rate"], "wall_time_s": result.wall_time_s}
     out.update({name: s[name] for name in METRIC_NAMES})
-    for key in ("perturbation", "tracking", "scaling"):
+    for key in ("jumps", "perturbation", "tracking", "scaling"):
         if key in s:
             out[key] = s[key]
     return out
@@ -44,7 +45,8 @@ def write_episode_table(path: Path, result: EvaluationResult) -> None:
     episode's conditions (``EvaluationResult.episode_info``: drawn constants, floored flags)."""
     tracking = [k for k in (*TRACKING_NAMES, "tracked", *SCALING_NAMES, "chi_reached_one", "criterion")
                 if k in result.per_episode]
-    cols = ["success", "length"] + list(METRIC_NAMES) + tracking + list(result.episode_info)
+    extra = ["jumps"] if "jumps" in result.per_episode else []
+    cols = ["success", "length"] + list(METRIC_NAMES) + extra + tracking + list(result.episode_info)
     data = {k: result.per_episode[k].cpu().numpy().astype(float) for k in cols if k in result.per_episode}
     data.update({k: v.cpu().numpy().astype(float) for k, v in result.episode_info.items()})
     with open(path, "w", newline="") as f:
@@ -100,6 +102,10 @@ def format_table(results: list[EvaluationResult], p_values: dict[str, float | No
         rows.append([LABELS["chi_after_first_minute"]]
                     + [_fmt(r.summary["scaling"]["chi_after_first_minute"], 3) for r in results]
                     + ([("-" if p is None else f"{p:.2e}")] if p_values is not None else []))
+    if all("jumps" in r.summary for r in results):
+        rows.append(["jumps, per episode"] + [f"{r.summary['jumps']['per_episode_mean']:.2f} "
+                                              f"({r.summary['jumps']['episodes_with_jumps']} episodes)" for r in results]
+                    + ([""] if p_values is not None else []))
     rows.append(["wall time (s)"] + [f"{r.wall_time_s:.1f}" for r in results] + ([""] if p_values is not None else []))
     widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
     line = lambda cells: "  ".join(str(c).ljust(w) for c, w in zip(cells, widths))  # noqa: E731

@@ -179,6 +179,7 @@ CASES: dict[str, Case] = {
     "train-validation-final-episodes": T("validation.final_episodes=0", needles=("validation.final_episodes", "0")),
     "train-validation-every-frames": T("validation.every_frames=0", needles=("validation.every_frames", "0")),
     "train-validate-every-frames": T("algo.validate_every_frames=0", needles=("algo.validate_every_frames", "0")),
+    "train-feature-scale-zero": T("algo=dqn", "algo.feature_scale=0", needles=("algo.feature_scale", "0")),
     "train-target-success": T("validation.target_success=1.5", needles=("validation.target_success", "1.5")),
     "train-time-budget-zero": T("time_budget_s=0", needles=("time_budget_s", "0")),
     "train-checkpoint-every-negative": T("checkpoint_every_s=-1", needles=("checkpoint_every_s", "-1")),

@@ -22,8 +22,8 @@ from shepherd.physics.initial import episode_initial_conditions
 
 METRICS = ("gathering_time", "settling_time", "path_length_gathering", "path_length_final",
            "cooperation_gathering", "cooperation_final")
-METRICS_JSON_KEYS = {"episodes", "success_rate", "wall_time_s", *METRICS}
-CSV_COLUMNS = ["episode", "success", "length", *METRICS]
+METRICS_JSON_KEYS = {"episodes", "success_rate", "wall_time_s", *METRICS, "jumps"}
+CSV_COLUMNS = ["episode", "success", "length", *METRICS, "jumps"]
 
 # A driving scenario in which episodes end within a few seconds: the goal (radius 20 m) covers
 # 64 % of the start disk (radius 25 m), so the target often starts inside; a 0.5 s containment
@@ -466,3 +466,25 @@ def test_infinite_config_values_do_not_break_the_run(tmp_path, overrides, run_jo
     check_episodes_csv(out / "episodes.csv", 2)
     info = read_json(out / "run_info.json")
     assert info["config"]["controller"]["name"] == overrides[0].split("=")[1]
+
+
+def test_recompute_jumps_from_trajectories(tmp_path, run_job, columns, read_json):
+    """A jump is a herder step longer than sqrt(2) v_H dt (its bounded control's reach): count them
+    from the saved positions and compare with episodes.csv and metrics.json. The learned herders
+    of seed 4 make some (herder-herder contacts within r_c, pushed by the capped repulsion)."""
+    out = run_job(tmp_path / "jumps", "level=selection", "controller=mappo", "level.horizon=20", "episodes=8",
+                  "seed=4", "save_trajectories=true", *QUIET)
+    traj = load_npz(out / "trajectories.npz")
+    _, cols = columns(out / "episodes.csv")
+    dt, v_h = float(traj["dt"]), 12.0
+    expected = []
+    for i in range(8):
+        L = int(traj["lengths"][i])
+        h = traj["herders"][i, : L + 1].astype(np.float64)
+        step = np.linalg.norm(h[1:] - h[:-1], axis=-1)  # [L, N]
+        expected.append(int((step > math.sqrt(2) * v_h * dt * (1 + 1e-3)).sum()))
+    assert list(cols["jumps"].astype(int)) == expected
+    assert sum(expected) > 0, "no jump in these episodes: the check would compare zeros"
+    m = read_json(out / "metrics.json")["jumps"]
+    assert m == {"total": sum(expected), "per_episode_mean": pytest.approx(sum(expected) / 8),
+                 "episodes_with_jumps": sum(x > 0 for x in expected)}
