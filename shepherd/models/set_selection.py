@@ -1,0 +1,325 @@
+"""Size-agnostic target selection (issue 11): one network for any number of herders N and targets M.
+
+The input is the observation the MLP selectors of :mod:`shepherd.models.selection` read, herder
+j's ``[H_j, H_others..., T_1..T_M]`` (goal-centred, m), ``[..., N, 2(N+M)]``; N is read from the
+second-to-last dimension and M from the width, so nothing in the weights depends on either.
+Each row is cut into entities, *self*, the N-1 *other herders* and the M *targets*, and every
+entity is described in herder j's own frame (:func:`entity_features`). Then:
+
+- **sensing** (:class:`Sensing`) keeps, per herder, all entities, the k nearest of each kind
+  and/or those within a radius (m). The k nearest are gathered, so the attention below costs
+  ``O(k^2)`` per herder instead of ``O(M^2)``; their scores are scattered back to the global
+  target index, so the actor's output is always ``[..., N, M]`` over the env's targets;
+- **attention**: every sensed target token attends to self, the sensed herders and the sensed
+  targets (``layers`` rounds of multi-head scaled dot-product attention with key masks), then
+  one MLP per target token (with the self token) gives its logit;
+- **masks**: optional ``target_mask [..., M]`` / ``herder_mask [..., N]`` (True = real) so that
+  padded entities change nothing; an unsensed or padded target's logit is the dtype's most
+  negative finite value, so it has probability 0 and is never the argmax.
+
+Permutation-equivariance over targets and invariance over the other herders hold by
+construction (tokens are built entity by entity, attention and masked pooling are symmetric;
+the k-nearest gather only reorders), not by training. Execution stays decentralised: row j's
+scores depend on row j only.
+
+:class:`SetCritic` is MAPPO's centralised critic in the same style: each row of the observation
+holds every position (the global state) when the env does not sense topologically, so herder
+j's value is a pooling over all entities seen from herder j, ``-> V [..., N, 1]``, at any N, M.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+
+from shepherd.models.mlp import mlp
+from shepherd.models.selection import SelectionPolicy
+from shepherd.physics.angles import atan2, wrap_angle
+
+ENTITY_FEATURES = 7  # per-entity input width of entity_features
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """What each herder senses. ``targets`` / ``herders``: the k nearest of that kind (0 = all);
+    ``radius``: only those within ``radius`` m of the herder (0 = no limit). Both apply together
+    (the k nearest, of those within the radius). The nearest real target is always sensed, so
+    that a herder always has a choice."""
+
+    targets: int = 0
+    herders: int = 0
+    radius: float = 0.0
+
+    def __post_init__(self) -> None:
+        for key in ("targets", "herders"):
+            v = getattr(self, key)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+                raise ValueError(f"sensed_{key}={v!r} is out of range: allowed an integer >= 0 (0: all)")
+        if not (isinstance(self.radius, (int, float)) and math.isfinite(self.radius) and self.radius >= 0):
+            raise ValueError(f"sensing_radius={self.radius!r} is out of range: allowed a finite number >= 0 (0: no limit)")
+
+
+def split_observation(obs: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """``obs [..., N, 2(N+M)]`` -> ``(self [..., N, 2], others [..., N, N-1, 2], targets [..., N, M, 2])`` (m)."""
+    n = obs.shape[-2]
+    if obs.shape[-1] % 2 or obs.shape[-1] // 2 < n:
+        raise ValueError(f"observation width {obs.shape[-1]} does not fit [H_j, H_others, T_1..T_M] for N={n} rows")
+    pts = obs.unflatten(-1, (obs.shape[-1] // 2, 2))
+    return pts[..., 0, :], pts[..., 1:n, :], pts[..., n:, :]
+
+
+def entity_features(own: Tensor, points: Tensor, scale: float) -> Tensor:
+    """Per-entity features of goal-centred ``points [..., K, 2]`` seen by a herder at ``own [..., 2]`` (m).
+
+    The frame is rotated so that the herder lies on the +x axis: the task is symmetric under
+    rotations about the goal, so expressing everything in that frame spares the network from
+    learning the symmetry. Columns (lengths / ``scale``, angles / pi):
+    relative position to the herder (2), position from the goal (2), radius from the goal,
+    distance to the herder, and the angle around the goal relative to the herder's own angle
+    (the ``polar`` features' angle, as sector-based cooperation reads it).
+    """
+    r_own = own.norm(dim=-1, keepdim=True)
+    # cos/sin of the herder's angle around the goal; a herder on the goal centre keeps the world frame
+    safe = r_own > 1e-9
+    c = torch.where(safe, own[..., :1] / r_own.clamp_min(1e-9), torch.ones_like(r_own)).unsqueeze(-2)
+    s = torch.where(safe, own[..., 1:] / r_own.clamp_min(1e-9), torch.zeros_like(r_own)).unsqueeze(-2)
+
+    def rotate(v: Tensor) -> Tensor:  # by minus the herder's angle
+        return torch.cat([c * v[..., :1] + s * v[..., 1:], c * v[..., 1:] - s * v[..., :1]], dim=-1)
+
+    rel = points - own.unsqueeze(-2)
+    # every angle in one call, as selection.py does (shepherd's atan2 is batch-layout independent)
+    every = torch.cat([own.unsqueeze(-2), points], dim=-2)
+    th = atan2(every[..., 1], every[..., 0])
+    gap = wrap_angle(th[..., 1:] - th[..., :1]) / math.pi
+    return torch.cat([rotate(rel) / scale, rotate(points) / scale, points.norm(dim=-1, keepdim=True) / scale,
+                      rel.norm(dim=-1, keepdim=True) / scale, gap.unsqueeze(-1)], dim=-1)
+
+
+def k_nearest(dist: Tensor, valid: Tensor, k: int) -> tuple[Tensor, Tensor]:
+    """Indices ``[..., k]`` of the ``k`` smallest ``dist [..., K]`` among ``valid`` entries, nearest
+    first, and whether each is valid. The same ``topk(largest=False, sorted=True)`` search as
+    :func:`shepherd.tasks.topological.nearest_neighbours` (``level=scaling``), on distances where
+    padded entries are +inf so that they come last (tests check that the two agree)."""
+    masked = torch.where(valid, dist, torch.full_like(dist, float("inf")))
+    idx = masked.topk(k, dim=-1, largest=False, sorted=True).indices
+    return idx, valid.gather(-1, idx)
+
+
+def _gather(x: Tensor, idx: Tensor) -> Tensor:
+    """``x [..., K, F]`` at ``idx [..., k]`` -> ``[..., k, F]``."""
+    return x.gather(-2, idx.unsqueeze(-1).expand(*idx.shape, x.shape[-1]))
+
+
+def _row_masks(obs: Tensor, target_mask: Tensor | None, herder_mask: Tensor | None) -> tuple[Tensor, Tensor]:
+    """Per-row validity of the targets ``[..., N, M]`` and of the other herders ``[..., N, N-1]``.
+
+    ``target_mask``: ``[..., M]`` (the same for every row) or ``[..., N, M]``; ``herder_mask``:
+    ``[..., N]`` in global herder order, mapped to each row's ``H_others`` order (the others in
+    increasing index, as :func:`shepherd.tasks.base.observation_permutation` lays them out)."""
+    n, m = obs.shape[-2], obs.shape[-1] // 2 - obs.shape[-2]
+    lead = obs.shape[:-1]
+    if target_mask is None:
+        t_valid = torch.ones(*lead, m, dtype=torch.bool, device=obs.device)
+    else:
+        t_valid = target_mask.bool()
+        if t_valid.dim() == len(lead):  # [..., M]: every herder row has the same targets
+            t_valid = t_valid.unsqueeze(-2)
+        t_valid = t_valid.expand(*lead, m)
+    if herder_mask is None:
+        h_valid = torch.ones(*lead, n - 1, dtype=torch.bool, device=obs.device)
+    else:
+        others = torch.tensor([[i for i in range(n) if i != j] for j in range(n)], dtype=torch.long,
+                              device=obs.device).reshape(n, n - 1)
+        hm = herder_mask.bool()
+        h_valid = hm[..., others] if n > 1 else hm.unsqueeze(-1)[..., :0].expand(*lead, 0)
+    return t_valid, h_valid
+
+
+class EntityEncoder(nn.Module):
+    """One small MLP per entity kind (self, herder, target): features -> ``dim`` tokens."""
+
+    def __init__(self, dim: int):
+        super().__init__()
+        self.own, self.herder, self.target = (mlp(ENTITY_FEATURES, dim, [dim]) for _ in range(3))
+
+    def forward(self, own: Tensor, others: Tensor, targets: Tensor, scale: float) -> tuple[Tensor, Tensor, Tensor]:
+        """Tokens of self ``[..., 1, d]``, of ``others [..., K, 2]`` and of ``targets [..., K', 2]`` (m)."""
+        return (self.own(entity_features(own, own.unsqueeze(-2), scale)),
+                self.herder(entity_features(own, others, scale)),
+                self.target(entity_features(own, targets, scale)))
+
+
+class MaskedAttention(nn.Module):
+    """Multi-head scaled dot-product attention of ``queries [L, Q, d]`` over ``keys [L, K, d]``
+    where ``mask [L, K]`` is True; pre-norm, with a residual and a feed-forward block."""
+
+    def __init__(self, dim: int, heads: int):
+        super().__init__()
+        if dim % heads:
+            raise ValueError(f"set_dim={dim} is not a multiple of set_heads={heads}")
+        self.heads = heads
+        self.norm_q, self.norm_k, self.norm_ff = nn.LayerNorm(dim), nn.LayerNorm(dim), nn.LayerNorm(dim)
+        self.q, self.kv, self.out = nn.Linear(dim, dim), nn.Linear(dim, 2 * dim), nn.Linear(dim, dim)
+        self.ff = mlp(dim, dim, [2 * dim])
+
+    def forward(self, queries: Tensor, keys: Tensor, mask: Tensor) -> Tensor:
+        split = lambda x: x.unflatten(-1, (self.heads, -1)).transpose(-2, -3)  # noqa: E731  [L, heads, len, d/heads]
+        k, v = self.kv(self.norm_k(keys)).chunk(2, dim=-1)
+        # by hand rather than F.scaled_dot_product_attention: TorchRL's loss runs the networks under
+        # vmap, which has no batching rule for the fused CPU kernel (a slow fallback and a warning)
+        q = split(self.q(self.norm_q(queries)))
+        w = (q @ split(k).transpose(-1, -2)) / math.sqrt(q.shape[-1])  # [L, heads, Q, K]
+        w = w.masked_fill(~mask[..., None, None, :], float("-inf")).softmax(dim=-1)  # every row has self: no NaN
+        a = w @ split(v)
+        x = queries + self.out(a.transpose(-2, -3).flatten(-2))
+        return x + self.ff(self.norm_ff(x))
+
+
+def masked_logits(scores: Tensor, valid: Tensor) -> Tensor:
+    """``scores`` where ``valid``, else the dtype's most negative finite number (probability 0,
+    never the argmax, and finite so that Categorical's entropy and log-probabilities stay finite)."""
+    return scores.masked_fill(~valid, torch.finfo(scores.dtype).min)
+
+
+class SetSelectionActor(nn.Module):
+    """MAPPO actor: ``obs [..., N, 2(N+M)] -> logits [..., N, M]`` for any N, M (see the module docstring).
+
+    ``n_herders``, ``n_targets``: the sizes it was trained at (a record; the weights fit every
+    size). ``hidden``: the per-target score MLP; ``dim``, ``heads``, ``layers``: token width,
+    attention heads and rounds; ``scale``: m per unit of the features (rho_0).
+    """
+
+    size_agnostic = True
+
+    def __init__(self, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float, dim: int = 64,
+                 heads: int = 4, layers: int = 2, sensing: Sensing | None = None):
+        super().__init__()
+        self.n_herders, self.n_targets, self.hidden, self.scale = n_herders, n_targets, list(hidden), float(scale)
+        self.dim, self.heads, self.layers = int(dim), int(heads), int(layers)
+        self.sensing = sensing or Sensing()
+        self.encoder = EntityEncoder(self.dim)
+        self.blocks = nn.ModuleList(MaskedAttention(self.dim, self.heads) for _ in range(self.layers))
+        self.score = mlp(2 * self.dim, 1, self.hidden)
+
+    def sense(self, obs: Tensor, target_mask: Tensor | None = None, herder_mask: Tensor | None = None
+              ) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """Per row: ``own [..., N, 2]``, the sensed herders ``[..., N, k_h, 2]`` and their validity,
+        the sensed targets ``[..., N, k_t, 2]``, their validity and their global index ``[..., N, k_t]``,
+        and the global validity ``[..., N, M]`` of the targets (before sensing)."""
+        own, others, targets = split_observation(obs)
+        t_valid, h_valid = _row_masks(obs, target_mask, herder_mask)
+        sense = self.sensing
+        d_t = (targets - own.unsqueeze(-2)).norm(dim=-1)
+        d_h = (others - own.unsqueeze(-2)).norm(dim=-1)
+        m, n_o = targets.shape[-2], others.shape[-2]
+        if 0 < sense.targets < m:
+            t_idx, t_ok = k_nearest(d_t, t_valid, sense.targets)
+            targets, d_t = _gather(targets, t_idx), d_t.gather(-1, t_idx)
+        else:
+            t_idx = torch.arange(m, device=obs.device).expand_as(d_t)
+            t_ok = t_valid
+        if 0 < sense.herders < n_o:
+            h_idx, h_ok = k_nearest(d_h, h_valid, sense.herders)
+            others, d_h = _gather(others, h_idx), d_h.gather(-1, h_idx)
+        else:
+            h_ok = h_valid
+        if sense.radius > 0:
+            # the nearest real target stays sensed whatever the radius: a herder always has a choice
+            nearest = torch.where(t_ok, d_t, torch.full_like(d_t, float("inf"))).argmin(dim=-1, keepdim=True)
+            keep = torch.zeros_like(t_ok).scatter(-1, nearest, True)
+            t_ok = t_ok & ((d_t <= sense.radius) | keep)
+            h_ok = h_ok & (d_h <= sense.radius)
+        return own, others, h_ok, targets, t_ok, t_idx, t_valid
+
+    def forward(self, obs: Tensor, target_mask: Tensor | None = None, herder_mask: Tensor | None = None) -> Tensor:
+        """Logits ``[..., N, M]`` over the global targets; unsensed and padded ones are masked (:func:`masked_logits`).
+        Rows of padded herders (``herder_mask`` False) are computed but mean nothing."""
+        own, others, h_ok, targets, t_ok, t_idx, t_valid = self.sense(obs, target_mask, herder_mask)
+        lead = own.shape[:-1]  # [..., N]: every herder row is one independent set problem
+        flat = lambda x: x.reshape(lead.numel(), *x.shape[len(lead):])  # noqa: E731  (explicit: N-1 may be 0)
+        own_tok, h_tok, t_tok = self.encoder(flat(own), flat(others), flat(targets), self.scale)
+        h_ok, t_ok = flat(h_ok), flat(t_ok)
+        always = torch.ones_like(t_ok[..., :1])
+        for block in self.blocks:
+            # each target attends to self, the sensed herders and the sensed targets (as they are this round)
+            ctx = torch.cat([own_tok, h_tok, t_tok], dim=-2)
+            t_tok = block(t_tok, ctx, torch.cat([always, h_ok, t_ok], dim=-1))
+        scores = self.score(torch.cat([t_tok, own_tok.expand_as(t_tok)], dim=-1)).squeeze(-1)
+        scores = masked_logits(scores, t_ok).reshape(*lead, -1)
+        # sensed slot -> global target index (an identity map when every target is sensed)
+        out = torch.full((*lead, t_valid.shape[-1]), torch.finfo(scores.dtype).min, dtype=scores.dtype,
+                         device=scores.device)
+        return out.scatter(-1, t_idx, scores)
+
+    def arch(self) -> dict[str, Any]:
+        """What :func:`shepherd.policy_io.selection_from_blob` needs to rebuild it."""
+        return {"network": "set", "n_herders": self.n_herders, "n_targets": self.n_targets, "hidden": list(self.hidden),
+                "scale": self.scale, "features": "set", "dim": self.dim, "heads": self.heads, "layers": self.layers,
+                "sensed_targets": self.sensing.targets, "sensed_herders": self.sensing.herders,
+                "sensing_radius": float(self.sensing.radius)}
+
+
+class SetCritic(nn.Module):
+    """MAPPO's centralised critic at any N, M: ``obs [..., N, 2(N+M)] -> V [..., N, 1]``.
+
+    Row j holds every herder and target (the global state, when the env senses everything), seen
+    from herder j. Its value pools all of them: the self token attends to every token, and the
+    masked means of the herder and target tokens are added, then an MLP (``hidden``) gives V.
+    Attention and means are symmetric, so V is invariant to the order of targets and of herders.
+    """
+
+    def __init__(self, hidden: Sequence[int], scale: float, dim: int = 64, heads: int = 4):
+        super().__init__()
+        self.scale = float(scale)
+        self.encoder = EntityEncoder(dim)
+        self.pool = MaskedAttention(dim, heads)
+        self.head = mlp(3 * dim, 1, list(hidden))
+
+    def forward(self, obs: Tensor, target_mask: Tensor | None = None, herder_mask: Tensor | None = None) -> Tensor:
+        own, others, targets = split_observation(obs)
+        t_valid, h_valid = _row_masks(obs, target_mask, herder_mask)
+        lead = own.shape[:-1]
+        flat = lambda x: x.reshape(lead.numel(), *x.shape[len(lead):])  # noqa: E731  (explicit: N-1 may be 0)
+        own_tok, h_tok, t_tok = self.encoder(flat(own), flat(others), flat(targets), self.scale)
+        h_ok, t_ok = flat(h_valid), flat(t_valid)
+        ctx = torch.cat([own_tok, h_tok, t_tok], dim=-2)
+        pooled = self.pool(own_tok, ctx, torch.cat([torch.ones_like(t_ok[..., :1]), h_ok, t_ok], dim=-1))
+
+        def mean(tok: Tensor, ok: Tensor) -> Tensor:  # zero when there is none (N = 1)
+            w = ok.unsqueeze(-1).to(tok.dtype)
+            return (tok * w).sum(dim=-2) / w.sum(dim=-2).clamp_min(1.0)
+
+        x = torch.cat([pooled.squeeze(-2), mean(h_tok, h_ok), mean(t_tok, t_ok)], dim=-1)
+        return self.head(x).reshape(*lead, 1)
+
+
+def make_set_actor(arch: dict[str, Any]) -> SetSelectionActor:
+    """The actor an ``arch`` dict (:meth:`SetSelectionActor.arch`) describes."""
+    sensing = Sensing(int(arch.get("sensed_targets", 0)), int(arch.get("sensed_herders", 0)),
+                      float(arch.get("sensing_radius", 0.0)))
+    return SetSelectionActor(arch["n_herders"], arch["n_targets"], arch["hidden"], arch["scale"], arch["dim"],
+                             arch["heads"], arch["layers"], sensing)
+
+
+
+
+class SetSelectionPolicy(SelectionPolicy):
+    """Deployment form of a :class:`SetSelectionActor`: ``obs [..., N, 2(N+M)] -> target index [..., N]``
+    (global indices) at any N, M. Unlike :class:`SelectionPolicy` it never folds herder rows into
+    the batch: the actor reads N from the observation itself."""
+
+    def __init__(self, net: SetSelectionActor):
+        super().__init__("mappo", net)
+
+    def forward(self, obs: Tensor, target_mask: Tensor | None = None, herder_mask: Tensor | None = None) -> Tensor:
+        return self.net(obs, target_mask, herder_mask).argmax(dim=-1)
+
+
+__all__ = ["Sensing", "split_observation", "entity_features", "k_nearest", "EntityEncoder", "MaskedAttention",
+           "masked_logits", "SetSelectionActor", "SetCritic", "SetSelectionPolicy", "make_set_actor"]
