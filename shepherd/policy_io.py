@@ -6,7 +6,11 @@ weights_only=True)``:
 - ``shepherd.driving.v1``: ``{"format", "kind", "arch", "state_dict"}``, a driver ``(H, T) -> u``;
   ``kind`` is the algorithm family whose network it is (``ppo``: Gaussian mean, ``dqn``: grid Q-net).
 - ``shepherd.selection.v1``: the same keys for the selector (``kind`` ``mappo`` or ``dqn``) plus
-  ``"driver"``, the driving blob it was trained over, so one file is a whole hierarchy.
+  ``"driver"``, the driving blob it was trained over, so one file is a whole hierarchy. Its
+  ``arch.network`` is ``"mlp"`` (or absent: the fixed-size networks) or ``"set"`` (the
+  size-agnostic :class:`~shepherd.models.set_selection.SetSelectionActor`, with its ``dim``,
+  ``heads``, ``layers`` and sensing); such a file has ``arch.features = "set"``, so a reader
+  older than it refuses it with a :class:`PolicyFileError` naming ``arch.features``.
 
 A JSON file beside each ``.pt`` records the command, commit and validation metrics for humans.
 Shipped policies live in ``shepherd/pretrained``; :func:`resolve_policy` turns "a shipped name
@@ -36,6 +40,7 @@ import torch
 
 from shepherd.models.driving import FEATURES, DrivingFeatures, DrivingPolicy, GaussianDrivingActor, QDrivingNet
 from shepherd.models.selection import SELECTION_FEATURES, SelectionPolicy, make_selection_net
+from shepherd.models.set_selection import SetSelectionPolicy, make_set_actor
 
 PRETRAINED = Path(__file__).resolve().parent / "pretrained"
 DRIVING_FORMAT = "shepherd.driving.v1"
@@ -45,6 +50,9 @@ SELECTION_FORMAT = "shepherd.selection.v1"
 FORMATS = {DRIVING_FORMAT: "a driving policy (train.py level=driving or herd_driving, or a shipped driving_* name)",
            SELECTION_FORMAT: "a hierarchy (train.py level=selection, or a shipped selection_* name)"}
 DRIVING_KINDS, SELECTION_KINDS = ("ppo", "dqn"), ("mappo", "dqn")
+# arch.network of a selection file: the fixed-size MLP (the default, and every file before issue 11)
+# or the size-agnostic set-based actor of models/set_selection.py
+SELECTION_NETWORKS = ("mlp", "set")
 
 
 class PolicyFileError(ValueError):
@@ -334,6 +342,10 @@ def selection_from_blob(blob: dict[str, Any], where: str = "hierarchy") -> tuple
     a whole one is a :class:`PolicyFileError` led by ``where``."""
     a = _check_fields(blob, where, SELECTION_KINDS, extra=("driver",))
     _check_hidden(a, where)
+    network = a.get("network", "mlp")  # absent in every file written before the set-based selector
+    _require(network in SELECTION_NETWORKS, where, f"has arch.network={network!r}", f"one of {list(SELECTION_NETWORKS)}")
+    if network == "set":
+        return _set_selection_from_blob(blob, a, where)
     for k in ("n_herders", "n_targets"):
         _require(_is_int(a.get(k)), where, f"has arch.{k}={a.get(k)!r}", "an integer >= 1")
     _require(_is_positive(a.get("scale")), where, f"has arch.scale={a.get('scale')!r}", "a finite number > 0")
@@ -346,6 +358,27 @@ def selection_from_blob(blob: dict[str, Any], where: str = "hierarchy") -> tuple
     _require(isinstance(driver, dict) and driver.get("format") == DRIVING_FORMAT, where,
              "has a driver that is not a driving policy", f"a {DRIVING_FORMAT} blob under 'driver'")
     return SelectionPolicy(blob["kind"], net.eval()), driving_from_blob(driver, f"{where} (its driver)")
+
+
+def _set_selection_from_blob(blob: dict[str, Any], a: dict[str, Any], where: str
+                             ) -> tuple[SelectionPolicy, DrivingPolicy]:
+    """:func:`selection_from_blob` for ``arch.network = "set"`` (a :class:`SetSelectionActor`, MAPPO only)."""
+    _require(blob["kind"] == "mappo", where, f"has kind={blob['kind']!r} with arch.network='set'", "kind 'mappo'")
+    for k in ("n_herders", "n_targets", "dim", "heads", "layers"):
+        _require(_is_int(a.get(k)), where, f"has arch.{k}={a.get(k)!r}", "an integer >= 1")
+    _require(a["dim"] % a["heads"] == 0, where, f"has arch.heads={a['heads']!r}", f"a divisor of arch.dim={a['dim']}")
+    _require(_is_positive(a.get("scale")), where, f"has arch.scale={a.get('scale')!r}", "a finite number > 0")
+    for k in ("sensed_targets", "sensed_herders"):
+        _require(_is_int(a.get(k, 0), 0), where, f"has arch.{k}={a.get(k)!r}", "an integer >= 0 (0: all)")
+    radius = a.get("sensing_radius", 0.0)
+    _require(isinstance(radius, (int, float)) and not isinstance(radius, bool) and math.isfinite(radius)
+             and radius >= 0, where, f"has arch.sensing_radius={radius!r}", "a finite number >= 0 (0: no limit)")
+    net = make_set_actor(a)
+    _load_weights(net, blob["state_dict"], where)
+    driver = blob["driver"]
+    _require(isinstance(driver, dict) and driver.get("format") == DRIVING_FORMAT, where,
+             "has a driver that is not a driving policy", f"a {DRIVING_FORMAT} blob under 'driver'")
+    return SetSelectionPolicy(net.eval()), driving_from_blob(driver, f"{where} (its driver)")
 
 
 def load_hierarchy(path: str | Path, key: str | None = None) -> tuple[SelectionPolicy, DrivingPolicy]:

@@ -21,6 +21,7 @@ from torchrl.modules import ProbabilisticActor
 from shepherd.algorithms.base import GROUP, ClipPPOConfig, SelectionOptions, register_algorithm
 from shepherd.algorithms.ppo import ClipPPOLearner
 from shepherd.models.selection import CentralCritic, SelectionActor, SelectionPolicy
+from shepherd.models.set_selection import Sensing, SetCritic, SetSelectionActor, SetSelectionPolicy
 from shepherd.policy_io import selection_arch
 
 
@@ -40,6 +41,18 @@ class MAPPOConfig(SelectionOptions, ClipPPOConfig):
     features: str = "polar"  # "raw": obs / rho_0 (paper); "polar": plus angles around the goal (models/selection.py)
     critic_hidden: list[int] = field(default_factory=lambda: [256, 128])
     warm_start: Optional[str] = "p2p"  # paper: from scratch (null)
+    # "mlp": the fixed-size networks above (SelectionActor, CentralCritic); "set": the size-agnostic
+    # attention actor and pooling critic of models/set_selection.py (issue 11), which ignore
+    # hidden/features/critic_hidden and read the set_* and sensing keys below instead
+    arch: str = "mlp"
+    set_dim: int = 64  # token width
+    set_heads: int = 4  # attention heads (divides set_dim)
+    set_layers: int = 2  # rounds of target -> (self, herders, targets) attention
+    set_hidden: list[int] = field(default_factory=lambda: [64])  # per-target score MLP
+    set_critic_hidden: list[int] = field(default_factory=lambda: [64])  # critic head after pooling
+    sensed_targets: int = 0  # each herder senses its k nearest targets; 0 = all
+    sensed_herders: int = 0  # ... and its k nearest other herders; 0 = all
+    sensing_radius: float = 0.0  # ... and only those within this radius (m); 0 = no limit
 
 
 @register_algorithm("mappo", "selection", MAPPOConfig)
@@ -50,8 +63,14 @@ class MAPPO(ClipPPOLearner):
     def __init__(self, cfg: MAPPOConfig, scenario, **kwargs):
         super().__init__(cfg, scenario, **kwargs)
         n, m, scale = scenario.n_herders, scenario.n_targets, scenario.start_radius
-        self.actor_net = SelectionActor(n, m, cfg.hidden, scale, cfg.features).to(self.device)
-        self.critic_net = CentralCritic(n, m, cfg.critic_hidden, scale).to(self.device)
+        if cfg.arch == "set":
+            sensing = Sensing(cfg.sensed_targets, cfg.sensed_herders, float(cfg.sensing_radius))
+            self.actor_net = SetSelectionActor(n, m, cfg.set_hidden, scale, cfg.set_dim, cfg.set_heads,
+                                               cfg.set_layers, sensing).to(self.device)
+            self.critic_net = SetCritic(cfg.set_critic_hidden, scale, cfg.set_dim, cfg.set_heads).to(self.device)
+        else:
+            self.actor_net = SelectionActor(n, m, cfg.hidden, scale, cfg.features).to(self.device)
+            self.critic_net = CentralCritic(n, m, cfg.critic_hidden, scale).to(self.device)
         obs, logits = (GROUP, "observation"), (GROUP, "logits")
         self.actor = ProbabilisticActor(
             TensorDictModule(self.actor_net, in_keys=[obs], out_keys=[logits]),
@@ -66,7 +85,11 @@ class MAPPO(ClipPPOLearner):
 
     def deployment_policy(self) -> SelectionPolicy:
         """Argmax of the actor's logits, for evaluation and export."""
+        if self.cfg.arch == "set":
+            return SetSelectionPolicy(self.actor_net)
         return SelectionPolicy("mappo", self.actor_net)
 
     def policy_arch(self) -> dict:
+        if self.cfg.arch == "set":
+            return self.actor_net.arch()
         return selection_arch(self.actor_net)

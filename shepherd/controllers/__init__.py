@@ -19,7 +19,7 @@ from shepherd.config import ConfigError
 from shepherd.controllers.base import Controller
 from shepherd.controllers.heuristics import (LamaController, LamaParams, P2PController, P2PParams, chased_or_centroid,
                                              p2p_targets, polar_driving)
-from shepherd.controllers.learned import DrivingController, HierarchicalController
+from shepherd.controllers.learned import DrivingController, HierarchicalController, SetHierarchicalController
 from shepherd.controllers.pierson_schwager import PiersonSchwagerController, PiersonSchwagerParams
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.policy_io import PolicyFileError, load_driving_policy, load_hierarchy, resolve_policy
@@ -76,6 +76,9 @@ def learned_hierarchy(shipped: str, kind: str) -> Callable[..., Controller]:
         if selector.kind != kind:
             raise ConfigError(f"controller.checkpoint={str(path)!r} holds a {selector.kind} selection policy, not {kind}")
         steps = max(1, round(params.decision_interval / scenario.physics.dt))
+        if getattr(selector.net, "size_agnostic", False):  # a set-based selector: any N, M, its own sensing
+            return SetHierarchicalController(scenario, selector, driver, decision_steps=steps,
+                                             name=shipped.removeprefix("selection_"))
         try:
             return HierarchicalController(scenario, selector, driver, decision_steps=steps,
                                           sensed_targets=scenario.sensed_targets or None,
@@ -152,6 +155,7 @@ def make_controller(cfg: DictConfig | dict[str, Any] | str, scenario: ScenarioPa
 
 
 __all__ = ["CONTROLLERS", "Controller", "DrivingController", "HierarchicalController", "HierarchyParams",
+           "SetHierarchicalController",
            "LamaController", "LamaParams", "LearnedParams", "P2PController", "P2PParams", "PiersonSchwagerController",
            "PiersonSchwagerParams", "chased_or_centroid",
            "controller_config", "make_controller", "p2p_targets", "polar_driving", "register_controller"]

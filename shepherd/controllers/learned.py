@@ -14,6 +14,7 @@ from shepherd.models.driving import DrivingPolicy
 from shepherd.models.selection import SelectionPolicy
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.tasks import DecisionSchedule, drive_selected
+from shepherd.tasks.base import herder_observations, observation_permutation
 
 
 def _follow(module: torch.nn.Module, device: torch.device) -> None:
@@ -84,4 +85,38 @@ class HierarchicalController(ScheduledController):
 
         # with decision_interval > 0 the selector runs only when some environment decides
         selected = self.schedule.update_lazily(due, choose)
+        return drive_selected(self.driver, herders, targets, selected), selected
+
+
+class SetHierarchicalController(HierarchicalController):
+    """A size-agnostic selector (:class:`~shepherd.models.set_selection.SetSelectionPolicy`) over its driver.
+
+    It runs at any N, M with the weights it was trained with: every decision it builds herder j's
+    full observation ``[H_j, H_others, T_1..T_M]`` from the goal-centred positions (the layout
+    the selection env trains on) and the selector applies its own sensing (all, k nearest,
+    radius), returning global target indices. The env's observation is not read, so under
+    ``level=scaling`` the env's topological 2 x 5 view (and its ``target_index``) is ignored.
+    """
+
+    def __init__(self, scenario: ScenarioParams, selector: SelectionPolicy, driver: DrivingPolicy,
+                 decision_steps: int = 1, name: str = "hierarchy"):
+        if not getattr(selector.net, "size_agnostic", False):
+            raise ValueError("SetHierarchicalController needs a size-agnostic (set-based) selection policy")
+        self.scenario, self.selector, self.driver, self.name = scenario, selector.eval(), driver.eval(), name
+        self.schedule = DecisionSchedule(decision_steps)
+        self._perm: Tensor | None = None
+
+    def _observation(self, herders: Tensor, targets: Tensor) -> Tensor:
+        n = herders.shape[-2]
+        if self._perm is None or self._perm.shape[0] != n or self._perm.device != herders.device:
+            self._perm = observation_permutation(n, herders.device)
+        return herder_observations(herders, targets, self._perm)
+
+    @torch.no_grad()
+    def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
+        b, n, _ = herders.shape
+        _follow(self.selector, herders.device)
+        _follow(self.driver, herders.device)
+        due = self.schedule.due(b, n, herders.device)
+        selected = self.schedule.update_lazily(due, lambda: self.selector(self._observation(herders, targets)))
         return drive_selected(self.driver, herders, targets, selected), selected

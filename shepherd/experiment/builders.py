@@ -8,6 +8,7 @@ kind says whether it needs an env, and the level's :class:`~shepherd.envs.Level`
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -58,7 +59,36 @@ def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
                               f"(physics steps per decision)")
         if a.warm_start not in (None, "p2p"):
             raise ConfigError(f"algo.warm_start={a.warm_start!r} is unknown: allowed 'p2p' or null")
+    if hasattr(a, "arch"):  # MAPPO's network: the fixed-size MLPs or the set-based ones (issue 11)
+        _check_set_arch(a)
     return cls, a
+
+
+SELECTION_ARCHS = ("mlp", "set")
+
+
+def _check_set_arch(a: Any) -> None:
+    """``algo.arch`` and, for ``set``, its widths and sensing, each failing with a one-line ConfigError."""
+    if a.arch not in SELECTION_ARCHS:
+        raise ConfigError(f"algo.arch={a.arch!r} is unknown: allowed one of {list(SELECTION_ARCHS)}")
+    if a.arch != "set":
+        return
+    for key in ("set_dim", "set_heads", "set_layers"):
+        if not isinstance(getattr(a, key), int) or getattr(a, key) < 1:
+            raise ConfigError(f"algo.{key}={getattr(a, key)!r} is out of range: allowed an integer >= 1")
+    if a.set_dim % a.set_heads:
+        raise ConfigError(f"algo.set_heads={a.set_heads} does not divide algo.set_dim={a.set_dim}: "
+                          f"allowed a divisor of set_dim")
+    for key in ("set_hidden", "set_critic_hidden"):
+        hidden = list(getattr(a, key))
+        if not hidden or not all(isinstance(h, int) and h >= 1 for h in hidden):
+            raise ConfigError(f"algo.{key}={hidden!r} is out of range: allowed a non-empty list of integers >= 1")
+    for key in ("sensed_targets", "sensed_herders"):
+        if getattr(a, key) < 0:
+            raise ConfigError(f"algo.{key}={getattr(a, key)} is out of range: allowed an integer >= 0 (0: all)")
+    if not (math.isfinite(a.sensing_radius) and a.sensing_radius >= 0):
+        raise ConfigError(f"algo.sensing_radius={a.sensing_radius} is out of range: allowed a finite number >= 0 "
+                          f"(m; 0: no limit)")
 
 
 def resolve_driver(name: str) -> tuple[DrivingPolicy, Path]:
