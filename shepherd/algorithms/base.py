@@ -107,6 +107,11 @@ class Learner(ABC):
         """The network a behaviour-cloning warm start fits (its output is read as logits over targets)."""
         raise NotImplementedError(f"{self.name} has no warm start")
 
+    def warm_start_labels(self, obs: Tensor, labels: Tensor) -> Tensor:
+        """The behaviour-cloning labels ``[S, N]`` the warm start fits; a learner whose network cannot
+        choose some of them (a target it does not sense) marks those ``-100``, cross-entropy's ignore index."""
+        return labels
+
     def after_warm_start(self) -> None:
         """Called after the warm start has fitted :meth:`warm_start_net` (e.g. to sync a target network)."""
 

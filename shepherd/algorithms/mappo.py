@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Optional
 
+import torch
 from tensordict.nn import TensorDictModule
 from torch.distributions import Categorical
 from torchrl.modules import ProbabilisticActor
@@ -21,7 +22,7 @@ from torchrl.modules import ProbabilisticActor
 from shepherd.algorithms.base import GROUP, ClipPPOConfig, SelectionOptions, register_algorithm
 from shepherd.algorithms.ppo import ClipPPOLearner
 from shepherd.models.selection import CentralCritic, SelectionActor, SelectionPolicy
-from shepherd.models.set_selection import Sensing, SetCritic, SetSelectionActor, SetSelectionPolicy
+from shepherd.models.set_selection import MASKED_LOGIT, Sensing, SetCritic, SetSelectionActor, SetSelectionPolicy
 from shepherd.policy_io import selection_arch
 
 
@@ -82,6 +83,16 @@ class MAPPO(ClipPPOLearner):
     def warm_start_net(self):
         """The network a behaviour-cloning warm start fits (logits over targets)."""
         return self.actor_net
+
+    def warm_start_labels(self, obs, labels):
+        """With ``arch=set`` and limited sensing, P2P (which sees everything) may pick a target the
+        herder does not sense; such labels are ignored (-100) rather than fitted, which would only
+        push the sensed logits down towards uniform."""
+        if self.cfg.arch != "set":
+            return labels
+        with torch.no_grad():
+            sensed = self.actor_net(obs) > MASKED_LOGIT
+        return torch.where(sensed.gather(-1, labels.unsqueeze(-1)).squeeze(-1), labels, torch.full_like(labels, -100))
 
     def deployment_policy(self) -> SelectionPolicy:
         """Argmax of the actor's logits, for evaluation and export."""

@@ -123,6 +123,7 @@ def warm_start_selector(learner, scenario: ScenarioParams, algo_cfg, seed: int) 
     t0 = time.perf_counter()
     obs, labels = p2p_selection_states(scenario, int(algo_cfg.warm_start_episodes), seed=seed + 17)
     obs, labels = obs.to(learner.device), labels.to(learner.device)
+    labels = learner.warm_start_labels(obs, labels)  # the same tensor unless the network senses fewer targets
     net = learner.warm_start_net()
     history = distill_selector(net, obs, labels, steps=int(algo_cfg.warm_start_steps), seed=seed)
     learner.after_warm_start()

@@ -14,8 +14,8 @@ entity is described in herder j's own frame (:func:`entity_features`). Then:
   targets (``layers`` rounds of multi-head scaled dot-product attention with key masks), then
   one MLP per target token (with the self token) gives its logit;
 - **masks**: optional ``target_mask [..., M]`` / ``herder_mask [..., N]`` (True = real) so that
-  padded entities change nothing; an unsensed or padded target's logit is the dtype's most
-  negative finite value, so it has probability 0 and is never the argmax.
+  padded entities change nothing; an unsensed or padded target's logit is :data:`MASKED_LOGIT`
+  (-1e9), so it has probability 0 and is never the argmax.
 
 Permutation-equivariance over targets and invariance over the other herders hold by
 construction (tokens are built entity by entity, attention and masked pooling are symmetric;
@@ -42,6 +42,10 @@ from shepherd.models.selection import SelectionPolicy
 from shepherd.physics.angles import atan2, wrap_angle
 
 ENTITY_FEATURES = 7  # per-entity input width of entity_features
+# logit of an unsensed or padded target: exp() of it underflows to exactly 0 (probability 0, never the
+# argmax), yet it stays far from overflow when logsumexp, entropies or losses add to it (the dtype's
+# most negative number would overflow to -inf there)
+MASKED_LOGIT = -1e9
 
 
 @dataclass(frozen=True)
@@ -182,9 +186,8 @@ class MaskedAttention(nn.Module):
 
 
 def masked_logits(scores: Tensor, valid: Tensor) -> Tensor:
-    """``scores`` where ``valid``, else the dtype's most negative finite number (probability 0,
-    never the argmax, and finite so that Categorical's entropy and log-probabilities stay finite)."""
-    return scores.masked_fill(~valid, torch.finfo(scores.dtype).min)
+    """``scores`` where ``valid``, else :data:`MASKED_LOGIT`."""
+    return scores.masked_fill(~valid, MASKED_LOGIT)
 
 
 class SetSelectionActor(nn.Module):
@@ -253,7 +256,7 @@ class SetSelectionActor(nn.Module):
         scores = self.score(torch.cat([t_tok, own_tok.expand_as(t_tok)], dim=-1)).squeeze(-1)
         scores = masked_logits(scores, t_ok).reshape(*lead, -1)
         # sensed slot -> global target index (an identity map when every target is sensed)
-        out = torch.full((*lead, t_valid.shape[-1]), torch.finfo(scores.dtype).min, dtype=scores.dtype,
+        out = torch.full((*lead, t_valid.shape[-1]), MASKED_LOGIT, dtype=scores.dtype,
                          device=scores.device)
         return out.scatter(-1, t_idx, scores)
 
@@ -321,5 +324,5 @@ class SetSelectionPolicy(SelectionPolicy):
         return self.net(obs, target_mask, herder_mask).argmax(dim=-1)
 
 
-__all__ = ["Sensing", "split_observation", "entity_features", "k_nearest", "EntityEncoder", "MaskedAttention",
+__all__ = ["MASKED_LOGIT", "Sensing", "split_observation", "entity_features", "k_nearest", "EntityEncoder", "MaskedAttention",
            "masked_logits", "SetSelectionActor", "SetCritic", "SetSelectionPolicy", "make_set_actor"]
