@@ -177,6 +177,14 @@ def test_bad_set_keys_name_the_key_and_what_is_allowed(override: str, key: str, 
     assert "\n" not in str(err.value)
 
 
+def test_bad_arch_is_one_config_error_line_from_train_py(cli, tmp_path: Path) -> None:
+    code, err = cli("train.py", f"hydra.run.dir={tmp_path / 'run'}", "level=selection", "algo=mappo",
+                    "algo.arch=transformer", "progress=false", *QUIET)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert code == 2 and len(lines) == 1, err
+    assert lines[0].startswith("config error: algo.arch='transformer'") and "['mlp', 'set']" in lines[0], lines[0]
+
+
 def test_bad_arch_network_in_a_policy_file_is_refused(tmp_path: Path) -> None:
     from shepherd.policy_io import PolicyFileError, load_hierarchy, load_torch, save_hierarchy, shipped_policy_path
 
