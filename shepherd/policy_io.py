@@ -343,7 +343,8 @@ def selection_from_blob(blob: dict[str, Any], where: str = "hierarchy") -> tuple
     a = _check_fields(blob, where, SELECTION_KINDS, extra=("driver",))
     _check_hidden(a, where)
     network = a.get("network", "mlp")  # absent in every file written before the set-based selector
-    _require(network in SELECTION_NETWORKS, where, f"has arch.network={network!r}", f"one of {list(SELECTION_NETWORKS)}")
+    _require(network in SELECTION_NETWORKS, where, f"has arch.network={network!r}",
+             f"one of {list(SELECTION_NETWORKS)}")
     if network == "set":
         return _set_selection_from_blob(blob, a, where)
     for k in ("n_herders", "n_targets"):

@@ -65,7 +65,8 @@ class Sensing:
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:
                 raise ValueError(f"sensed_{key}={v!r} is out of range: allowed an integer >= 0 (0: all)")
         if not (isinstance(self.radius, (int, float)) and math.isfinite(self.radius) and self.radius >= 0):
-            raise ValueError(f"sensing_radius={self.radius!r} is out of range: allowed a finite number >= 0 (0: no limit)")
+            raise ValueError(f"sensing_radius={self.radius!r} is out of range: allowed a finite number >= 0 "
+                             f"(0: no limit)")
 
 
 def split_observation(obs: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -175,7 +176,7 @@ class MaskedAttention(nn.Module):
     def forward(self, queries: Tensor, keys: Tensor, mask: Tensor) -> Tensor:
         split = lambda x: x.unflatten(-1, (self.heads, -1)).transpose(-2, -3)  # noqa: E731  [L, heads, len, d/heads]
         k, v = self.kv(self.norm_k(keys)).chunk(2, dim=-1)
-        # by hand rather than F.scaled_dot_product_attention: TorchRL's loss runs the networks under
+        # by hand rather than F.scaled_dot_product_attention: TorchRL's GAE runs the critic under
         # vmap, which has no batching rule for the fused CPU kernel (a slow fallback and a warning)
         q = split(self.q(self.norm_q(queries)))
         w = (q @ split(k).transpose(-1, -2)) / math.sqrt(q.shape[-1])  # [L, heads, Q, K]
@@ -324,5 +325,6 @@ class SetSelectionPolicy(SelectionPolicy):
         return self.net(obs, target_mask, herder_mask).argmax(dim=-1)
 
 
-__all__ = ["MASKED_LOGIT", "Sensing", "split_observation", "entity_features", "k_nearest", "EntityEncoder", "MaskedAttention",
+__all__ = ["MASKED_LOGIT", "Sensing", "split_observation", "entity_features", "k_nearest", "EntityEncoder",
+           "MaskedAttention",
            "masked_logits", "SetSelectionActor", "SetCritic", "SetSelectionPolicy", "make_set_actor"]

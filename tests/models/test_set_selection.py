@@ -12,8 +12,8 @@ import pytest
 import torch
 
 from shepherd.config import ConfigError
-from shepherd.models.set_selection import (MASKED_LOGIT, Sensing, SetCritic, SetSelectionActor, SetSelectionPolicy, k_nearest,
-                                           split_observation)
+from shepherd.models.set_selection import (MASKED_LOGIT, Sensing, SetCritic, SetSelectionActor, SetSelectionPolicy,
+                                           k_nearest, split_observation)
 from shepherd.tasks.base import herder_observations, observation_permutation
 from shepherd.tasks.topological import nearest_neighbours
 
@@ -56,6 +56,11 @@ def test_permuting_targets_permutes_scores_and_permuting_herders_changes_nothing
         p = torch.tensor([2, 0, 1])
         torch.testing.assert_close(actor(_obs(h[:, p], t)), logits[:, p], rtol=0, atol=1e-10)
         torch.testing.assert_close(critic(_obs(h[:, p], t)), value[:, p], rtol=0, atol=1e-10)
+        # and literally: the H_others slots of every row reversed, the rows' scores do not move
+        obs = _obs(h, t)
+        swapped = torch.cat([obs[..., :2], obs[..., 2:6].unflatten(-1, (2, 2)).flip(-2).flatten(-2), obs[..., 6:]], -1)
+        torch.testing.assert_close(actor(swapped), logits, rtol=0, atol=1e-10)
+        torch.testing.assert_close(critic(swapped), value, rtol=0, atol=1e-10)
 
 
 @pytest.mark.parametrize("name", sorted(SENSINGS))
