@@ -85,3 +85,24 @@ def test_dqn_ps_paper_reads_unscaled_positions(compose) -> None:
     fast = build_training(compose("train", [*tiny, "algo=dqn_ps"])).learner
     assert paper.q_net.scale == 1.0 and paper.q_net.features.mode == "raw"
     assert fast.q_net.scale == 25.0
+
+
+def test_mappo_paper_critic_reads_the_papers_global_state(compose) -> None:
+    """The paper's MAPPO critic reads the 14 numbers [H_1, H_2, T_1..T_5]; the 28-input critic over
+    both herders' observations stays the fast preset's. One value for the team, whatever the row order."""
+    import torch
+
+    from shepherd.experiment.builders import build_training
+
+    tiny = ["level=selection", "algo.num_envs=2", "algo.total_frames=8"]
+    paper = build_training(compose("train", [*tiny, "algo=mappo_paper"])).learner.critic_net
+    fast = build_training(compose("train", [*tiny, "algo=mappo"])).learner.critic_net
+    assert paper.inputs == "global" and fast.inputs == "observations"
+    assert paper.net[0].in_features == 14
+    assert sum(p.numel() for p in fast.parameters() if p.dim() == 2 and p.shape[-1] == 28) > 0
+    obs = torch.randn(3, 2, 14) * 10
+    value = paper(obs)
+    assert value.shape == (3, 2, 1) and torch.equal(value[:, 0], value[:, 1])
+    changed = obs.clone()
+    changed[:, 1] += 1.0  # herder 2's row is the same state seen from herder 2: not read
+    assert torch.equal(paper(changed), value)

@@ -16,3 +16,4 @@ critic_warmup_iterations: 0
 driver: driving_ppo
 warm_start: null
 features: raw
+critic_input: global     # the paper's global state, 14 numbers at N=2, M=5

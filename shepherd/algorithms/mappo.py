@@ -41,6 +41,9 @@ class MAPPOConfig(SelectionOptions, ClipPPOConfig):
     hidden: list[int] = field(default_factory=lambda: [256, 128])
     features: str = "polar"  # "raw": obs / rho_0 (paper); "polar": plus angles around the goal (models/selection.py)
     critic_hidden: list[int] = field(default_factory=lambda: [256, 128])
+    # "observations": every herder's observation (28 inputs at N=2, M=5); "global": the paper's
+    # global state [H_1..H_N, T_1..T_M] (14); arch=mlp only
+    critic_input: str = "observations"
     warm_start: Optional[str] = "p2p"  # paper: from scratch (null)
     # "mlp": the fixed-size networks above (SelectionActor, CentralCritic); "set": the size-agnostic
     # attention actor and pooling critic of models/set_selection.py (issue 11), which ignore
@@ -71,7 +74,7 @@ class MAPPO(ClipPPOLearner):
             self.critic_net = SetCritic(cfg.set_critic_hidden, scale, cfg.set_dim, cfg.set_heads).to(self.device)
         else:
             self.actor_net = SelectionActor(n, m, cfg.hidden, scale, cfg.features).to(self.device)
-            self.critic_net = CentralCritic(n, m, cfg.critic_hidden, scale).to(self.device)
+            self.critic_net = CentralCritic(n, m, cfg.critic_hidden, scale, cfg.critic_input).to(self.device)
         obs, logits = (GROUP, "observation"), (GROUP, "logits")
         self.actor = ProbabilisticActor(
             TensorDictModule(self.actor_net, in_keys=[obs], out_keys=[logits]),

@@ -23,6 +23,7 @@ from shepherd.config import ConfigError, build_goal, build_scenario, validate_tr
 from shepherd.controllers import Controller, DrivingController, HierarchicalController
 from shepherd.envs import ShepherdEnv, get_level
 from shepherd.models.driving import DrivingPolicy
+from shepherd.models.selection import CRITIC_INPUTS
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.policy_io import PolicyFileError, load_driving_policy, resolve_policy
 from shepherd.tasks import RewardParams
@@ -65,6 +66,8 @@ def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
             raise ConfigError(f"algo.warm_start={a.warm_start!r} is unknown: allowed 'p2p' or null")
     if hasattr(a, "arch"):  # MAPPO's network: the fixed-size MLPs or the set-based ones (issue 11)
         _check_set_arch(a)
+    if hasattr(a, "critic_input") and a.critic_input not in CRITIC_INPUTS:
+        raise ConfigError(f"algo.critic_input={a.critic_input!r} is unknown: allowed one of {list(CRITIC_INPUTS)}")
     return cls, a
 
 

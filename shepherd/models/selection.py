@@ -74,16 +74,35 @@ class SelectionActor(nn.Module):
         return self.net(self.features(obs))
 
 
-class CentralCritic(nn.Module):
-    """MAPPO critic: all herders' observations together (the global state) ``-> V [..., N, 1]``."""
+CRITIC_INPUTS = ("observations", "global")
 
-    def __init__(self, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float):
+
+class CentralCritic(nn.Module):
+    """MAPPO critic ``obs [..., N, 2(N+M)] -> V [..., N, 1]``, divided by ``scale`` (m).
+
+    - ``inputs="observations"``: all herders' observations together (TorchRL's centralised
+      ``MultiAgentMLP``: 2N(N+M) inputs, 28 at N=2, M=5).
+    - ``inputs="global"``: the paper's global state ``[H_1..H_N, T_1..T_M]`` (2(N+M) inputs, 14 at
+      N=2, M=5), which is herder 1's observation row (its own position first, then the others in
+      index order); one value for the team, given to every herder.
+    """
+
+    def __init__(self, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float,
+                 inputs: str = "observations"):
         super().__init__()
-        self.scale = float(scale)
-        self.net = MultiAgentMLP(2 * (n_herders + n_targets), 1, n_herders, centralized=True, share_params=True,
-                                 depth=len(hidden), num_cells=list(hidden), activation_class=nn.ReLU)
+        if inputs not in CRITIC_INPUTS:
+            raise ValueError(f"critic_input={inputs!r} is unknown: allowed one of {CRITIC_INPUTS}")
+        self.scale, self.inputs, self.n_herders = float(scale), inputs, n_herders
+        if inputs == "global":
+            self.net = mlp(2 * (n_herders + n_targets), 1, hidden)
+        else:
+            self.net = MultiAgentMLP(2 * (n_herders + n_targets), 1, n_herders, centralized=True, share_params=True,
+                                     depth=len(hidden), num_cells=list(hidden), activation_class=nn.ReLU)
 
     def forward(self, obs: Tensor) -> Tensor:
+        if self.inputs == "global":
+            value = self.net(obs[..., 0, :] / self.scale)  # [..., 1]
+            return value.unsqueeze(-2).expand(*value.shape[:-1], self.n_herders, 1)
         return self.net(obs / self.scale)
 
 
@@ -139,4 +158,4 @@ def make_selection_net(kind: str, n_herders: int, n_targets: int, hidden: Sequen
     raise ValueError(f"selection policy kind={kind!r} is unknown: allowed 'mappo' or 'dqn'")
 
 
-__all__ = ["SelectionFeatures", "SelectionActor", "CentralCritic", "QSelectionNet", "SelectionPolicy", "make_selection_net"]
+__all__ = ["CRITIC_INPUTS", "SelectionFeatures", "SelectionActor", "CentralCritic", "QSelectionNet", "SelectionPolicy", "make_selection_net"]

@@ -180,6 +180,7 @@ CASES: dict[str, Case] = {
     "train-validation-every-frames": T("validation.every_frames=0", needles=("validation.every_frames", "0")),
     "train-validate-every-frames": T("algo.validate_every_frames=0", needles=("algo.validate_every_frames", "0")),
     "train-feature-scale-zero": T("algo=dqn", "algo.feature_scale=0", needles=("algo.feature_scale", "0")),
+    "train-critic-input": T("algo.critic_input=state", selection=True, needles=("algo.critic_input", "state", "global")),
     "train-target-success": T("validation.target_success=1.5", needles=("validation.target_success", "1.5")),
     "train-time-budget-zero": T("time_budget_s=0", needles=("time_budget_s", "0")),
     "train-checkpoint-every-negative": T("checkpoint_every_s=-1", needles=("checkpoint_every_s", "-1")),
