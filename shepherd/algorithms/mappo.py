@@ -83,6 +83,22 @@ class MAPPO(ClipPPOLearner):
         self.critic = TensorDictModule(self.critic_net, in_keys=[obs], out_keys=[(GROUP, "state_value")])
         self._wire(cfg)
 
+    def _batch_stats(self, batch) -> dict[str, float]:
+        """Besides the explained variance: how often a herder's choice changes from one decision to
+        the next within an episode (``switch_rate``; a uniform random choice over M targets
+        switches with probability 1 - 1/M), and the fraction of decisions after which every target
+        is inside the goal (``chi_one_rate``: does any training episode ever gather?)."""
+        stats = super()._batch_stats(batch)
+        action = batch.get((GROUP, "action"))  # [B, T, N]
+        if action.shape[1] > 1:
+            same_episode = ~batch.get(("next", "done"))[:, :-1]  # [B, T-1, 1]: step t+1 continues t's episode
+            changed = (action[:, 1:] != action[:, :-1]) & same_episode
+            stats["switch_rate"] = float(changed.sum() / (same_episode.sum() * action.shape[-1]).clamp_min(1))
+        chi = batch.get(("next", "chi"), None)
+        if chi is not None:
+            stats["chi_one_rate"] = float((chi >= 1.0).float().mean())
+        return stats
+
     def warm_start_net(self):
         """The network a behaviour-cloning warm start fits (logits over targets)."""
         return self.actor_net

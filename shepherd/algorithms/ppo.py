@@ -81,6 +81,7 @@ class ClipPPOLearner(CollectorLearner):
         expand_done(batch)
         with torch.no_grad():
             self.gae(batch)
+            diagnostics = self._batch_stats(batch)
         flat = batch.select(*self.loss_keys).reshape(-1)
         n = flat.shape[0]
         mb = min(cfg.minibatch_size, n)
@@ -104,8 +105,18 @@ class ClipPPOLearner(CollectorLearner):
         self.updates += 1
         stats = {k: v / max(steps, 1) for k, v in totals.items()}
         stats["critic_warmup"] = float(warming)
+        stats.update(diagnostics)
         stats.update(self._extra_stats())
         return stats
+
+    def _batch_stats(self, batch: TensorDictBase) -> dict[str, float]:
+        """Diagnostics of the collected batch after GAE: the critic's explained variance,
+        ``1 - Var(G - V) / Var(G)`` over the batch's value targets G (1: the critic predicts the
+        returns, 0: no better than their mean, < 0: worse); NaN when the targets do not vary."""
+        target, value = batch.get("value_target"), batch.get((GROUP, "state_value"))
+        var = target.var()
+        ev = 1.0 - (target - value).var() / var if var > 0 else torch.tensor(float("nan"))
+        return {"explained_variance": float(ev)}
 
     def _extra_stats(self) -> dict[str, float]:
         return {}
