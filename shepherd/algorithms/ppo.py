@@ -149,6 +149,13 @@ class PPO(ClipPPOLearner):
     def __init__(self, cfg: PPOConfig, scenario, **kwargs):
         super().__init__(cfg, scenario, **kwargs)
         v_h, scale = scenario.physics.v_h, scenario.start_radius
+        init = None
+        if cfg.init_actor:  # fine-tuning keeps the saved driver's layers, whatever the preset's hidden says
+            init = load_driving_policy(resolve_policy(cfg.init_actor, key="algo.init_actor", prefix="driving_"))
+            if init.kind != "ppo":
+                raise PolicyFileError(f"algo.init_actor={cfg.init_actor!r} holds a {init.kind} policy: PPO fine-tunes "
+                                      f"a ppo driver (allowed: driving_ppo, driving_herd, driving_herd_bc or a ppo .pt)")
+            cfg.hidden = [m.out_features for m in init.net.modules() if isinstance(m, nn.Linear)][:-1]
         self.actor_net = GaussianDrivingActor(cfg.hidden, v_h, DrivingFeatures(cfg.features, scale),
                                               cfg.log_std_init).to(self.device)
         self.critic_net = _Critic(cfg.hidden, DrivingFeatures(cfg.features, scale)).to(self.device)
@@ -158,18 +165,10 @@ class PPO(ClipPPOLearner):
             in_keys={"loc": loc, "scale": scale_key}, out_keys=[(GROUP, "action")],
             distribution_class=IndependentNormal, return_log_prob=True, log_prob_key=(GROUP, "action_log_prob"))
         self.critic = TensorDictModule(self.critic_net, in_keys=[obs], out_keys=[(GROUP, "state_value")])
-        if cfg.init_actor:
-            self._load_actor(cfg.init_actor)
+        if init is not None:  # the actor's mean starts from the saved driver; the std restarts at log_std_init
+            state = {k: v for k, v in init.net.state_dict().items() if k != "log_std"}
+            self.actor_net.load_state_dict(state, strict=False)
         self._wire(cfg)
-
-    def _load_actor(self, name: str) -> None:
-        """Start the actor's mean from a saved driving policy; the std restarts at ``log_std_init``."""
-        policy = load_driving_policy(resolve_policy(name, key="algo.init_actor", prefix="driving_"))
-        if policy.kind != "ppo":
-            raise PolicyFileError(f"algo.init_actor={name!r} holds a {policy.kind} policy: "
-                                  f"PPO fine-tunes a ppo driver (allowed: driving_ppo, driving_herd, driving_herd_bc or a ppo .pt)")
-        state = {k: v for k, v in policy.net.state_dict().items() if k != "log_std"}
-        self.actor_net.load_state_dict(state, strict=False)
 
     def _extra_stats(self) -> dict[str, float]:
         return {"policy_std": float(self.actor_net.log_std.detach().exp().mean())}

@@ -133,8 +133,9 @@ def warm_start_selector(learner, scenario: ScenarioParams, algo_cfg, seed: int) 
 
 def agreement(logits_fn: nn.Module, obs: Tensor, labels: Tensor) -> float:
     """Fraction of herder decisions where the argmax equals P2P's choice."""
-    with torch.no_grad():
-        return float((logits_fn(obs).argmax(dim=-1) == labels).float().mean())
+    with torch.no_grad():  # in chunks, so that a large network's activations over every state never coexist
+        hits = sum(int((logits_fn(o).argmax(dim=-1) == y).sum()) for o, y in zip(obs.split(16384), labels.split(16384)))
+        return hits / labels.numel()
 
 
 __all__ = ["polar_driving_labels", "driving_pairs", "distill_driver", "p2p_selection_states", "distill_selector",

@@ -50,8 +50,9 @@ def test_selection_presets_follow_the_paper(compose) -> None:
     assert dqn.name == "dqn_ps" and dqn.driver == "driving_ppo" and dqn.warm_start is None
     assert list(dqn.hidden) == [512, 256]
     assert (dqn.lr, dqn.minibatch_size, dqn.gamma, dqn.target_update_interval) == (1e-4, 64, 0.99, 1000)
-    # epsilon decays by 5e-5 per step from 1 to 0.05
-    assert dqn.eps_anneal_frames == pytest.approx((1.0 - 0.05) / 5e-5)
+    # epsilon decays by 5e-5 per episode (of up to 600 decisions) from 1 to 0.05, read as at the driving level
+    assert dqn.eps_anneal_frames == pytest.approx((1.0 - 0.05) / 5e-5 * 600)
+    assert mappo.critic_input == "global" and dqn.feature_scale == 1.0
     assert dqn.reward.k_t == 1.0 and mappo.reward.k_t == 0.01
     # the driving level keeps its own DQN
     assert list(compose("train", ["algo=dqn"]).algo.hidden) == [256, 128]
