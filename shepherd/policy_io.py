@@ -345,30 +345,33 @@ def selection_from_blob(blob: dict[str, Any], where: str = "hierarchy") -> tuple
     network = a.get("network", "mlp")  # absent in every file written before the set-based selector
     _require(network in SELECTION_NETWORKS, where, f"has arch.network={network!r}",
              f"one of {list(SELECTION_NETWORKS)}")
-    if network == "set":
-        return _set_selection_from_blob(blob, a, where)
     for k in ("n_herders", "n_targets"):
         _require(_is_int(a.get(k)), where, f"has arch.{k}={a.get(k)!r}", "an integer >= 1")
     _require(_is_positive(a.get("scale")), where, f"has arch.scale={a.get('scale')!r}", "a finite number > 0")
+    selector = _set_selector(blob, a, where) if network == "set" else _mlp_selector(blob, a, where)
+    driver = blob["driver"]
+    _require(isinstance(driver, dict) and driver.get("format") == DRIVING_FORMAT, where,
+             "has a driver that is not a driving policy", f"a {DRIVING_FORMAT} blob under 'driver'")
+    return selector, driving_from_blob(driver, f"{where} (its driver)")
+
+
+def _mlp_selector(blob: dict[str, Any], a: dict[str, Any], where: str) -> SelectionPolicy:
+    """The fixed-size selector of a hierarchy file (``arch.network`` ``"mlp"`` or absent)."""
     features = a.get("features", "raw")
     _require(features in SELECTION_FEATURES, where, f"has arch.features={features!r}",
              f"one of {list(SELECTION_FEATURES)}")
     net = make_selection_net(blob["kind"], a["n_herders"], a["n_targets"], a["hidden"], a["scale"], features)
     _load_weights(net, blob["state_dict"], where)
-    driver = blob["driver"]
-    _require(isinstance(driver, dict) and driver.get("format") == DRIVING_FORMAT, where,
-             "has a driver that is not a driving policy", f"a {DRIVING_FORMAT} blob under 'driver'")
-    return SelectionPolicy(blob["kind"], net.eval()), driving_from_blob(driver, f"{where} (its driver)")
+    return SelectionPolicy(blob["kind"], net.eval())
 
 
-def _set_selection_from_blob(blob: dict[str, Any], a: dict[str, Any], where: str
-                             ) -> tuple[SelectionPolicy, DrivingPolicy]:
-    """:func:`selection_from_blob` for ``arch.network = "set"`` (a :class:`SetSelectionActor`, MAPPO only)."""
+def _set_selector(blob: dict[str, Any], a: dict[str, Any], where: str) -> SelectionPolicy:
+    """The size-agnostic selector of a hierarchy file (``arch.network = "set"``, a
+    :class:`SetSelectionActor`, MAPPO only)."""
     _require(blob["kind"] == "mappo", where, f"has kind={blob['kind']!r} with arch.network='set'", "kind 'mappo'")
-    for k in ("n_herders", "n_targets", "dim", "heads", "layers"):
+    for k in ("dim", "heads", "layers"):
         _require(_is_int(a.get(k)), where, f"has arch.{k}={a.get(k)!r}", "an integer >= 1")
     _require(a["dim"] % a["heads"] == 0, where, f"has arch.heads={a['heads']!r}", f"a divisor of arch.dim={a['dim']}")
-    _require(_is_positive(a.get("scale")), where, f"has arch.scale={a.get('scale')!r}", "a finite number > 0")
     for k in ("sensed_targets", "sensed_herders"):
         _require(_is_int(a.get(k, 0), 0), where, f"has arch.{k}={a.get(k)!r}", "an integer >= 0 (0: all)")
     radius = a.get("sensing_radius", 0.0)
@@ -376,10 +379,7 @@ def _set_selection_from_blob(blob: dict[str, Any], a: dict[str, Any], where: str
              and radius >= 0, where, f"has arch.sensing_radius={radius!r}", "a finite number >= 0 (0: no limit)")
     net = make_set_actor(a)
     _load_weights(net, blob["state_dict"], where)
-    driver = blob["driver"]
-    _require(isinstance(driver, dict) and driver.get("format") == DRIVING_FORMAT, where,
-             "has a driver that is not a driving policy", f"a {DRIVING_FORMAT} blob under 'driver'")
-    return SetSelectionPolicy(net.eval()), driving_from_blob(driver, f"{where} (its driver)")
+    return SetSelectionPolicy(net.eval())
 
 
 def load_hierarchy(path: str | Path, key: str | None = None) -> tuple[SelectionPolicy, DrivingPolicy]:

@@ -107,8 +107,7 @@ class MAPPO(ClipPPOLearner):
         """With ``arch=set`` and limited sensing, P2P (which sees everything) may pick a target the
         herder does not sense; such labels are ignored (-100) rather than fitted, which would only
         push the sensed logits down towards uniform."""
-        sensing = getattr(self.actor_net, "sensing", None)
-        if self.cfg.arch != "set" or (sensing.targets == 0 and sensing.radius == 0):
+        if self.cfg.arch != "set" or (self.actor_net.sensing.targets == 0 and self.actor_net.sensing.radius == 0):
             return labels  # every target is sensed: every label is a choice the herder can make
         with torch.no_grad():  # in chunks: the warm start holds hundreds of thousands of states
             sensed = torch.cat([self.actor_net(chunk) > MASKED_LOGIT for chunk in obs.split(16384)])

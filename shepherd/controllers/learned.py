@@ -66,8 +66,20 @@ class HierarchicalController(ScheduledController):
         elif (selector.n_herders, selector.n_targets) != (scenario.n_herders, scenario.n_targets):
             raise ValueError(f"the selection policy was trained for N={selector.n_herders}, M={selector.n_targets}; "
                              f"this scenario has N={scenario.n_herders}, M={scenario.n_targets}")
+        self._hold(scenario, selector, driver, decision_steps, name)
+
+    def _hold(self, scenario: ScenarioParams, selector: SelectionPolicy, driver: DrivingPolicy, decision_steps: int,
+              name: str) -> None:
         self.scenario, self.selector, self.driver, self.name = scenario, selector.eval(), driver.eval(), name
         self.schedule = DecisionSchedule(decision_steps)
+
+    def choose(self, herders: Tensor, targets: Tensor, td: TensorDictBase) -> Tensor:
+        """Every herder's target, global indices ``[B, N]``, from the env's observation."""
+        choice = self.selector(td.get(("herders", "observation")))
+        sensed = td.get(("herders", "target_index"), None)
+        if sensed is not None:  # topological sensing: slot among the sensed targets -> global index
+            choice = sensed.gather(-1, choice.unsqueeze(-1)).squeeze(-1)
+        return choice
 
     @torch.no_grad()
     def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
@@ -75,16 +87,8 @@ class HierarchicalController(ScheduledController):
         _follow(self.selector, herders.device)
         _follow(self.driver, herders.device)
         due = self.schedule.due(b, n, herders.device)
-
-        def choose() -> Tensor:
-            choice = self.selector(td.get(("herders", "observation")))
-            sensed = td.get(("herders", "target_index"), None)
-            if sensed is not None:  # topological sensing: slot among the sensed targets -> global index
-                choice = sensed.gather(-1, choice.unsqueeze(-1)).squeeze(-1)
-            return choice
-
         # with decision_interval > 0 the selector runs only when some environment decides
-        selected = self.schedule.update_lazily(due, choose)
+        selected = self.schedule.update_lazily(due, lambda: self.choose(herders, targets, td))
         return drive_selected(self.driver, herders, targets, selected), selected
 
 
@@ -102,21 +106,12 @@ class SetHierarchicalController(HierarchicalController):
                  decision_steps: int = 1, name: str = "hierarchy"):
         if not getattr(selector.net, "size_agnostic", False):
             raise ValueError("SetHierarchicalController needs a size-agnostic (set-based) selection policy")
-        self.scenario, self.selector, self.driver, self.name = scenario, selector.eval(), driver.eval(), name
-        self.schedule = DecisionSchedule(decision_steps)
+        self._hold(scenario, selector, driver, decision_steps, name)
         self._perm: Tensor | None = None
 
-    def _observation(self, herders: Tensor, targets: Tensor) -> Tensor:
+    def choose(self, herders: Tensor, targets: Tensor, td: TensorDictBase) -> Tensor:
+        """Every herder's target, global indices ``[B, N]``, from the full observations it builds."""
         n = herders.shape[-2]
         if self._perm is None or self._perm.shape[0] != n or self._perm.device != herders.device:
             self._perm = observation_permutation(n, herders.device)
-        return herder_observations(herders, targets, self._perm)
-
-    @torch.no_grad()
-    def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
-        b, n, _ = herders.shape
-        _follow(self.selector, herders.device)
-        _follow(self.driver, herders.device)
-        due = self.schedule.due(b, n, herders.device)
-        selected = self.schedule.update_lazily(due, lambda: self.selector(self._observation(herders, targets)))
-        return drive_selected(self.driver, herders, targets, selected), selected
+        return self.selector(herder_observations(herders, targets, self._perm))
