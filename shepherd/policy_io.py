@@ -349,6 +349,9 @@ def selection_from_blob(blob: dict[str, Any], where: str = "hierarchy") -> tuple
         _require(_is_int(a.get(k)), where, f"has arch.{k}={a.get(k)!r}", "an integer >= 1")
     _require(_is_positive(a.get("scale")), where, f"has arch.scale={a.get('scale')!r}", "a finite number > 0")
     selector = _set_selector(blob, a, where) if network == "set" else _mlp_selector(blob, a, where)
+    commit = a.get("commit", False)  # absent in every file written before commitment (issue 13)
+    _require(isinstance(commit, bool), where, f"has arch.commit={commit!r}", "true or false")
+    selector.commit = commit
     driver = blob["driver"]
     _require(isinstance(driver, dict) and driver.get("format") == DRIVING_FORMAT, where,
              "has a driver that is not a driving policy", f"a {DRIVING_FORMAT} blob under 'driver'")

@@ -32,6 +32,7 @@ from shepherd.models.driving import DrivingPolicy
 from shepherd.physics.dynamics import dynamics_step
 from shepherd.physics.goal import StaticGoal
 from shepherd.physics.initial import uniform_disk
+from shepherd.tasks.commitment import Commitment
 from shepherd.policy_io import PolicyFileError, driving_arch, load_driving_policy, resolve_policy
 
 
@@ -51,6 +52,10 @@ class APGConfig(LearnerConfig):
     k_depth: float = 0.1  # cost per m of every target's distance from the goal centre
     k_u: float = 0.02  # cost per m/s of herder speed
     init_actor: str = "driving_herd_bc"  # the driver distilled from P2P's polar driving
+    # who picks each herder's target while the driver trains: "p2p" (P2P's choice, re-decided every
+    # decision_interval), or "random": a uniform draw that the herder commits to until that target
+    # is inside the goal (tasks/commitment.py), so no heuristic is in the loop (preset apg_scratch)
+    chooser: str = "p2p"
     hidden: list[int] = field(default_factory=lambda: [64] * 5)
     features: str = "relative"
 
@@ -71,14 +76,25 @@ class APG(GradientLearner):
                                   f"APG tunes a ppo driver (allowed: driving_ppo, driving_herd, driving_herd_bc or a ppo .pt)")
         self.actor_net = policy.net.to(self.device).train()
         self.optimizer = torch.optim.Adam(self.actor_net.net.parameters(), lr=cfg.lr)
-        self.p2p = P2PController(scenario)
+        if cfg.chooser not in ("p2p", "random"):
+            raise ValueError(f"algo.chooser={cfg.chooser!r} is unknown: allowed 'p2p' or 'random'")
+        # the random chooser builds no heuristic at all: nothing of P2P runs on that path
+        self.p2p = P2PController(scenario) if cfg.chooser == "p2p" else None
+        self.commitment = Commitment(scenario.goal_radius)
         self.decision_steps = max(1, round(cfg.decision_interval / scenario.physics.dt))
         self.episode_steps = max(1, round(cfg.episode_time / scenario.physics.dt))
         b, n, m = cfg.num_envs, scenario.n_herders, scenario.n_targets
         self.herders, self.targets, self.velocities = self._fresh(b)
         self.age = torch.randint(0, self.episode_steps, (b,), generator=self.generator, device=self.device)
-        self.selected = p2p_targets(self.p2p, *self._goal_frame(self.herders, self.targets))
         self.n, self.m = n, m
+        self.selected = self._choose(*self._goal_frame(self.herders, self.targets))
+
+    def _choose(self, h: Tensor, t: Tensor) -> Tensor:
+        """Fresh choices ``[B, N]`` at goal-centred positions: P2P's, or random under commitment."""
+        if self.p2p is not None:
+            return p2p_targets(self.p2p, h, t)
+        fresh = torch.randint(0, self.m, h.shape[:2], generator=self.generator, device=self.device)
+        return self.commitment.choose(fresh, t)
 
     def _fresh(self, b: int):
         """Start positions in the start disk around the origin, as ``ShepherdSim.reset`` draws them (m)."""
@@ -103,11 +119,14 @@ class APG(GradientLearner):
         totals = {"excess": 0.0, "depth": 0.0, "effort": 0.0}
         cost = torch.zeros((), device=self.device)
         for _ in range(cfg.rollout_steps):
-            due = self.age % self.decision_steps == 0
             c = self._center()
-            if bool(due.any()):
-                self.selected = torch.where(due.unsqueeze(-1), p2p_targets(self.p2p, h.detach() - c, t.detach() - c),
-                                            self.selected)
+            if self.p2p is None:  # random choices under commitment: a free herder draws at every step
+                self.selected = self._choose(h.detach() - c, t.detach() - c)
+            else:
+                due = self.age % self.decision_steps == 0
+                if bool(due.any()):
+                    self.selected = torch.where(due.unsqueeze(-1), self._choose(h.detach() - c, t.detach() - c),
+                                                self.selected)
             chosen = t.gather(1, self.selected.unsqueeze(-1).expand(b, self.n, 2))
             u = self.actor_net.mean(torch.cat([h - c, chosen - c], dim=-1))
             noise = torch.randn(t.shape, generator=self.generator, device=self.device)
@@ -132,9 +151,9 @@ class APG(GradientLearner):
             fh, ft, fv = self._fresh(int(done.sum()))
             self.herders[done], self.targets[done], self.velocities[done] = fh, ft, fv
             self.age = torch.where(done, torch.zeros_like(self.age), self.age)
-            self.selected = torch.where(done.unsqueeze(-1),
-                                        p2p_targets(self.p2p, *self._goal_frame(self.herders, self.targets)),
-                                        self.selected)
+            self.commitment.reset(done)
+            fresh = self._choose(*self._goal_frame(self.herders, self.targets))  # random: every env, as each step
+            self.selected = fresh if self.p2p is None else torch.where(done.unsqueeze(-1), fresh, self.selected)
         stats = {k: val / cfg.rollout_steps for k, val in totals.items()}
         stats.update(cost=float(cost.detach()), grad_norm=float(grad_norm), frames=b * cfg.rollout_steps,
                      episodes_ended=int(done.sum()))
@@ -143,13 +162,15 @@ class APG(GradientLearner):
     def state_dict(self) -> dict:
         return {"actor": self.actor_net.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "herders": self.herders, "targets": self.targets, "velocities": self.velocities,
-                "age": self.age, "selected": self.selected, "generator": self.generator.get_state()}
+                "age": self.age, "selected": self.selected, "generator": self.generator.get_state(),
+                "lock": self.commitment.lock}
 
     def load_state_dict(self, state: dict) -> None:
         self.actor_net.load_state_dict(state["actor"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.herders, self.targets, self.velocities = state["herders"], state["targets"], state["velocities"]
         self.age, self.selected = state["age"], state["selected"]
+        self.commitment.lock = state.get("lock")
         self.generator.set_state(state["generator"])
 
     def deployment_policy(self) -> DrivingPolicy:

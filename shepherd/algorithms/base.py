@@ -44,6 +44,9 @@ class LearnerConfig:
     lr: float = 1e-4  # Adam learning rate
     gamma: float = 0.99  # discount per env step
     validate_every_frames: int = 1_000_000  # the quick check's cadence when validation.every_frames is null
+    # true: the run must have no heuristic anywhere in its loop (no warm start, no P2P chooser, a
+    # starting or frozen policy whose own record says heuristic_free); checked before anything is built
+    scratch: bool = False
 
 
 @dataclass
@@ -68,6 +71,9 @@ class SelectionOptions:
     decision_steps: int = 5  # physics steps per decision during training (the paper's n_w; 0.25 s at dt = 0.05)
     driver: str = "driving_herd"  # the frozen driver: shipped name or a policy .pt path (paper: driving_ppo)
     warm_start: Optional[str] = None  # "p2p": behaviour-clone P2P's choices before RL; None = from scratch
+    # hold a chosen target until it is inside the goal (tasks/commitment.py); the policy file
+    # records it and the deployed hierarchy commits the same way
+    commit: bool = False
     warm_start_episodes: int = 256
     warm_start_steps: int = 3000
     reward: dict = field(default_factory=lambda: {"k_t": 0.01, "k_u": 0.0})

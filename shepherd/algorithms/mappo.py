@@ -21,7 +21,7 @@ from torchrl.modules import ProbabilisticActor
 
 from shepherd.algorithms.base import GROUP, ClipPPOConfig, SelectionOptions, register_algorithm
 from shepherd.algorithms.ppo import ClipPPOLearner
-from shepherd.models.selection import CentralCritic, SelectionActor, SelectionPolicy
+from shepherd.models.selection import CentralCritic, MaskedLogits, SelectionActor, SelectionPolicy
 from shepherd.models.set_selection import MASKED_LOGIT, Sensing, SetCritic, SetSelectionActor, SetSelectionPolicy
 from shepherd.policy_io import selection_arch
 
@@ -76,12 +76,18 @@ class MAPPO(ClipPPOLearner):
             self.actor_net = SelectionActor(n, m, cfg.hidden, scale, cfg.features).to(self.device)
             self.critic_net = CentralCritic(n, m, cfg.critic_hidden, scale, cfg.critic_input).to(self.device)
         obs, logits = (GROUP, "observation"), (GROUP, "logits")
+        # with commitment the env's action mask pins a committed herder's choice (tasks/commitment.py)
+        logit_module = TensorDictModule(MaskedLogits(self.actor_net), in_keys=[obs, (GROUP, "action_mask")],
+                                        out_keys=[logits]) if cfg.commit else \
+            TensorDictModule(self.actor_net, in_keys=[obs], out_keys=[logits])
         self.actor = ProbabilisticActor(
-            TensorDictModule(self.actor_net, in_keys=[obs], out_keys=[logits]),
+            logit_module,
             in_keys={"logits": logits}, out_keys=[(GROUP, "action")], distribution_class=Categorical,
             return_log_prob=True, log_prob_key=(GROUP, "action_log_prob"))
         self.critic = TensorDictModule(self.critic_net, in_keys=[obs], out_keys=[(GROUP, "state_value")])
         self._wire(cfg)
+        if cfg.commit:  # the loss re-evaluates log-probabilities under the same masks
+            self.loss_keys.append((GROUP, "action_mask"))
 
     def _batch_stats(self, batch) -> dict[str, float]:
         """Besides the explained variance: how often a herder's choice changes from one decision to
@@ -115,11 +121,13 @@ class MAPPO(ClipPPOLearner):
 
     def deployment_policy(self) -> SelectionPolicy:
         """Argmax of the actor's logits, for evaluation and export."""
-        if self.cfg.arch == "set":
-            return SetSelectionPolicy(self.actor_net)
-        return SelectionPolicy("mappo", self.actor_net)
+        policy = SetSelectionPolicy(self.actor_net) if self.cfg.arch == "set" else \
+            SelectionPolicy("mappo", self.actor_net)
+        policy.commit = bool(self.cfg.commit)
+        return policy
 
     def policy_arch(self) -> dict:
-        if self.cfg.arch == "set":
-            return self.actor_net.arch()
-        return selection_arch(self.actor_net)
+        arch = self.actor_net.arch() if self.cfg.arch == "set" else selection_arch(self.actor_net)
+        if self.cfg.commit:
+            arch["commit"] = True
+        return arch

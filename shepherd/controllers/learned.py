@@ -14,6 +14,7 @@ from shepherd.models.driving import DrivingPolicy
 from shepherd.models.selection import SelectionPolicy
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.tasks import DecisionSchedule, drive_selected
+from shepherd.tasks.commitment import Commitment
 from shepherd.tasks.base import herder_observations, observation_permutation
 
 
@@ -24,12 +25,31 @@ def _follow(module: torch.nn.Module, device: torch.device) -> None:
 
 class DrivingController(ScheduledController):
     """A trained driver for every herder. With one target it drives it; with several, each
-    herder's target comes from P2P selection (Auletta et al.), re-decided every 0.3 s."""
+    herder's target comes from P2P selection (Auletta et al.), re-decided every 0.3 s, or, with
+    ``chooser="random"``, from a uniform draw the herder commits to until that target is inside
+    the goal (:class:`~shepherd.tasks.commitment.Commitment`; the draws restart from ``seed`` at
+    every full reset). ``random`` is how a driver tuned with ``algo.chooser=random`` is validated:
+    no heuristic anywhere."""
 
-    def __init__(self, scenario: ScenarioParams, policy: DrivingPolicy, name: str = "driver"):
-        self.scenario, self.policy, self.name = scenario, policy, name
-        self.p2p = P2PController(scenario, P2PParams())
-        self.schedule: DecisionSchedule = self.p2p.schedule
+    def __init__(self, scenario: ScenarioParams, policy: DrivingPolicy, name: str = "driver",
+                 chooser: str = "p2p", seed: int = 0):
+        if chooser not in ("p2p", "random"):
+            raise ValueError(f"chooser={chooser!r} is unknown: allowed 'p2p' or 'random'")
+        self.scenario, self.policy, self.name, self.chooser, self.seed = scenario, policy, name, chooser, int(seed)
+        self.p2p = P2PController(scenario, P2PParams()) if chooser == "p2p" else None
+        self.schedule = self.p2p.schedule if chooser == "p2p" else DecisionSchedule(1)
+        self.commitment = Commitment(scenario.goal_radius)
+        self.generator = torch.Generator().manual_seed(self.seed)
+
+    def reset(self, mask: Tensor | None = None) -> None:
+        super().reset(mask)
+        self.commitment.reset(mask)
+        if mask is None:
+            self.generator.manual_seed(self.seed)
+
+    def keep(self, index: Tensor) -> None:
+        super().keep(index)
+        self.commitment.keep(index)
 
     @torch.no_grad()
     def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
@@ -37,6 +57,9 @@ class DrivingController(ScheduledController):
         _follow(self.policy, herders.device)
         if self.scenario.n_targets == 1:
             selected = torch.zeros(b, n, dtype=torch.long, device=herders.device)
+        elif self.p2p is None:
+            fresh = torch.randint(0, targets.shape[1], (b, n), generator=self.generator).to(herders.device)
+            selected = self.commitment.choose(fresh, targets)
         else:
             due = self.schedule.due(b, n, herders.device)
             selected = self.schedule.update_lazily(due, lambda: self.p2p.select(herders, targets))
@@ -72,6 +95,22 @@ class HierarchicalController(ScheduledController):
               name: str) -> None:
         self.scenario, self.selector, self.driver, self.name = scenario, selector.eval(), driver.eval(), name
         self.schedule = DecisionSchedule(decision_steps)
+        # a selector trained with commitment holds each target until it is inside, as in training
+        self.commitment = Commitment(scenario.goal_radius) if getattr(selector, "commit", False) else None
+
+    def reset(self, mask: Tensor | None = None) -> None:
+        super().reset(mask)
+        if self.commitment is not None:
+            self.commitment.reset(mask)
+
+    def keep(self, index: Tensor) -> None:
+        super().keep(index)
+        if self.commitment is not None:
+            self.commitment.keep(index)
+
+    def _decide(self, herders: Tensor, targets: Tensor, td: TensorDictBase) -> Tensor:
+        choice = self.choose(herders, targets, td)
+        return choice if self.commitment is None else self.commitment.choose(choice, targets)
 
     def choose(self, herders: Tensor, targets: Tensor, td: TensorDictBase) -> Tensor:
         """Every herder's target, global indices ``[B, N]``, from the env's observation."""
@@ -88,7 +127,7 @@ class HierarchicalController(ScheduledController):
         _follow(self.driver, herders.device)
         due = self.schedule.due(b, n, herders.device)
         # with decision_interval > 0 the selector runs only when some environment decides
-        selected = self.schedule.update_lazily(due, lambda: self.choose(herders, targets, td))
+        selected = self.schedule.update_lazily(due, lambda: self._decide(herders, targets, td))
         return drive_selected(self.driver, herders, targets, selected), selected
 
 

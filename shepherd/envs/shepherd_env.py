@@ -155,8 +155,9 @@ class SelectionEnv(ShepherdEnv):
     target index per herder ``[B, N]``, ``decision_steps`` physics steps per env step."""
 
     def __init__(self, scenario: ScenarioParams, batch_size: int, driver: DrivingPolicy, *, decision_steps: int = 1,
-                 reward: RewardParams | None = None, **kwargs):
-        super().__init__(scenario, batch_size, task=SelectionTask(scenario, driver, decision_steps, reward), **kwargs)
+                 reward: RewardParams | None = None, commit: bool = False, **kwargs):
+        task = SelectionTask(scenario, driver, decision_steps, reward, commit=commit)
+        super().__init__(scenario, batch_size, task=task, **kwargs)
 
 
 class HerdDrivingEnv(ShepherdEnv):

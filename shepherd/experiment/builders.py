@@ -8,6 +8,7 @@ kind says whether it needs an env, and the level's :class:`~shepherd.envs.Level`
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -64,11 +65,49 @@ def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
                               f"(physics steps per decision)")
         if a.warm_start not in (None, "p2p"):
             raise ConfigError(f"algo.warm_start={a.warm_start!r} is unknown: allowed 'p2p' or null")
+        if a.commit and name != "mappo":
+            raise ConfigError(f"algo.commit=true is implemented for mappo only (algo.name={name!r}): allowed false")
     if hasattr(a, "arch"):  # MAPPO's network: the fixed-size MLPs or the set-based ones (issue 11)
         _check_set_arch(a)
     if hasattr(a, "critic_input") and a.critic_input not in CRITIC_INPUTS:
         raise ConfigError(f"algo.critic_input={a.critic_input!r} is unknown: allowed one of {list(CRITIC_INPUTS)}")
+    if hasattr(a, "chooser") and a.chooser not in ("p2p", "random"):
+        raise ConfigError(f"algo.chooser={a.chooser!r} is unknown: allowed 'p2p' or 'random'")
+    if a.scratch:
+        problem = heuristic_in_loop(a)
+        if problem:
+            raise ConfigError(f"algo.scratch=true refuses {problem}")
     return cls, a
+
+
+def policy_heuristic_free(name: str, key: str) -> bool:
+    """Whether the policy ``name`` (shipped name or ``.pt``) was trained with no heuristic in its loop,
+    as its record (the ``.json`` beside it) says with ``"heuristic_free": true``."""
+    try:
+        path = resolve_policy(name, key=key, prefix="driving_")
+    except FileNotFoundError as err:
+        raise ConfigError(str(err)) from None
+    record = path.with_suffix(".json")
+    try:
+        return bool(json.loads(record.read_text()).get("heuristic_free", False))
+    except (OSError, ValueError):
+        return False
+
+
+def heuristic_in_loop(a: Any) -> str | None:
+    """What of a heuristic (P2P, Lama) a run of config ``a`` would use, or None if nothing does:
+    a warm start from P2P's choices, P2P as the herd driver's chooser, or a starting (``init_actor``)
+    or frozen (``driver``) policy that was not itself trained heuristic-free."""
+    if getattr(a, "warm_start", None):
+        return f"algo.warm_start={a.warm_start!r}: a scratch run learns from its own experience only (allowed: null)"
+    if getattr(a, "chooser", "random") != "random":
+        return f"algo.chooser={a.chooser!r}: P2P would pick the herd driver's targets (allowed: random)"
+    for key in ("init_actor", "driver"):
+        name = getattr(a, key, None)
+        if name and not policy_heuristic_free(name, f"algo.{key}"):
+            return (f"algo.{key}={name!r}: its record does not say heuristic_free (allowed: driving_ppo, "
+                    f"driving_scratch or a .pt whose .json was written by a heuristic-free run)")
+    return None
 
 
 SELECTION_ARCHS = ("mlp", "set")
@@ -146,7 +185,7 @@ def build_training(cfg: DictConfig) -> TrainingSetup:
         options: dict[str, Any] = {}
         if level.family == "selection":
             driver, driver_path = resolve_driver(a.driver)
-            options = {"driver": driver, "decision_steps": a.decision_steps}
+            options = {"driver": driver, "decision_steps": a.decision_steps, "commit": a.commit}
             reward = RewardParams(objective="selection", **{k: v for k, v in a.reward.items() if k in ("k_t", "k_u")})
         else:
             reward = RewardParams(objective="driving", **a.reward)
@@ -164,4 +203,4 @@ def validation_controller(setup: TrainingSetup) -> Controller:
     policy, name = setup.learner.deployment_policy(), setup.algo_cfg.name
     if setup.family == "selection":
         return HierarchicalController(setup.val_scenario, policy, setup.driver, decision_steps=1, name=name)
-    return DrivingController(setup.val_scenario, policy, name=name)
+    return DrivingController(setup.val_scenario, policy, name=name, chooser=getattr(setup.algo_cfg, "chooser", "p2p"))

@@ -19,7 +19,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from shepherd.experiment.builders import TrainingSetup, build_training, validation_controller
+from shepherd.experiment.builders import TrainingSetup, build_training, heuristic_in_loop, validation_controller
 from shepherd.experiment.run_info import json_safe, run_info
 from shepherd.policy_io import (driving_from_blob, load_torch, save_driving_policy, save_hierarchy, save_torch,
                                 write_json)
@@ -29,7 +29,8 @@ def export_policy(setup: TrainingSetup, cfg: DictConfig, path: Path, counters: d
                   metrics: dict[str, Any] | None, *, overwrite_shipped: bool = False, **extra: Any) -> Path:
     """Write the learner's deployment policy to ``path`` and its record to ``path.json``."""
     learner, a = setup.learner, setup.algo_cfg
-    meta: dict[str, Any] = {"algo": a.name, "preset": a.preset, "arch": learner.policy_arch()}
+    meta: dict[str, Any] = {"algo": a.name, "preset": a.preset, "arch": learner.policy_arch(),
+                            "heuristic_free": heuristic_in_loop(a) is None}
     if setup.family == "selection":
         blob = load_torch(setup.driver_path)
         driving_from_blob(blob)  # fails loudly now rather than at evaluation time

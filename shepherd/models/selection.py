@@ -123,11 +123,13 @@ class SelectionPolicy(nn.Module):
     """Deterministic deployment form: ``obs [..., N, D] -> target index [..., N]`` (argmax of the
     MAPPO logits or of the Q-values)."""
 
-    def __init__(self, kind: str, net: nn.Module):
+    def __init__(self, kind: str, net: nn.Module, commit: bool = False):
         super().__init__()
         if kind not in ("mappo", "dqn"):
             raise ValueError(f"selection policy kind={kind!r} is unknown: allowed 'mappo' or 'dqn'")
         self.kind, self.net = kind, net
+        # trained with commitment (tasks/commitment.py): the hierarchy that deploys it commits too
+        self.commit = bool(commit)
 
     @property
     def n_herders(self) -> int:
@@ -146,6 +148,19 @@ class SelectionPolicy(nn.Module):
             return self.net(obs).argmax(dim=-1)
         rows = obs.reshape(-1, 1, obs.shape[-1]).expand(-1, self.n_herders, -1)
         return self.net(rows)[:, 0].argmax(dim=-1).reshape(obs.shape[:-1])
+
+
+class MaskedLogits(nn.Module):
+    """``(obs [..., N, D], mask [..., N, M] bool) -> logits [..., N, M]`` with the choices a herder
+    may not make now at a logit of -1e9: under commitment (tasks/commitment.py) a committed herder's
+    only choice gets probability 1, log-probability 0 and no gradient."""
+
+    def __init__(self, net: nn.Module):
+        super().__init__()
+        self.net = net
+
+    def forward(self, obs: Tensor, mask: Tensor) -> Tensor:
+        return self.net(obs).masked_fill(~mask, -1e9)
 
 
 def make_selection_net(kind: str, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float,

@@ -8,6 +8,11 @@ the validation setting). The reward is the selection reward (eq. reward_L2) summ
 physics steps while the episode runs. Termination and truncation are latched within the
 window: an episode that ended on an inner step stays ended even if a target leaves the goal on
 a later inner step.
+
+With ``commit=True`` (issue 13) a herder holds a target it chose until that target is inside
+the goal (:class:`~shepherd.tasks.commitment.Commitment`): the env then also emits
+``("herders", "action_mask") [B, N, M]``, true only at the commitment of a committed herder,
+so a masked actor's log-probability of the forced choice is 0 and it takes no gradient there.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from torch import Tensor
 from shepherd.models.driving import DrivingPolicy
 from shepherd.physics.simulator import ScenarioParams, ShepherdSim
 from shepherd.tasks.base import HerdingTask, goal_frame
+from shepherd.tasks.commitment import Commitment
 from shepherd.tasks.rewards import RewardParams, herder_rewards
 
 
@@ -38,7 +44,7 @@ class SelectionTask(HerdingTask):
     action_kind = "target"
 
     def __init__(self, scenario: ScenarioParams, driver: DrivingPolicy, decision_steps: int = 1,
-                 reward: RewardParams | None = None):
+                 reward: RewardParams | None = None, commit: bool = False):
         if decision_steps < 1:
             raise ValueError(f"decision_steps={decision_steps} is out of range: allowed an integer >= 1 "
                              f"(physics steps per decision)")
@@ -50,6 +56,24 @@ class SelectionTask(HerdingTask):
         for p in self.driver.parameters():
             p.requires_grad_(False)
         self.decision_steps = int(decision_steps)
+        self.commitment = Commitment(scenario.goal_radius) if commit else None
+
+    def extra_keys(self) -> dict[str, tuple[tuple[int, ...], torch.dtype]]:
+        return {"action_mask": ((self.scenario.n_targets,), torch.bool)} if self.commitment is not None else {}
+
+    def observations(self, sim: ShepherdSim) -> dict[str, Tensor]:
+        out = {"observation": self.observe(sim)}
+        if self.commitment is not None:
+            out["action_mask"] = self.commitment.action_mask(goal_frame(sim)[1], self.scenario.n_herders)
+        return out
+
+    def reset(self, sim: ShepherdSim, mask: Tensor) -> None:
+        if self.commitment is not None:
+            self.commitment.reset(mask)
+
+    def keep(self, index: Tensor) -> None:
+        if self.commitment is not None:
+            self.commitment.keep(index)
 
     def to(self, device: torch.device | str) -> "SelectionTask":
         super().to(device)
@@ -60,6 +84,8 @@ class SelectionTask(HerdingTask):
     def step(self, sim: ShepherdSim, action: Tensor, selected: Tensor | None = None
              ) -> tuple[Tensor, Tensor, Tensor]:
         selected = action.long()
+        if self.commitment is not None:  # a committed herder keeps its target whatever it sampled
+            selected = self.commitment.choose(selected, goal_frame(sim)[1])
         b, n = selected.shape
         total = torch.zeros(b, n, device=sim.device)
         terminated = torch.zeros(b, dtype=torch.bool, device=sim.device)

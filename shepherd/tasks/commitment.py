@@ -1,0 +1,69 @@
+"""Option-style target selection: a herder that picked a target outside the goal holds it until
+that target is inside the goal disk, then is free to choose again (issue 13's ``commit`` option).
+
+A free herder's choice becomes its commitment if the chosen target is outside the goal; a
+choice of a target already inside is held for one decision only. Each herder reads only its
+own commitment and the target positions it observes, so execution stays decentralised and
+nothing is communicated. Under commitment a selector that chose uniformly at random still
+gathers the herd most of the time (docs/selection.md, "From scratch"), which is what lets RL
+start without a heuristic.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+
+class Commitment:
+    """Per-environment commitments ``lock [B, N]`` (target index, ``-1`` = free).
+
+    ``goal_radius`` (m): a committed target counts as delivered once its distance from the goal
+    centre is at most this.
+    """
+
+    def __init__(self, goal_radius: float):
+        if not goal_radius > 0:
+            raise ValueError(f"goal_radius={goal_radius} is out of range: allowed > 0 (m)")
+        self.goal_radius = float(goal_radius)
+        self.lock: Tensor | None = None
+
+    def _ensure(self, b: int, n: int, device: torch.device) -> Tensor:
+        if self.lock is None or self.lock.shape != (b, n):
+            self.lock = torch.full((b, n), -1, dtype=torch.long, device=device)
+        return self.lock
+
+    def reset(self, mask: Tensor | None = None) -> None:
+        """Free every herder where ``mask [B]`` is true (everywhere if None)."""
+        if mask is None or self.lock is None:
+            self.lock = None
+        else:
+            self.lock[mask] = -1
+
+    def keep(self, index: Tensor) -> None:
+        """Keep only the environments ``index [B']``."""
+        if self.lock is not None:
+            self.lock = self.lock[index]
+
+    def held(self, targets: Tensor, n: int) -> Tensor:
+        """``[B, N]``: the commitment still in force at goal-centred ``targets [B, M, 2]`` (-1 = free):
+        a herder whose committed target is now inside the goal is free."""
+        lock = self._ensure(targets.shape[0], n, targets.device)
+        r = targets.norm(dim=-1).gather(1, lock.clamp_min(0))  # [B, N]: committed target's radius
+        return torch.where((lock >= 0) & (r > self.goal_radius), lock, torch.full_like(lock, -1))
+
+    def action_mask(self, targets: Tensor, n: int) -> Tensor:
+        """``[B, N, M]`` bool: the choices a herder may make now (only its commitment if it holds one)."""
+        held = self.held(targets, n)
+        m = targets.shape[1]
+        one_hot = torch.nn.functional.one_hot(held.clamp_min(0), m).bool()
+        return torch.where((held >= 0).unsqueeze(-1), one_hot, torch.ones_like(one_hot))
+
+    def choose(self, choice: Tensor, targets: Tensor) -> Tensor:
+        """The targets pursued ``[B, N]`` given fresh choices ``[B, N]``: a held commitment
+        overrides the choice; a free herder commits to its choice if that target is outside."""
+        held = self.held(targets, choice.shape[1])
+        pursued = torch.where(held >= 0, held, choice.long())
+        outside = targets.norm(dim=-1).gather(1, pursued) > self.goal_radius
+        self.lock = torch.where(outside, pursued, torch.full_like(pursued, -1))
+        return pursued

@@ -1,0 +1,79 @@
+"""The scratch hierarchy (issue 13): no heuristic anywhere in its training loop. The trainer refuses
+every way a heuristic could enter (warm start, P2P chooser, a driver or starting policy whose record
+is not heuristic-free), and a scratch run completes with every heuristic entry point made to fail."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from shepherd.config import ConfigError
+from shepherd.controllers import heuristics
+from shepherd.experiment import imitation, train_job
+from shepherd.experiment.builders import algo_config
+from shepherd.experiment.train_job import run
+
+HERD_TINY = ["level=herd_driving", "env=training_herd", "progress=false", "validation.episodes=3",
+             "validation.final_episodes=3", "validation.every_frames=1", "level.horizon=2", "eval_env.physics.dt=0.05",
+             "checkpoint_every_s=0", "algo.num_envs=8", "algo.rollout_steps=5", "algo.total_frames=80"]
+SEL_TINY = ["level=selection", "progress=false", "validation.episodes=3", "validation.final_episodes=3",
+            "validation.every_frames=1", "level.horizon=2", "level.containment_time=0.5", "eval_env.physics.dt=0.05",
+            "checkpoint_every_s=0", "algo.num_envs=8", "algo.rollout_steps=4", "algo.total_frames=64",
+            "algo.minibatch_size=16", "algo.driver=driving_ppo"]
+
+
+@pytest.fixture
+def no_heuristics(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every way a heuristic acts or teaches raises: P2P's and Lama's choices and actions, and the warm starts."""
+    def forbidden(*args, **kwargs):
+        raise AssertionError("a heuristic was called on the scratch training path")
+
+    for cls in (heuristics.P2PController, heuristics.LamaController):
+        monkeypatch.setattr(cls, "__init__", forbidden)
+    monkeypatch.setattr(heuristics, "p2p_targets", forbidden)
+    monkeypatch.setattr(heuristics, "polar_driving", forbidden)
+    for name in ("p2p_selection_states", "distill_selector", "warm_start_selector", "distill_driver"):
+        monkeypatch.setattr(imitation, name, forbidden)
+    monkeypatch.setattr(train_job, "warm_start_selector", forbidden)
+
+
+@pytest.mark.parametrize("overrides, key", [
+    (["level=selection", "algo=mappo_scratch", "algo.warm_start=p2p"], "algo.warm_start='p2p'"),
+    (["level=selection", "algo=mappo_scratch", "algo.driver=driving_herd"], "algo.driver='driving_herd'"),
+    (["level=herd_driving", "algo=apg_scratch", "algo.chooser=p2p"], "algo.chooser='p2p'"),
+    (["level=herd_driving", "algo=apg_scratch", "algo.init_actor=driving_herd_bc"], "algo.init_actor='driving_herd_bc'"),
+    (["level=driving", "algo=ppo", "algo.scratch=true", "algo.init_actor=driving_herd"], "algo.init_actor='driving_herd'"),
+])
+def test_a_scratch_run_refuses_every_heuristic_input(compose, overrides: list[str], key: str) -> None:
+    with pytest.raises(ConfigError, match="algo.scratch=true refuses " + key.replace("(", r"\(")):
+        algo_config(compose("train", overrides))
+
+
+def test_the_scratch_presets_are_scratch(compose) -> None:
+    sel = compose("train", ["level=selection", "algo=mappo_scratch"]).algo
+    assert sel.scratch and sel.warm_start is None and sel.commit and sel.driver == "driving_scratch"
+    drv = compose("train", ["level=herd_driving", "algo=apg_scratch"]).algo
+    assert drv.scratch and drv.chooser == "random" and drv.init_actor == "driving_ppo"
+    assert algo_config(compose("train", ["level=selection", "algo=mappo", "algo.commit=true"]))[1].commit
+    with pytest.raises(ConfigError, match="algo.commit=true is implemented for mappo only"):
+        algo_config(compose("train", ["level=selection", "algo=dqn_ps", "algo.commit=true"]))
+
+
+def test_scratch_driver_and_selector_train_with_every_heuristic_disabled(tmp_path: Path, compose,
+                                                                        no_heuristics) -> None:
+    run(compose("train", ["algo=apg_scratch", *HERD_TINY]), tmp_path / "drv")
+    drv = json.loads((tmp_path / "drv" / "policy.json").read_text())
+    assert drv["heuristic_free"] is True and drv["preset"] == "scratch"
+    run(compose("train", ["algo=mappo_scratch", *SEL_TINY, f"algo.driver={tmp_path / 'drv' / 'policy.pt'}"]),
+        tmp_path / "sel")
+    sel = json.loads((tmp_path / "sel" / "policy.json").read_text())
+    assert sel["heuristic_free"] is True and sel["arch"]["commit"] is True
+    assert not (tmp_path / "sel" / "warm_start.json").exists()
+
+
+def test_the_guard_catches_a_heuristic_run(tmp_path: Path, compose, no_heuristics) -> None:
+    """The disabled heuristics do fail a run that uses one: the test above can fail."""
+    with pytest.raises(AssertionError, match="heuristic was called"):
+        run(compose("train", ["algo=apg", *HERD_TINY]), tmp_path)
