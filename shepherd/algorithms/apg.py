@@ -11,9 +11,10 @@ episode (gathering, containment) is always in the batch.
 
 Cost per step, averaged over envs (units: m and m/s; ``c`` the goal centre at that time, so a
 moving goal is followed):
-``sum_i (|T_i - c| - rho_G)^+  +  k_depth sum_i |T_i - c|  +  k_u sum_j |u_j|``,
+``sum_i (|T_i - c| - rho_G)^+  +  k_depth sum_i |T_i - c|  +  k_u sum_j |u_j|  +  k_chase sum_j |H_j - T_sel(j)|``,
 i.e. the paper's selection reward (eq. reward_L2) with gain 1, a containment term that keeps
-paying for pushing targets deeper, and an effort term that rewards herders that rest.
+paying for pushing targets deeper, an effort term that rewards herders that rest, and (off by
+default) a chase term that keeps each herder close to the target it drives.
 
 Not in the paper: it fine-tunes the PPO driver's network, warm-started from P2P's polar driving
 (docs/selection.md). The policy it exports is a plain ``DrivingPolicy`` of kind ``ppo``.
@@ -51,6 +52,10 @@ class APGConfig(LearnerConfig):
     decision_interval: float = 0.3  # s between P2P target choices, as P2P
     k_depth: float = 0.1  # cost per m of every target's distance from the goal centre
     k_u: float = 0.02  # cost per m/s of herder speed
+    # cost per m of each herder's distance from the target it chases (the paper's driving reward
+    # has the same term): the window cost is flat in the driver's weights while a herder is far from
+    # every target, so without it APG erodes the approach a driver that did not learn it from P2P has
+    k_chase: float = 0.0
     init_actor: str = "driving_herd_bc"  # the driver distilled from P2P's polar driving
     # who picks each herder's target while the driver trains: "p2p" (P2P's choice, re-decided every
     # decision_interval), or "random": a uniform draw that the herder commits to until that target
@@ -116,7 +121,7 @@ class APG(GradientLearner):
         cfg, p, rg = self.cfg, self.scenario.physics, self.scenario.goal_radius
         h, t, v = self.herders.detach(), self.targets.detach(), self.velocities.detach()
         b = h.shape[0]
-        totals = {"excess": 0.0, "depth": 0.0, "effort": 0.0}
+        totals = {"excess": 0.0, "depth": 0.0, "effort": 0.0, "chase": 0.0}
         cost = torch.zeros((), device=self.device)
         for _ in range(cfg.rollout_steps):
             c = self._center()
@@ -136,10 +141,12 @@ class APG(GradientLearner):
             excess = (r - rg).clamp_min(0.0).sum(-1).mean()
             depth = r.sum(-1).mean()
             effort = u.norm(dim=-1).sum(-1).mean()
-            cost = cost + excess + cfg.k_depth * depth + cfg.k_u * effort
+            chase = (h - t.gather(1, self.selected.unsqueeze(-1).expand(b, self.n, 2))).norm(dim=-1).sum(-1).mean()
+            cost = cost + excess + cfg.k_depth * depth + cfg.k_u * effort + cfg.k_chase * chase
             totals["excess"] += float(excess.detach())
             totals["depth"] += float(depth.detach())
             totals["effort"] += float(effort.detach())
+            totals["chase"] += float(chase.detach())
         cost = cost / cfg.rollout_steps
         self.optimizer.zero_grad(set_to_none=True)
         cost.backward()

@@ -74,7 +74,8 @@ class MAPPO(ClipPPOLearner):
             self.critic_net = SetCritic(cfg.set_critic_hidden, scale, cfg.set_dim, cfg.set_heads).to(self.device)
         else:
             self.actor_net = SelectionActor(n, m, cfg.hidden, scale, cfg.features).to(self.device)
-            self.critic_net = CentralCritic(n, m, cfg.critic_hidden, scale, cfg.critic_input).to(self.device)
+            self.critic_net = CentralCritic(n, m, cfg.critic_hidden, scale, cfg.critic_input,
+                                            commit=cfg.commit).to(self.device)
         obs, logits = (GROUP, "observation"), (GROUP, "logits")
         # with commitment the env's action mask pins a committed herder's choice (tasks/commitment.py)
         logit_module = TensorDictModule(MaskedLogits(self.actor_net), in_keys=[obs, (GROUP, "action_mask")],
@@ -84,7 +85,8 @@ class MAPPO(ClipPPOLearner):
             logit_module,
             in_keys={"logits": logits}, out_keys=[(GROUP, "action")], distribution_class=Categorical,
             return_log_prob=True, log_prob_key=(GROUP, "action_log_prob"))
-        self.critic = TensorDictModule(self.critic_net, in_keys=[obs], out_keys=[(GROUP, "state_value")])
+        critic_in = [obs, (GROUP, "action_mask")] if cfg.commit and cfg.arch != "set" else [obs]
+        self.critic = TensorDictModule(self.critic_net, in_keys=critic_in, out_keys=[(GROUP, "state_value")])
         self._wire(cfg)
         if cfg.commit:  # the loss re-evaluates log-probabilities under the same masks
             self.loss_keys.append((GROUP, "action_mask"))

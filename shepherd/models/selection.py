@@ -85,25 +85,36 @@ class CentralCritic(nn.Module):
     - ``inputs="global"``: the paper's global state ``[H_1..H_N, T_1..T_M]`` (2(N+M) inputs, 14 at
       N=2, M=5), which is herder 1's observation row (its own position first, then the others in
       index order); one value for the team, given to every herder.
+
+    ``commit=True`` (the selector commits, tasks/commitment.py): each herder's action mask ``[..., N, M]``
+    is read too (M more inputs per herder), so the value knows who is committed to which target.
     """
 
     def __init__(self, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float,
-                 inputs: str = "observations"):
+                 inputs: str = "observations", commit: bool = False):
         super().__init__()
         if inputs not in CRITIC_INPUTS:
             raise ValueError(f"critic_input={inputs!r} is unknown: allowed one of {CRITIC_INPUTS}")
-        self.scale, self.inputs, self.n_herders = float(scale), inputs, n_herders
+        self.scale, self.inputs, self.n_herders, self.commit = float(scale), inputs, n_herders, bool(commit)
+        extra = n_targets if commit else 0
         if inputs == "global":
-            self.net = mlp(2 * (n_herders + n_targets), 1, hidden)
+            self.net = mlp(2 * (n_herders + n_targets) + n_herders * extra, 1, hidden)
         else:
-            self.net = MultiAgentMLP(2 * (n_herders + n_targets), 1, n_herders, centralized=True, share_params=True,
-                                     depth=len(hidden), num_cells=list(hidden), activation_class=nn.ReLU)
+            self.net = MultiAgentMLP(2 * (n_herders + n_targets) + extra, 1, n_herders, centralized=True,
+                                     share_params=True, depth=len(hidden), num_cells=list(hidden),
+                                     activation_class=nn.ReLU)
 
-    def forward(self, obs: Tensor) -> Tensor:
+    def forward(self, obs: Tensor, mask: Tensor | None = None) -> Tensor:
         if self.inputs == "global":
-            value = self.net(obs[..., 0, :] / self.scale)  # [..., 1]
+            x = obs[..., 0, :] / self.scale
+            if self.commit:
+                x = torch.cat([x, mask.flatten(-2).to(x.dtype)], dim=-1)
+            value = self.net(x)  # [..., 1]
             return value.unsqueeze(-2).expand(*value.shape[:-1], self.n_herders, 1)
-        return self.net(obs / self.scale)
+        x = obs / self.scale
+        if self.commit:
+            x = torch.cat([x, mask.to(x.dtype)], dim=-1)
+        return self.net(x)
 
 
 class QSelectionNet(nn.Module):
