@@ -175,7 +175,9 @@ def test_every_shipped_policy_names_commands_that_exist_and_compose(meta_path, c
     for command in commands:
         argv = shlex.split(command)
         assert argv[0] == "python", command
-        if argv[1] == "train.py":
+        if argv[1] == "train.py" and argv[2].startswith("resume="):  # continues an earlier command's run dir
+            assert any(f"hydra.run.dir={argv[2].removeprefix('resume=')}" in c for c in commands), command
+        elif argv[1] == "train.py":
             overrides = [a for a in argv[2:] if not a.startswith("hydra.")]
             cfg = compose("train", overrides)
             algo_config(cfg)  # the algorithm accepts every key

@@ -16,7 +16,7 @@ from shepherd.physics import PhysicsParams, ScenarioParams
 from shepherd.physics.dynamics import Cohesion
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
-PAPER_PRESETS = sorted(p.stem for p in (CONF / "algo").glob("*.yaml"))
+PRESETS = sorted(p.stem for p in (CONF / "algo").glob("*.yaml"))  # <algo>_paper and <algo>_scratch
 
 
 def test_physics_config_defaults_match_physics_params() -> None:
@@ -51,15 +51,16 @@ def test_composed_fast_preset_is_the_dataclass_defaults(name: str, compose) -> N
     assert composed == dataclasses.asdict(ALGORITHMS[name].config_class())
 
 
-@pytest.mark.parametrize("preset", PAPER_PRESETS)
-def test_paper_presets_only_set_fields_of_their_algorithm(preset: str, compose) -> None:
+@pytest.mark.parametrize("preset", PRESETS)
+def test_presets_only_set_fields_of_their_algorithm(preset: str, compose) -> None:
     raw = OmegaConf.to_container(OmegaConf.load(CONF / "algo" / f"{preset}.yaml"))
     base = raw.pop("defaults")[0]
-    assert preset == f"{base}_paper", "a paper preset extends the algorithm it is named after"
+    assert preset in (f"{base}_paper", f"{base}_scratch"), "a preset extends the algorithm it is named after"
     fields = {f.name for f in dataclasses.fields(ALGORITHMS[base].config_class)}
     assert set(raw) <= fields, f"unknown keys in conf/algo/{preset}.yaml: {set(raw) - fields}"
-    composed = compose("train", [f"algo={preset}"]).algo
-    assert composed.name == base and composed.preset == "paper"
+    level = "selection" if ALGORITHMS[base].family == "selection" else "driving"
+    composed = compose("train", [f"level={level}", f"algo={preset}"]).algo
+    assert composed.name == base and composed.preset == preset.removeprefix(f"{base}_")
     for key, value in raw.items():
         assert composed[key] == (pytest.approx(value) if isinstance(value, float) else value), key
 

@@ -43,6 +43,25 @@ class HierarchyParams:
     decision_interval: float = 0.0
 
 
+@dataclasses.dataclass(frozen=True)
+class RandomCommitParams:
+    """Uniformly random target choices, each held until that target is inside the goal
+    (tasks/commitment.py), over a trained driver: what a selector that learned nothing does under
+    commitment. ``checkpoint``: the driver (shipped name or ``.pt``); ``seed``: of the draws."""
+
+    checkpoint: str | None = "driving_herd"
+    seed: int = 0
+
+
+def random_commit(scenario: ScenarioParams, params: RandomCommitParams) -> Controller:
+    path = _policy_path(params, "driving_herd")
+    try:
+        policy = load_driving_policy(path)
+    except PolicyFileError as err:
+        raise ConfigError(f"controller.checkpoint: {err}") from None
+    return DrivingController(scenario, policy, name="random_commit", chooser="random", seed=int(params.seed))
+
+
 def _policy_path(params, shipped: str):
     try:
         return resolve_policy(params.checkpoint or shipped, key="controller.checkpoint")
@@ -117,7 +136,9 @@ for _name, _ctor, _params in (
         ("mappo", learned_hierarchy("selection_mappo", "mappo"), HierarchyParams),
         ("dqn_ps", learned_hierarchy("selection_dqn_ps", "dqn"), HierarchyParams),
         ("mappo_paper", learned_hierarchy("selection_mappo_paper", "mappo"), HierarchyParams),
-        ("dqn_ps_paper", learned_hierarchy("selection_dqn_ps_paper", "dqn"), HierarchyParams)):
+        ("dqn_ps_paper", learned_hierarchy("selection_dqn_ps_paper", "dqn"), HierarchyParams),
+        ("mappo_commit", learned_hierarchy("selection_mappo_commit", "mappo"), HierarchyParams),
+        ("random_commit", random_commit, RandomCommitParams)):
     register_controller(_name, _ctor, _params)
 
 
