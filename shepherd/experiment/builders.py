@@ -105,8 +105,8 @@ def heuristic_in_loop(a: Any) -> str | None:
     for key in ("init_actor", "driver"):
         name = getattr(a, key, None)
         if name and not policy_heuristic_free(name, f"algo.{key}"):
-            return (f"algo.{key}={name!r}: its record does not say heuristic_free (allowed: driving_ppo, "
-                    f"driving_scratch or a .pt whose .json was written by a heuristic-free run)")
+            return (f"algo.{key}={name!r}: its record does not say heuristic_free (allowed: driving_ppo "
+                    f"or a .pt whose .json was written by a heuristic-free run)")
     return None
 
 

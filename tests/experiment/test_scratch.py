@@ -53,7 +53,7 @@ def test_a_scratch_run_refuses_every_heuristic_input(compose, overrides: list[st
 
 def test_the_scratch_presets_are_scratch(compose) -> None:
     sel = compose("train", ["level=selection", "algo=mappo_scratch"]).algo
-    assert sel.scratch and sel.warm_start is None and sel.commit and sel.driver == "driving_scratch"
+    assert sel.scratch and sel.warm_start is None and sel.commit and sel.driver == "driving_ppo"
     drv = compose("train", ["level=herd_driving", "algo=apg_scratch"]).algo
     assert drv.scratch and drv.chooser == "random" and drv.init_actor == "driving_ppo"
     assert algo_config(compose("train", ["level=selection", "algo=mappo", "algo.commit=true"]))[1].commit
