@@ -108,9 +108,9 @@ class HierarchicalController(ScheduledController):
         if self.commitment is not None:
             self.commitment.keep(index)
 
-    def _decide(self, herders: Tensor, targets: Tensor, td: TensorDictBase) -> Tensor:
+    def _decide(self, herders: Tensor, targets: Tensor, td: TensorDictBase, due: Tensor | None = None) -> Tensor:
         choice = self.choose(herders, targets, td)
-        return choice if self.commitment is None else self.commitment.choose(choice, targets)
+        return choice if self.commitment is None else self.commitment.choose(choice, targets, due)
 
     def choose(self, herders: Tensor, targets: Tensor, td: TensorDictBase) -> Tensor:
         """Every herder's target, global indices ``[B, N]``, from the env's observation."""
@@ -127,7 +127,7 @@ class HierarchicalController(ScheduledController):
         _follow(self.driver, herders.device)
         due = self.schedule.due(b, n, herders.device)
         # with decision_interval > 0 the selector runs only when some environment decides
-        selected = self.schedule.update_lazily(due, lambda: self._decide(herders, targets, td))
+        selected = self.schedule.update_lazily(due, lambda: self._decide(herders, targets, td, due))
         return drive_selected(self.driver, herders, targets, selected), selected
 
 

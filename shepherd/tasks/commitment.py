@@ -59,11 +59,15 @@ class Commitment:
         one_hot = torch.nn.functional.one_hot(held.clamp_min(0), m).bool()
         return torch.where((held >= 0).unsqueeze(-1), one_hot, torch.ones_like(one_hot))
 
-    def choose(self, choice: Tensor, targets: Tensor) -> Tensor:
+    def choose(self, choice: Tensor, targets: Tensor, deciding: Tensor | None = None) -> Tensor:
         """The targets pursued ``[B, N]`` given fresh choices ``[B, N]``: a held commitment
-        overrides the choice; a free herder commits to its choice if that target is outside."""
+        overrides the choice; a free herder commits to its choice if that target is outside.
+        ``deciding [B]`` (optional): only these environments decide now; the others' commitments
+        are left as they are (a hierarchy that decides every ``decision_interval``)."""
+        old = self._ensure(targets.shape[0], choice.shape[1], targets.device)
         held = self.held(targets, choice.shape[1])
         pursued = torch.where(held >= 0, held, choice.long())
         outside = targets.norm(dim=-1).gather(1, pursued) > self.goal_radius
-        self.lock = torch.where(outside, pursued, torch.full_like(pursued, -1))
+        lock = torch.where(outside, pursued, torch.full_like(pursued, -1))
+        self.lock = lock if deciding is None else torch.where(deciding.unsqueeze(-1), lock, old)
         return pursued

@@ -51,6 +51,10 @@ def test_commitments_are_per_environment_and_follow_keep() -> None:
     assert c.lock.tolist() == [[0, 1], [-1, 1], [-1, 0]]
     c.keep(torch.tensor([2, 0]))
     assert c.lock.tolist() == [[-1, 0], [0, 1]]
+    # only the deciding environments take new commitments (a hierarchy with decision_interval > 0)
+    c.reset(None)
+    c.choose(torch.tensor([[1, 1], [0, 0]]), targets[[2, 0]], deciding=torch.tensor([False, True]))
+    assert c.lock.tolist() == [[-1, -1], [0, 0]]
     with pytest.raises(ValueError, match="goal_radius"):
         Commitment(0.0)
 
