@@ -33,7 +33,7 @@ from shepherd.models.driving import DrivingPolicy
 from shepherd.physics.dynamics import dynamics_step
 from shepherd.physics.goal import StaticGoal
 from shepherd.physics.initial import uniform_disk
-from shepherd.tasks.commitment import Commitment
+from shepherd.tasks.commitment import CHOOSERS, Commitment
 from shepherd.policy_io import PolicyFileError, driving_arch, load_driving_policy, resolve_policy
 
 
@@ -81,8 +81,8 @@ class APG(GradientLearner):
                                   f"APG tunes a ppo driver (allowed: driving_ppo, driving_herd, driving_herd_bc or a ppo .pt)")
         self.actor_net = policy.net.to(self.device).train()
         self.optimizer = torch.optim.Adam(self.actor_net.net.parameters(), lr=cfg.lr)
-        if cfg.chooser not in ("p2p", "random"):
-            raise ValueError(f"algo.chooser={cfg.chooser!r} is unknown: allowed 'p2p' or 'random'")
+        if cfg.chooser not in CHOOSERS:
+            raise ValueError(f"algo.chooser={cfg.chooser!r} is unknown: allowed one of {list(CHOOSERS)}")
         # the random chooser builds no heuristic at all: nothing of P2P runs on that path
         self.p2p = P2PController(scenario) if cfg.chooser == "p2p" else None
         self.commitment = Commitment(scenario.goal_radius)

@@ -14,7 +14,7 @@ from shepherd.models.driving import DrivingPolicy
 from shepherd.models.selection import SelectionPolicy
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.tasks import DecisionSchedule, drive_selected
-from shepherd.tasks.commitment import Commitment
+from shepherd.tasks.commitment import CHOOSERS, Commitment
 from shepherd.tasks.base import herder_observations, observation_permutation
 
 
@@ -33,8 +33,8 @@ class DrivingController(ScheduledController):
 
     def __init__(self, scenario: ScenarioParams, policy: DrivingPolicy, name: str = "driver",
                  chooser: str = "p2p", seed: int = 0):
-        if chooser not in ("p2p", "random"):
-            raise ValueError(f"chooser={chooser!r} is unknown: allowed 'p2p' or 'random'")
+        if chooser not in CHOOSERS:
+            raise ValueError(f"chooser={chooser!r} is unknown: allowed one of {list(CHOOSERS)}")
         self.scenario, self.policy, self.name, self.chooser, self.seed = scenario, policy, name, chooser, int(seed)
         self.p2p = P2PController(scenario, P2PParams()) if chooser == "p2p" else None
         self.schedule = self.p2p.schedule if chooser == "p2p" else DecisionSchedule(1)
@@ -96,7 +96,7 @@ class HierarchicalController(ScheduledController):
         self.scenario, self.selector, self.driver, self.name = scenario, selector.eval(), driver.eval(), name
         self.schedule = DecisionSchedule(decision_steps)
         # a selector trained with commitment holds each target until it is inside, as in training
-        self.commitment = Commitment(scenario.goal_radius) if getattr(selector, "commit", False) else None
+        self.commitment = Commitment(scenario.goal_radius) if selector.commit else None
 
     def reset(self, mask: Tensor | None = None) -> None:
         super().reset(mask)

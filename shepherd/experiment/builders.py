@@ -28,6 +28,7 @@ from shepherd.models.selection import CRITIC_INPUTS
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.policy_io import PolicyFileError, load_driving_policy, resolve_policy
 from shepherd.tasks import RewardParams
+from shepherd.tasks.commitment import CHOOSERS
 
 EPISODE_RETURN = (GROUP, "episode_reward")  # RewardSum's running return, per herder
 
@@ -71,8 +72,8 @@ def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
         _check_set_arch(a)
     if hasattr(a, "critic_input") and a.critic_input not in CRITIC_INPUTS:
         raise ConfigError(f"algo.critic_input={a.critic_input!r} is unknown: allowed one of {list(CRITIC_INPUTS)}")
-    if hasattr(a, "chooser") and a.chooser not in ("p2p", "random"):
-        raise ConfigError(f"algo.chooser={a.chooser!r} is unknown: allowed 'p2p' or 'random'")
+    if hasattr(a, "chooser") and a.chooser not in CHOOSERS:
+        raise ConfigError(f"algo.chooser={a.chooser!r} is unknown: allowed one of {list(CHOOSERS)}")
     if a.scratch:
         problem = heuristic_in_loop(a)
         if problem:

@@ -134,13 +134,13 @@ class SelectionPolicy(nn.Module):
     """Deterministic deployment form: ``obs [..., N, D] -> target index [..., N]`` (argmax of the
     MAPPO logits or of the Q-values)."""
 
-    def __init__(self, kind: str, net: nn.Module, commit: bool = False):
+    def __init__(self, kind: str, net: nn.Module):
         super().__init__()
         if kind not in ("mappo", "dqn"):
             raise ValueError(f"selection policy kind={kind!r} is unknown: allowed 'mappo' or 'dqn'")
         self.kind, self.net = kind, net
         # trained with commitment (tasks/commitment.py): the hierarchy that deploys it commits too
-        self.commit = bool(commit)
+        self.commit = False
 
     @property
     def n_herders(self) -> int:
@@ -161,6 +161,12 @@ class SelectionPolicy(nn.Module):
         return self.net(rows)[:, 0].argmax(dim=-1).reshape(obs.shape[:-1])
 
 
+# logit of a choice a herder may not make (an unsensed or padded target, or any but its commitment):
+# exp() of it underflows to exactly 0 (probability 0, never the argmax), yet it stays far from overflow
+# when logsumexp, entropies or losses add to it (the dtype's most negative number would overflow to -inf)
+MASKED_LOGIT = -1e9
+
+
 class MaskedLogits(nn.Module):
     """``(obs [..., N, D], mask [..., N, M] bool) -> logits [..., N, M]`` with the choices a herder
     may not make now at a logit of -1e9: under commitment (tasks/commitment.py) a committed herder's
@@ -171,7 +177,7 @@ class MaskedLogits(nn.Module):
         self.net = net
 
     def forward(self, obs: Tensor, mask: Tensor) -> Tensor:
-        return self.net(obs).masked_fill(~mask, -1e9)
+        return self.net(obs).masked_fill(~mask, MASKED_LOGIT)
 
 
 def make_selection_net(kind: str, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float,

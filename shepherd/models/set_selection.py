@@ -38,14 +38,10 @@ import torch
 from torch import Tensor, nn
 
 from shepherd.models.mlp import mlp
-from shepherd.models.selection import SelectionPolicy
+from shepherd.models.selection import MASKED_LOGIT, SelectionPolicy
 from shepherd.physics.angles import atan2, wrap_angle
 
 ENTITY_FEATURES = 7  # per-entity input width of entity_features
-# logit of an unsensed or padded target: exp() of it underflows to exactly 0 (probability 0, never the
-# argmax), yet it stays far from overflow when logsumexp, entropies or losses add to it (the dtype's
-# most negative number would overflow to -inf there)
-MASKED_LOGIT = -1e9
 
 
 @dataclass(frozen=True)

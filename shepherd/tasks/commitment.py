@@ -15,6 +15,10 @@ import torch
 from torch import Tensor
 
 
+# who picks a herd driver's targets: P2P's rule, or uniform draws held under commitment
+CHOOSERS = ("p2p", "random")
+
+
 class Commitment:
     """Per-environment commitments ``lock [B, N]`` (target index, ``-1`` = free).
 

@@ -32,7 +32,10 @@ def no_heuristics(monkeypatch: pytest.MonkeyPatch) -> None:
 
     for cls in (heuristics.P2PController, heuristics.LamaController):
         monkeypatch.setattr(cls, "__init__", forbidden)
+    from shepherd.algorithms import apg
+
     monkeypatch.setattr(heuristics, "p2p_targets", forbidden)
+    monkeypatch.setattr(apg, "p2p_targets", forbidden)  # where APG looks it up
     monkeypatch.setattr(heuristics, "polar_driving", forbidden)
     for name in ("p2p_selection_states", "distill_selector", "warm_start_selector", "distill_driver"):
         monkeypatch.setattr(imitation, name, forbidden)

@@ -87,6 +87,7 @@ def test_selection_env_with_commitment_overrides_a_committed_herders_action(ship
     mask = td["herders", "action_mask"]
     still_out = (td["target_pos"] - td["goal_center"].unsqueeze(-2)).norm(dim=-1).gather(1, first.unsqueeze(-1))
     held = still_out.squeeze(-1) > scenario.goal_radius
+    assert held.any(), "some env must still hold its target for the checks below to mean anything"
     for b in range(4):
         if held[b]:
             assert mask[b].sum(-1).tolist() == [1, 1] and mask[b, :, first[b]].all()
@@ -95,7 +96,7 @@ def test_selection_env_with_commitment_overrides_a_committed_herders_action(ship
     td.set(("herders", "action"), (first.unsqueeze(-1).expand(4, 2) + 1) % 5)
     env.step(td)
     pursued = env.task.commitment.lock
-    assert torch.equal(pursued[held], lock[held]) or not held.any()
+    assert torch.equal(pursued[held], lock[held])
 
 
 def test_hierarchy_file_records_commitment_and_the_controller_commits(tmp_path: Path, shipped_driver) -> None:
@@ -117,6 +118,7 @@ def test_hierarchy_file_records_commitment_and_the_controller_commits(tmp_path: 
     ctrl.selector = lambda obs: torch.tensor([[4, 4]])
     again = ctrl._decide(herders, targets, td)
     outside = targets[0].norm(dim=-1)[first[0]] > scenario.goal_radius
+    assert outside.any(), "a herder must have committed for the check below to mean anything"
     assert torch.equal(again[0][outside], first[0][outside])
     arch["commit"] = "yes"
     save_hierarchy(SelectionPolicy("mappo", actor), arch, blob, tmp_path / "bad.pt")
