@@ -113,13 +113,12 @@ def test_hierarchy_file_records_commitment_and_the_controller_commits(tmp_path: 
     herders = torch.zeros(1, 2, 2)
     targets = torch.tensor([[[10.0, 0.0], [0.0, 12.0], [-9.0, 0.0], [0.0, -8.0], [1.0, 1.0]]])
     td = TensorDict({"herders": TensorDict({"observation": torch.zeros(1, 2, 14)}, batch_size=(1, 2))}, batch_size=(1,))
-    first = ctrl._decide(herders, targets, td)
-    # whatever the selector now prefers, the committed herders keep their outside targets
-    ctrl.selector = lambda obs: torch.tensor([[4, 4]])
-    again = ctrl._decide(herders, targets, td)
-    outside = targets[0].norm(dim=-1)[first[0]] > scenario.goal_radius
-    assert outside.any(), "a herder must have committed for the check below to mean anything"
-    assert torch.equal(again[0][outside], first[0][outside])
+    ctrl.selector = lambda obs: torch.tensor([[0, 1]])  # both pick targets outside the goal: both commit
+    assert ctrl._decide(herders, targets, td).tolist() == [[0, 1]]
+    ctrl.selector = lambda obs: torch.tensor([[4, 4]])  # whatever the selector now prefers...
+    assert ctrl._decide(herders, targets, td).tolist() == [[0, 1]], "...the committed herders keep their targets"
+    ctrl.reset(None)
+    assert ctrl._decide(herders, targets, td).tolist() == [[4, 4]], "after a reset both are free again"
     arch["commit"] = "yes"
     save_hierarchy(SelectionPolicy("mappo", actor), arch, blob, tmp_path / "bad.pt")
     with pytest.raises(ValueError, match="arch.commit"):
