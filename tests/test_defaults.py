@@ -55,12 +55,13 @@ def test_composed_fast_preset_is_the_dataclass_defaults(name: str, compose) -> N
 def test_presets_only_set_fields_of_their_algorithm(preset: str, compose) -> None:
     raw = OmegaConf.to_container(OmegaConf.load(CONF / "algo" / f"{preset}.yaml"))
     base = raw.pop("defaults")[0]
-    assert preset in (f"{base}_paper", f"{base}_scratch"), "a preset extends the algorithm it is named after"
+    kind = preset.rsplit("_", 1)[-1]  # <algo>_paper, <algo>_scratch or <algo>_<what>_scratch (ppo_herd_scratch)
+    assert preset.startswith(f"{base}_") and kind in ("paper", "scratch"), "a preset extends the algorithm it is named after"
     fields = {f.name for f in dataclasses.fields(ALGORITHMS[base].config_class)}
     assert set(raw) <= fields, f"unknown keys in conf/algo/{preset}.yaml: {set(raw) - fields}"
     level = "selection" if ALGORITHMS[base].family == "selection" else "driving"
     composed = compose("train", [f"level={level}", f"algo={preset}"]).algo
-    assert composed.name == base and composed.preset == preset.removeprefix(f"{base}_")
+    assert composed.name == base and composed.preset == kind
     for key, value in raw.items():
         assert composed[key] == (pytest.approx(value) if isinstance(value, float) else value), key
 

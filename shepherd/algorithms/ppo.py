@@ -44,6 +44,9 @@ class PPOConfig(ClipPPOConfig):
     features: str = "relative"  # [T, T - H] / rho_0
     reward: dict = field(default_factory=lambda: {"k_a": 0.05, "k_s": 0.1, "k_c": 0.001, "k_h": 5.0})
     init_actor: Optional[str] = None  # fine-tune from a driving policy (.pt path or shipped name); None = from scratch
+    # level=herd_driving only: who picks each herder's target, "p2p" (P2P's choice every 0.3 s) or
+    # "random" (a uniform draw held until that target is inside the goal: no heuristic in the loop)
+    chooser: str = "p2p"
 
 
 class ClipPPOLearner(CollectorLearner):

@@ -15,6 +15,7 @@ from typing import Any, Callable
 from shepherd.controllers import P2PController, P2PParams, p2p_targets
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.tasks import HerdDrivingTask, HerdingTask, RewardParams, SelectionTask, Task, TopologicalTask
+from shepherd.tasks.commitment import RandomCommitChooser
 
 # (scenario, reward, options) -> Task; ``options`` carries what the level needs from the
 # algorithm's config (the driver of a selection level, its decision period...)
@@ -43,6 +44,9 @@ def _driving(scenario: ScenarioParams, reward: RewardParams, options: dict[str, 
 
 
 def _herd_driving(scenario: ScenarioParams, reward: RewardParams, options: dict[str, Any]) -> Task:
+    if options.get("chooser", "p2p") == "random":  # no heuristic: uniform draws held under commitment
+        return HerdDrivingTask(scenario, RandomCommitChooser(scenario.goal_radius, int(options.get("seed", 0))), 1,
+                               reward)
     chooser, steps = p2p_chooser(scenario)
     return HerdDrivingTask(scenario, chooser, steps, reward)
 

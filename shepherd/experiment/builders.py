@@ -75,7 +75,7 @@ def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
     if hasattr(a, "chooser") and a.chooser not in CHOOSERS:
         raise ConfigError(f"algo.chooser={a.chooser!r} is unknown: allowed one of {list(CHOOSERS)}")
     if a.scratch:
-        problem = heuristic_in_loop(a)
+        problem = heuristic_in_loop(a, int(cfg.level.n_targets))
         if problem:
             raise ConfigError(f"algo.scratch=true refuses {problem}")
     return cls, a
@@ -95,13 +95,14 @@ def policy_heuristic_free(name: str, key: str) -> bool:
         return False
 
 
-def heuristic_in_loop(a: Any) -> str | None:
+def heuristic_in_loop(a: Any, n_targets: int) -> str | None:
     """What of a heuristic (P2P, Lama) a run of config ``a`` would use, or None if nothing does:
-    a warm start from P2P's choices, P2P as the herd driver's chooser, or a starting (``init_actor``)
-    or frozen (``driver``) policy that was not itself trained heuristic-free."""
+    a warm start from P2P's choices, P2P as the herd driver's chooser (with ``n_targets`` > 1: with
+    one target there is nothing to choose), or a starting (``init_actor``) or frozen (``driver``)
+    policy that was not itself trained heuristic-free."""
     if getattr(a, "warm_start", None):
         return f"algo.warm_start={a.warm_start!r}: a scratch run learns from its own experience only (allowed: null)"
-    if getattr(a, "chooser", "random") != "random":
+    if n_targets > 1 and getattr(a, "chooser", "random") != "random":
         return f"algo.chooser={a.chooser!r}: P2P would pick the herd driver's targets (allowed: random)"
     for key in ("init_actor", "driver"):
         name = getattr(a, key, None)
@@ -190,6 +191,7 @@ def build_training(cfg: DictConfig) -> TrainingSetup:
             reward = RewardParams(objective="selection", **{k: v for k, v in a.reward.items() if k in ("k_t", "k_u")})
         else:
             reward = RewardParams(objective="driving", **a.reward)
+            options = {"chooser": getattr(a, "chooser", "p2p"), "seed": seed}
         task = level.train_task(scenario, reward, options)
         base = ShepherdEnv(scenario, a.num_envs, task=task, goal=goal, seed=seed, device=device,
                            compile_physics=bool(cfg.env.compile))

@@ -30,7 +30,7 @@ def export_policy(setup: TrainingSetup, cfg: DictConfig, path: Path, counters: d
     """Write the learner's deployment policy to ``path`` and its record to ``path.json``."""
     learner, a = setup.learner, setup.algo_cfg
     meta: dict[str, Any] = {"algo": a.name, "preset": a.preset, "arch": learner.policy_arch(),
-                            "heuristic_free": heuristic_in_loop(a) is None}
+                            "heuristic_free": heuristic_in_loop(a, setup.scenario.n_targets) is None}
     if setup.family == "selection":
         blob = load_torch(setup.driver_path)
         driving_from_blob(blob)  # fails loudly now rather than at evaluation time

@@ -75,3 +75,34 @@ class Commitment:
         lock = torch.where(outside, pursued, torch.full_like(pursued, -1))
         self.lock = lock if deciding is None else torch.where(deciding.unsqueeze(-1), lock, old)
         return pursued
+
+
+class RandomCommitChooser:
+    """Uniform random target choices held under commitment: a herd task's chooser with no heuristic.
+
+    Every call draws a fresh target per herder; :class:`Commitment` overrides the draw for a herder
+    still holding an outside target, so a herder drives one target until it is inside the goal,
+    then draws again. Stateful, unlike P2P's chooser: the task calls :meth:`reset` and :meth:`keep`
+    with the environments it resets or keeps. ``seed``: of the draws (a CPU generator, restarted
+    at every full reset); ``goal_radius`` (m): where a committed target counts as delivered.
+    """
+
+    def __init__(self, goal_radius: float, seed: int = 0):
+        self.commitment = Commitment(goal_radius)
+        self.seed = int(seed)
+        self.generator = torch.Generator().manual_seed(self.seed)
+
+    def __call__(self, herders: Tensor, targets: Tensor, deciding: Tensor | None = None) -> Tensor:
+        """``[B, N]`` targets pursued at goal-centred ``herders [B, N, 2]``, ``targets [B, M, 2]``;
+        ``deciding [B]`` (optional): only these environments may take new commitments."""
+        fresh = torch.randint(0, targets.shape[1], herders.shape[:2], generator=self.generator)
+        return self.commitment.choose(fresh.to(targets.device), targets, deciding)
+
+    def reset(self, mask: Tensor | None = None) -> None:
+        """Free the herders of the environments in ``mask [B]`` (all, and restart the draws, if None)."""
+        self.commitment.reset(mask)
+        if mask is None:
+            self.generator.manual_seed(self.seed)
+
+    def keep(self, index: Tensor) -> None:
+        self.commitment.keep(index)

@@ -6,6 +6,11 @@
   ``-k_a |T - H| - k_s (|T - c| - rho_G) 1[T outside] - k_c |u| - k_h 1[H inside]``, and, when
   ``k_d > 0`` (not in the paper), ``- k_d |T - c|``: a containment term that keeps paying for
   pushing the target deeper once it is inside.
+  ``level=herd_driving`` adds, when ``k_p > 0`` (not in the paper), ``k_p`` times the step's
+  progress on the target chosen before the step: the decrease of ``|T - H| + (|T - c| - rho_G)^+``
+  (:func:`driving_progress`). It pays for the change, not the level, so a target switch (a
+  committed target delivered, a new one drawn) costs nothing, where the level terms k_a and k_s
+  would charge every delivery with the next target's distance.
 - ``selection`` (eq. reward_L2), one global value shared by all herders:
   ``-k_t sum_i (|T_i - c| - rho_G) 1[T_i outside]``, minus, for herder j only, ``k_u |u_j|`` when
   ``k_u > 0`` (an extension for per-herder credit on effort; the paper has ``k_u = 0``).
@@ -30,6 +35,7 @@ class RewardParams:
     k_t: float = 0.01
     k_d: float = 0.0  # driving only, not in the paper: per m of the driven target's distance from the centre
     k_u: float = 0.0  # selection only, not in the paper: per-herder speed penalty (per m/s), off by default
+    k_p: float = 0.0  # herd driving only, not in the paper: per m of progress on the chosen target per step
 
     def __post_init__(self):
         if self.objective not in OBJECTIVES:
@@ -50,6 +56,18 @@ def driving_reward(herders: Tensor, driven: Tensor, u: Tensor, center: Tensor, g
             - r.k_s * target_excess.clamp_min(0.0)
             - r.k_c * u.norm(dim=-1)
             - r.k_h * herder_inside)
+
+
+def driving_progress(herders0: Tensor, targets0: Tensor, herders1: Tensor, targets1: Tensor, selected: Tensor,
+                     goal_radius: float) -> Tensor:
+    """Per-herder progress ``[B, N]`` (m) over one step on the target each herder drove, ``selected
+    [B, N]``: the decrease of ``|T - H| + max(|T| - rho_G, 0)`` from goal-centred positions before
+    (``herders0 [B, N, 2]``, ``targets0 [B, M, 2]``) to after (``herders1``, ``targets1``)."""
+    def gap(h: Tensor, t: Tensor) -> Tensor:
+        driven = t.gather(1, selected.long().unsqueeze(-1).expand(-1, -1, 2))
+        return (driven - h).norm(dim=-1) + (driven.norm(dim=-1) - goal_radius).clamp_min(0.0)
+
+    return gap(herders0, targets0) - gap(herders1, targets1)
 
 
 def selection_reward(targets: Tensor, center: Tensor, goal_radius: float, r: RewardParams) -> Tensor:

@@ -3,6 +3,7 @@ the team's selection reward, and a partial reset re-decides only the reset envir
 
 from __future__ import annotations
 
+import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
@@ -10,6 +11,7 @@ from shepherd.controllers import P2PController, p2p_targets
 from shepherd.envs import HerdDrivingEnv
 from shepherd.envs.levels import p2p_chooser
 from shepherd.physics import ScenarioParams
+from shepherd.tasks.commitment import RandomCommitChooser
 from shepherd.tasks.rewards import RewardParams, driving_reward, selection_reward
 
 
@@ -56,3 +58,36 @@ def test_herd_driving_partial_reset_keeps_the_other_envs_choices() -> None:
     assert schedule.age[0] == 1
     chosen = out["target_pos"][0, env.task.selected[0]] - out["goal_center"][0]
     torch.testing.assert_close(out[("herders", "observation")][0, :, 2:], chosen)
+
+
+def test_random_committed_chooser_holds_each_target_until_inside_and_resets_per_env() -> None:
+    """algo.chooser=random (no heuristic): a herder keeps driving the target it drew while that
+    target is outside rho_G, a partial reset frees only the reset env's herders, and the same seed
+    gives the same draws."""
+    scenario = ScenarioParams()
+    env = HerdDrivingEnv(scenario, 4, RandomCommitChooser(scenario.goal_radius, seed=3), decision_steps=1, seed=0)
+    td = env.reset()
+    first = env.task.selected.clone()
+    lock = env.task.chooser.commitment.lock
+    outside = (td["target_pos"] - td["goal_center"].unsqueeze(-2)).norm(dim=-1).gather(1, first) > scenario.goal_radius
+    assert outside.any()
+    assert torch.equal(lock[outside], first[outside]) and (lock[~outside] == -1).all()
+    for _ in range(20):  # 0.2 s: no target crosses from the 25 m start disk into the goal
+        td[("herders", "action")] = torch.zeros(4, 2, 2)
+        td = env.step(td)["next"]
+    assert torch.equal(env.task.selected[outside], first[outside])
+    chosen = td["target_pos"].gather(1, env.task.selected.unsqueeze(-1).expand(4, 2, 2)) - td["goal_center"].unsqueeze(-2)
+    torch.testing.assert_close(td[("herders", "observation")][..., 2:], chosen)
+    before = env.task.chooser.commitment.lock.clone()
+    mask = torch.tensor([True, False, False, False])
+    env.reset(td.update({"_reset": mask.unsqueeze(-1)}))
+    after = env.task.chooser.commitment.lock
+    assert torch.equal(after[1:], before[1:])
+    again = HerdDrivingEnv(scenario, 4, RandomCommitChooser(scenario.goal_radius, seed=3), decision_steps=1, seed=0)
+    again.reset()
+    assert torch.equal(again.task.selected, first)
+
+
+def test_random_chooser_needs_a_positive_goal_radius() -> None:
+    with pytest.raises(ValueError, match="goal_radius=0.0 is out of range"):
+        RandomCommitChooser(0.0)

@@ -46,6 +46,7 @@ def no_heuristics(monkeypatch: pytest.MonkeyPatch) -> None:
     (["level=selection", "algo=mappo_scratch", "algo.warm_start=p2p"], "algo.warm_start='p2p'"),
     (["level=selection", "algo=mappo_scratch", "algo.driver=driving_herd"], "algo.driver='driving_herd'"),
     (["level=herd_driving", "algo=apg_scratch", "algo.chooser=p2p"], "algo.chooser='p2p'"),
+    (["level=herd_driving", "algo=ppo_herd_scratch", "algo.chooser=p2p"], "algo.chooser='p2p'"),
     (["level=herd_driving", "algo=apg_scratch", "algo.init_actor=driving_herd_bc"], "algo.init_actor='driving_herd_bc'"),
     (["level=driving", "algo=ppo", "algo.scratch=true", "algo.init_actor=driving_herd"], "algo.init_actor='driving_herd'"),
 ])
@@ -54,11 +55,20 @@ def test_a_scratch_run_refuses_every_heuristic_input(compose, overrides: list[st
         algo_config(compose("train", overrides))
 
 
+def test_one_target_leaves_nothing_to_choose(compose) -> None:
+    """At level=driving (M = 1) the chooser picks nothing, so PPO's default chooser is not a heuristic."""
+    cls, a = algo_config(compose("train", ["level=driving", "algo=ppo", "algo.scratch=true"]))
+    assert a.chooser == "p2p" and a.scratch
+
+
 def test_the_scratch_presets_are_scratch(compose) -> None:
     sel = compose("train", ["level=selection", "algo=mappo_scratch"]).algo
     assert sel.scratch and sel.warm_start is None and sel.commit and sel.driver == "driving_ppo"
     drv = compose("train", ["level=herd_driving", "algo=apg_scratch"]).algo
     assert drv.scratch and drv.chooser == "random" and drv.init_actor == "driving_ppo"
+    ppo = compose("train", ["level=herd_driving", "algo=ppo_herd_scratch"]).algo
+    assert ppo.scratch and ppo.chooser == "random" and ppo.init_actor == "driving_ppo"
+    assert ppo.reward.k_a == 0 and ppo.reward.k_s == 0 and ppo.reward.k_p > 0
     assert algo_config(compose("train", ["level=selection", "algo=mappo", "algo.commit=true"]))[1].commit
     with pytest.raises(ConfigError, match="algo.commit=true is implemented for mappo only"):
         algo_config(compose("train", ["level=selection", "algo=dqn_ps", "algo.commit=true"]))
@@ -74,6 +84,13 @@ def test_scratch_driver_and_selector_train_with_every_heuristic_disabled(tmp_pat
     sel = json.loads((tmp_path / "sel" / "policy.json").read_text())
     assert sel["heuristic_free"] is True and sel["arch"]["commit"] is True
     assert not (tmp_path / "sel" / "warm_start.json").exists()
+
+
+def test_ppo_herd_driver_trains_with_every_heuristic_disabled(tmp_path: Path, compose, no_heuristics) -> None:
+    run(compose("train", ["algo=ppo_herd_scratch", *HERD_TINY, "algo.minibatch_size=20",
+                          "algo.critic_warmup_iterations=0"]), tmp_path)
+    drv = json.loads((tmp_path / "policy.json").read_text())
+    assert drv["heuristic_free"] is True and drv["preset"] == "scratch"
 
 
 def test_the_guard_catches_a_heuristic_run(tmp_path: Path, compose, no_heuristics) -> None:
