@@ -124,6 +124,14 @@ def target_cohesion(targets: Tensor, p: PhysicsParams) -> Tensor:
     return (diff * ((push - pull) / dist).unsqueeze(-1)).sum(dim=-2)
 
 
+# From this many targets on, interaction_forces splits the pairs by kind and finds the target
+# pairs within r_c by a sort-and-sweep rather than over all M^2 pairs: 7x faster at N=10, M=100
+# (docs/benchmarks.md, "Large herds"). Below it the fused pass is kept, so the N=2, M=5 numbers are
+# unchanged to the bit.
+SPLIT_MIN_TARGETS = 16
+SWEEP_WINDOW = 8  # target pairs compared per target in x order; more neighbours within r_c: dense
+
+
 def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta: Tensor | None = None
                        ) -> tuple[Tensor, Tensor]:
     """Eqs. (3) and (4) in one pass over all pairs: ``(force on targets [B, M, 2], on herders [B, N, 2])``.
@@ -132,8 +140,12 @@ def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta:
     Every pair's terms are capped separately at ``force_cap``. Herders feel only the short-range
     term. ``beta`` ``[B]`` (optional) replaces ``p.beta`` per environment. (Summing as ``X_i sum_j c_ij - sum_j c_ij X_j`` with a matmul would be cheaper but loses
     the exact zero for coincident agents to float cancellation, so the differences are kept.)
+    With ``M >= SPLIT_MIN_TARGETS`` and no cohesion, :func:`_split_interaction_forces` computes the
+    same pairwise terms; only the order of the sums, so the last bits, differ.
     """
     m = targets.shape[-2]
+    if m >= SPLIT_MIN_TARGETS and p.cohesion is None:
+        return _split_interaction_forces(targets, herders, p, beta)
     x = torch.cat([targets, herders], dim=-2)  # [B, K, 2]
     diff = x.unsqueeze(-2) - x.unsqueeze(-3)  # [B, K, K, 2]
     r2 = diff.square().sum(dim=-1).clamp_min(p.min_distance**2)
@@ -155,6 +167,59 @@ def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta:
     c = mag * inv_r2.sqrt()  # |F_ij| / |X_i - X_j|; zero on the diagonal because diff is zero there
     force = (diff * c.unsqueeze(-1)).sum(dim=-2)
     return force[..., :m, :], force[..., m:, :]
+
+
+def _short_range_terms(d: Tensor, p: PhysicsParams) -> Tensor:
+    """``alpha d / |d|^3`` capped, for pairs ``d [..., 2]`` within r_c, else 0: eq. (4)'s term, with
+    the same operations as the fused pass of :func:`interaction_forces`."""
+    r2 = d.square().sum(dim=-1).clamp_min(p.min_distance**2)
+    inv_r2 = r2.reciprocal()
+    c = (p.alpha * inv_r2).clamp_max(p.force_cap) * (r2 <= p.r_c**2).to(d.dtype) * inv_r2.sqrt()
+    return d * c.unsqueeze(-1)
+
+
+@torch.compiler.disable  # data-dependent pair lists: left out of a compiled step, run eagerly
+def _near_target_repulsion(targets: Tensor, p: PhysicsParams) -> Tensor:
+    """Eq. (4) among targets only, ``[B, M, 2]``, from the pairs within r_c found by sort-and-sweep.
+
+    Sorted by x, a pair within r_c is at most ``SWEEP_WINDOW`` places apart unless some window of
+    that many targets spans less than r_c in x; then (crowds far denser than a gathered herd) the
+    dense M^2 form runs instead. The terms of the pairs found are those of the dense form, and
+    both members of a pair get them (with opposite signs, exactly).
+    """
+    b, m = targets.shape[0], targets.shape[-2]
+    w = min(SWEEP_WINDOW, m - 1)
+    xs, order = targets[..., 0].sort(dim=-1)
+    if bool((xs[:, w:] - xs[:, :-w] <= p.r_c).any()):
+        return _short_range_terms(targets.unsqueeze(-2) - targets.unsqueeze(-3), p).sum(dim=-2)
+    padded = torch.cat([xs, xs.new_full((b, w), float("inf"))], dim=-1)
+    window = padded.unfold(-1, w + 1, 1)  # [B, M, w + 1]: each target and the next w in x order
+    env, at, offset = (window[..., 1:] - window[..., :1] <= p.r_c).nonzero(as_tuple=True)
+    out = torch.zeros_like(targets)
+    if env.numel() == 0:
+        return out
+    i, j = order[env, at], order[env, at + offset + 1]
+    f = _short_range_terms(targets[env, i] - targets[env, j], p)
+    return out.index_put((torch.cat([env, env]), torch.cat([i, j])), torch.cat([f, -f]), accumulate=True)
+
+
+def _split_interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta: Tensor | None
+                              ) -> tuple[Tensor, Tensor]:
+    """:func:`interaction_forces` for large herds, by kind of pair: herder-target pairs dense
+    ``[B, M, N]`` (eq. 3 on targets, eq. 4 both ways), herder-herder dense ``[B, N, N]`` (eq. 4),
+    and target-target pairs within r_c only (eq. 4, :func:`_near_target_repulsion`)."""
+    d = targets.unsqueeze(-2) - herders.unsqueeze(-3)  # [B, M, N, 2]: T_i - H_j
+    r2 = d.square().sum(dim=-1).clamp_min(p.min_distance**2)
+    inv_r2 = r2.reciprocal()
+    long = ((p.beta if beta is None else _per_env(beta)) * inv_r2).clamp_max(p.force_cap)
+    inv_r = inv_r2.sqrt()
+    if not p.alpha > 0.0:  # training physics: the long range only, herders feel nothing
+        return (d * (long * inv_r).unsqueeze(-1)).sum(dim=-2), torch.zeros_like(herders)
+    short = (p.alpha * inv_r2).clamp_max(p.force_cap) * (r2 <= p.r_c**2).to(d.dtype)
+    force_t = (d * ((long + short) * inv_r).unsqueeze(-1)).sum(dim=-2)
+    force_h = -(d * (short * inv_r).unsqueeze(-1)).sum(dim=-3)
+    force_h = force_h + _short_range_terms(herders.unsqueeze(-2) - herders.unsqueeze(-3), p).sum(dim=-2)
+    return force_t + _near_target_repulsion(targets, p), force_h
 
 
 def clip_control(u: Tensor, v_h: float) -> Tensor:
