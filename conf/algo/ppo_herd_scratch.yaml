@@ -7,6 +7,8 @@
 # distance, so a herder would learn to park its target just outside the goal. k_t keeps the team's
 # excess distance (every target, delivered or not) in every herder's reward.
 # python train.py level=herd_driving algo=ppo_herd_scratch env=training_herd
+# Measured (2026-12-18): 32.5-37.5% success under random committed choices over 8M frames, a plateau
+# (driving_ppo: 27.5%, driving_herd: 94.5%); docs/selection.md, "What did not work".
 defaults:
   - ppo
   - _self_
