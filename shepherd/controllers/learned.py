@@ -14,7 +14,7 @@ from shepherd.models.driving import DrivingPolicy
 from shepherd.models.selection import SelectionPolicy
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.tasks import DecisionSchedule, drive_selected
-from shepherd.tasks.commitment import CHOOSERS, Commitment
+from shepherd.tasks.commitment import CHOOSERS, Commitment, RandomCommitChooser
 from shepherd.tasks.base import herder_observations, observation_permutation
 
 
@@ -27,7 +27,7 @@ class DrivingController(ScheduledController):
     """A trained driver for every herder. With one target it drives it; with several, each
     herder's target comes from P2P selection (Auletta et al.), re-decided every 0.3 s, or, with
     ``chooser="random"``, from a uniform draw the herder commits to until that target is inside
-    the goal (:class:`~shepherd.tasks.commitment.Commitment`; the draws restart from ``seed`` at
+    the goal (:class:`~shepherd.tasks.commitment.RandomCommitChooser`; the draws restart from ``seed`` at
     every full reset). ``random`` is how a driver tuned with ``algo.chooser=random`` is validated:
     no heuristic anywhere."""
 
@@ -38,18 +38,17 @@ class DrivingController(ScheduledController):
         self.scenario, self.policy, self.name, self.chooser, self.seed = scenario, policy, name, chooser, int(seed)
         self.p2p = P2PController(scenario, P2PParams()) if chooser == "p2p" else None
         self.schedule = self.p2p.schedule if chooser == "p2p" else DecisionSchedule(1)
-        self.commitment = Commitment(scenario.goal_radius)
-        self.generator = torch.Generator().manual_seed(self.seed)
+        self.random = RandomCommitChooser(scenario.goal_radius, self.seed) if chooser == "random" else None
 
     def reset(self, mask: Tensor | None = None) -> None:
         super().reset(mask)
-        self.commitment.reset(mask)
-        if mask is None:
-            self.generator.manual_seed(self.seed)
+        if self.random is not None:
+            self.random.reset(mask)
 
     def keep(self, index: Tensor) -> None:
         super().keep(index)
-        self.commitment.keep(index)
+        if self.random is not None:
+            self.random.keep(index)
 
     @torch.no_grad()
     def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
@@ -57,9 +56,8 @@ class DrivingController(ScheduledController):
         _follow(self.policy, herders.device)
         if self.scenario.n_targets == 1:
             selected = torch.zeros(b, n, dtype=torch.long, device=herders.device)
-        elif self.p2p is None:
-            fresh = torch.randint(0, targets.shape[1], (b, n), generator=self.generator).to(herders.device)
-            selected = self.commitment.choose(fresh, targets)
+        elif self.random is not None:
+            selected = self.random(herders, targets)
         else:
             due = self.schedule.due(b, n, herders.device)
             selected = self.schedule.update_lazily(due, lambda: self.p2p.select(herders, targets))

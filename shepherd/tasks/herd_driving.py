@@ -87,10 +87,10 @@ class HerdDrivingTask(Task):
         before = goal_frame(sim) if self.reward_params.k_p else None
         sim.step(action)
         reward = self.reward(sim)  # scored on the targets chosen before the step
-        if before is not None:
-            reward = reward + self.reward_params.k_p * driving_progress(*before, *goal_frame(sim), self.selected,
-                                                                        sim.scenario.goal_radius)
         herders, targets = goal_frame(sim)
+        if before is not None:
+            reward = reward + self.reward_params.k_p * driving_progress(*before, herders, targets, self.selected,
+                                                                        sim.scenario.goal_radius)
         b, n = herders.shape[:2]
         self.selected = self.schedule.update(self.schedule.due(b, n, herders.device), self.chooser(herders, targets))
         return reward, sim.terminated, sim.truncated
