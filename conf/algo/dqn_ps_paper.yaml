@@ -25,5 +25,5 @@ double_dqn: false
 max_grad_norm: null
 reward_scale: 1.0
 feature_scale: 1.0
-driver: driving_ppo
+driver: driving_ppo_paper   # the 1H1T driver trained with algo=ppo_paper (shepherd/pretrained/driving_ppo_paper.json)
 warm_start: null

@@ -13,7 +13,7 @@ minibatch_size: 1024      # = 32 x 32: the whole batch
 lr: 5.0e-4
 max_grad_norm: null
 critic_warmup_iterations: 0
-driver: driving_ppo
+driver: driving_ppo_paper   # the 1H1T driver trained with algo=ppo_paper (shepherd/pretrained/driving_ppo_paper.json)
 warm_start: null
 features: raw
 critic_input: global     # the paper's global state, 14 numbers at N=2, M=5

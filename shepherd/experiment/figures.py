@@ -13,6 +13,12 @@ plots with Mann-Whitney p-values (fig:metrics_driving) come from
 every target's and herder's distance from the goal over time and each herder's chosen target).
 The selection box plots come from ``python evaluate.py compare=[mappo,dqn_ps]`` and
 ``python evaluate.py`` (MAPPO against P2P).
+
+``field`` writes ``driving_fields.png``: each driver's commanded velocity over a grid of herder
+positions around one target 10 m from the goal (one panel per driver), the quickest way to see
+where a driver pushes from and how it approaches from the goal side.
+
+    python -m shepherd.experiment.figures field --policies driving_ppo driving_ppo_paper driving_herd
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
 from shepherd.controllers import make_controller
 from shepherd.experiment.evaluation import evaluate_controller
@@ -108,6 +115,49 @@ def selection_example(out: Path, episode_seed: int = 0, controller: str = "mappo
     return path
 
 
+def driving_fields(out: Path, policies: list[str], target_radius: float = 10.0, half_width: float = 8.0,
+                   points: int = 17) -> Path:
+    """Quiver plots of each driving policy ``(H, T) -> u`` with the target at ``(target_radius, 0)``
+    (m, goal-centred) and the herder on a ``points x points`` grid of half-width ``half_width`` (m)
+    about it. Arrows give the direction, colour the speed (m/s)."""
+    import torch
+
+    from shepherd.policy_io import load_driving_policy, resolve_policy
+
+    target = torch.tensor([target_radius, 0.0])
+    xs = torch.linspace(target_radius - half_width, target_radius + half_width, points)
+    ys = torch.linspace(-half_width, half_width, points)
+    gx, gy = torch.meshgrid(xs, ys, indexing="xy")
+    herders = torch.stack([gx.reshape(-1), gy.reshape(-1)], dim=-1)
+    fig = Figure(figsize=(5.2 * len(policies), 5.2), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    goal_radius, v_h = ScenarioParams().goal_radius, ScenarioParams().physics.v_h
+    for k, name in enumerate(policies):
+        ax = fig.add_subplot(1, len(policies), k + 1)
+        policy = load_driving_policy(resolve_policy(name, key="--policies", prefix="driving_"))
+        with torch.no_grad():
+            u = policy(herders, target.expand_as(herders))
+        speed = u.norm(dim=-1)
+        direction = u / speed.clamp_min(1e-9).unsqueeze(-1)
+        q = ax.quiver(herders[:, 0], herders[:, 1], direction[:, 0], direction[:, 1], speed, angles="xy",
+                      scale=points * 1.4, width=0.005, cmap="viridis", clim=(0.0, v_h))
+        ax.add_artist(Circle((0, 0), goal_radius, fill=False, color="tab:green", lw=1.5))
+        ax.plot([target_radius], [0], "o", color="tab:red", ms=8, label="target")
+        ax.plot([0], [0], "*", color="tab:green", ms=12, label="goal centre")
+        ax.set_xlim(min(-1.0, target_radius - half_width - 1.5), target_radius + half_width + 1)
+        ax.set_ylim(-half_width - 1, half_width + 1)
+        ax.set_aspect("equal")
+        ax.set_title(Path(name).stem if name.endswith(".pt") else name)
+        ax.set_xlabel("x (m)")
+        if k == 0:
+            ax.set_ylabel("y (m)")
+            ax.legend(loc="lower left", fontsize=8)
+    fig.colorbar(q, ax=fig.axes, shrink=0.8, label="commanded speed (m/s)")
+    path = out / "driving_fields.png"
+    fig.savefig(path, dpi=90)
+    return path
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="what", required=True)
@@ -122,8 +172,15 @@ def main() -> None:
     sel.add_argument("--out", type=Path, default=Path("docs/figures"))
     sel.add_argument("--episode-seed", type=int, default=0)
     sel.add_argument("--controller", default="mappo")
+    f = sub.add_parser("field", help="velocity fields of driving policies around one target")
+    f.add_argument("--policies", nargs="+", default=["driving_ppo", "driving_ppo_paper", "driving_herd"],
+                   help="shipped driver names or policy .pt files")
+    f.add_argument("--out", type=Path, default=Path("docs/figures"))
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.what == "field":
+        print(driving_fields(args.out, args.policies))
+        return
     if args.what == "selection":
         if args.runs:
             print(learning_curves([Path(r) for r in args.runs], args.out / "selection_learning_curves.png",

@@ -45,9 +45,14 @@ def test_selection_presets_follow_the_paper(compose) -> None:
     assert (mappo.lr, mappo.gamma, mappo.gae_lambda, mappo.clip_epsilon, mappo.entropy_coeff) == (5e-4, 0.98, 0.95, 0.2, 0.0)
     assert (mappo.epochs, mappo.rollout_steps, mappo.num_envs) == (10, 32, 32)
     assert mappo.minibatch_size == mappo.num_envs * mappo.rollout_steps, "no minibatching"
-    assert list(mappo.hidden) == [256, 128] and mappo.warm_start is None and mappo.driver == "driving_ppo"
+    assert list(mappo.hidden) == [256, 128] and mappo.warm_start is None
+    # both paper presets run over the 1H1T driver trained with the paper's PPO preset, whose record says so
+    assert mappo.driver == "driving_ppo_paper"
     dqn = compose("train", ["level=selection", "algo=dqn_ps_paper"]).algo
-    assert dqn.name == "dqn_ps" and dqn.driver == "driving_ppo" and dqn.warm_start is None
+    assert dqn.name == "dqn_ps" and dqn.driver == "driving_ppo_paper" and dqn.warm_start is None
+    meta = json.loads(shipped_policy_path("driving_ppo_paper").with_suffix(".json").read_text())
+    assert (meta["algo"], meta["preset"], meta["heuristic_free"]) == ("ppo", "paper", True)
+    assert meta["validation"]["episodes"] == 1000 and meta["validation"]["success_rate"] >= 0.99
     assert list(dqn.hidden) == [512, 256]
     assert (dqn.lr, dqn.minibatch_size, dqn.gamma, dqn.target_update_interval) == (1e-4, 64, 0.99, 1000)
     # epsilon decays by 5e-5 per episode (of up to 600 decisions) from 1 to 0.05, read as at the driving level
