@@ -65,7 +65,7 @@ def test_the_scratch_presets_are_scratch(compose) -> None:
     sel = compose("train", ["level=selection", "algo=mappo_scratch"]).algo
     assert sel.scratch and sel.warm_start is None and sel.commit and sel.driver == "driving_ppo"
     drv = compose("train", ["level=herd_driving", "algo=apg_scratch"]).algo
-    assert drv.scratch and drv.chooser == "random" and drv.init_actor == "driving_ppo"
+    assert drv.scratch and drv.chooser == "random" and drv.init_actor == "driving_ppo_paper"
     ppo = compose("train", ["level=herd_driving", "algo=ppo_herd_scratch"]).algo
     assert ppo.scratch and ppo.chooser == "random" and ppo.init_actor == "driving_ppo"
     assert ppo.reward.k_a == 0 and ppo.reward.k_s == 0 and ppo.reward.k_p > 0
