@@ -1,6 +1,6 @@
 # The scratch hierarchy's selector (issue 13): MAPPO with no heuristic anywhere in the loop, over
-# driving_ppo (PPO from scratch in 1H1T), the one shipped driver whose record says heuristic_free.
-# No warm start. Each herder holds a chosen target until it
+# driving_herd_scratch (the paper's PPO preset in 1H1T, then APG in the herd under random committed
+# choices; both records say heuristic_free). No warm start. Each herder holds a chosen target until it
 # is inside the goal (algo.commit, shepherd/tasks/commitment.py); the shipped policy commits the
 # same way when deployed. What each setting bought: docs/selection.md, "From scratch".
 defaults:
@@ -10,7 +10,7 @@ preset: scratch
 scratch: true
 warm_start: null
 commit: true
-driver: driving_ppo
+driver: driving_herd_scratch
 lr: 3.0e-4
 entropy_coeff: 0.01
 critic_warmup_iterations: 0

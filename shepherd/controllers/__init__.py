@@ -138,6 +138,7 @@ for _name, _ctor, _params in (
         ("mappo_paper", learned_hierarchy("selection_mappo_paper", "mappo"), HierarchyParams),
         ("dqn_ps_paper", learned_hierarchy("selection_dqn_ps_paper", "dqn"), HierarchyParams),
         ("mappo_commit", learned_hierarchy("selection_mappo_commit", "mappo"), HierarchyParams),
+        ("mappo_scratch", learned_hierarchy("selection_mappo_scratch", "mappo"), HierarchyParams),
         ("random_commit", random_commit, RandomCommitParams)):
     register_controller(_name, _ctor, _params)
 

@@ -63,7 +63,7 @@ def test_one_target_leaves_nothing_to_choose(compose) -> None:
 
 def test_the_scratch_presets_are_scratch(compose) -> None:
     sel = compose("train", ["level=selection", "algo=mappo_scratch"]).algo
-    assert sel.scratch and sel.warm_start is None and sel.commit and sel.driver == "driving_ppo"
+    assert sel.scratch and sel.warm_start is None and sel.commit and sel.driver == "driving_herd_scratch"
     drv = compose("train", ["level=herd_driving", "algo=apg_scratch"]).algo
     assert drv.scratch and drv.chooser == "random" and drv.init_actor == "driving_ppo_paper"
     ppo = compose("train", ["level=herd_driving", "algo=ppo_herd_scratch"]).algo

@@ -164,11 +164,11 @@ def test_warm_start_learns_p2p_choices() -> None:
     assert agreement(actor, obs, labels) > max(0.7, before + 0.2)
 
 
-@pytest.mark.parametrize("name", ["mappo", "dqn_ps", "mappo_commit"])
+@pytest.mark.parametrize("name", ["mappo", "dqn_ps", "mappo_commit", "mappo_scratch"])
 def test_shipped_selection_policies_load_and_act(name: str) -> None:
     ctrl = make_controller(name, ScenarioParams())
     assert isinstance(ctrl, HierarchicalController) and ctrl.name == name
-    assert (ctrl.commitment is not None) == (name == "mappo_commit"), "only the committed selector commits"
+    assert (ctrl.commitment is not None) == (name in ("mappo_commit", "mappo_scratch")), "only committed selectors commit"
     env = ShepherdEnv(ScenarioParams(), 3, seed=0)
     td = ctrl(env.reset())
     u, sel = td[("herders", "action")], td[("herders", "selected")]
