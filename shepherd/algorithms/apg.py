@@ -17,19 +17,22 @@ paying for pushing targets deeper, an effort term that rewards herders that rest
 default) a chase term that keeps each herder close to the target it drives.
 
 Not in the paper: it fine-tunes the PPO driver's network, warm-started from P2P's polar driving
-(docs/selection.md). The policy it exports is a plain ``DrivingPolicy`` of kind ``ppo``.
+(docs/selection.md), from a heuristic-free driver (presets ``apg_scratch`` and, at 1H1T,
+``apg_drive_scratch``), or from a fresh network (``init_actor=None``). The policy it exports is a
+plain ``DrivingPolicy`` of kind ``ppo``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Optional
 
 import torch
 from torch import Tensor
 
 from shepherd.algorithms.base import GradientLearner, LearnerConfig, register_algorithm
 from shepherd.controllers import P2PController, p2p_targets
-from shepherd.models.driving import DrivingPolicy
+from shepherd.models.driving import DrivingFeatures, DrivingPolicy, GaussianDrivingActor
 from shepherd.physics.dynamics import dynamics_step
 from shepherd.physics.goal import StaticGoal
 from shepherd.physics.initial import uniform_disk
@@ -56,7 +59,7 @@ class APGConfig(LearnerConfig):
     # has the same term): the window cost is flat in the driver's weights while a herder is far from
     # every target, so without it APG erodes the approach a driver that did not learn it from P2P has
     k_chase: float = 0.0
-    init_actor: str = "driving_herd_bc"  # the driver distilled from P2P's polar driving
+    init_actor: Optional[str] = "driving_herd_bc"  # the driver distilled from P2P's polar driving; None: from scratch
     # who picks each herder's target while the driver trains: "p2p" (P2P's choice, re-decided every
     # decision_interval), or "random": a uniform draw that the herder commits to until that target
     # is inside the goal (tasks/commitment.py), so no heuristic is in the loop (preset apg_scratch)
@@ -75,11 +78,16 @@ class APG(GradientLearner):
         if self.generator is None:
             self.generator = torch.Generator(device=self.device).manual_seed(0)
         self.goal = self.goal if self.goal is not None else StaticGoal()
-        policy = load_driving_policy(resolve_policy(cfg.init_actor, key="algo.init_actor", prefix="driving_"))
-        if policy.kind != "ppo":
-            raise PolicyFileError(f"algo.init_actor={cfg.init_actor!r} holds a {policy.kind} policy: "
-                                  f"APG tunes a ppo driver (allowed: driving_ppo, driving_herd, driving_herd_bc or a ppo .pt)")
-        self.actor_net = policy.net.to(self.device).train()
+        if cfg.init_actor:
+            policy = load_driving_policy(resolve_policy(cfg.init_actor, key="algo.init_actor", prefix="driving_"))
+            if policy.kind != "ppo":
+                raise PolicyFileError(f"algo.init_actor={cfg.init_actor!r} holds a {policy.kind} policy: APG tunes a "
+                                      f"ppo driver (allowed: driving_ppo, driving_herd, driving_herd_bc, a ppo .pt or null)")
+            self.actor_net = policy.net.to(self.device).train()
+            cfg.hidden = [m.out_features for m in self.actor_net.net.modules() if isinstance(m, torch.nn.Linear)][:-1]
+        else:  # from scratch: a fresh actor drawn from torch's (seeded) global RNG, as PPO's
+            self.actor_net = GaussianDrivingActor(cfg.hidden, scenario.physics.v_h,
+                                                  DrivingFeatures(cfg.features, scenario.start_radius)).to(self.device)
         self.optimizer = torch.optim.Adam(self.actor_net.net.parameters(), lr=cfg.lr)
         if cfg.chooser not in CHOOSERS:
             raise ValueError(f"algo.chooser={cfg.chooser!r} is unknown: allowed one of {list(CHOOSERS)}")

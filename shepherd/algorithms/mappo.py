@@ -23,7 +23,7 @@ from shepherd.algorithms.base import GROUP, ClipPPOConfig, SelectionOptions, reg
 from shepherd.algorithms.ppo import ClipPPOLearner
 from shepherd.models.selection import CentralCritic, MaskedLogits, SelectionActor, SelectionPolicy
 from shepherd.models.set_selection import MASKED_LOGIT, Sensing, SetCritic, SetSelectionActor, SetSelectionPolicy
-from shepherd.policy_io import selection_arch
+from shepherd.policy_io import PolicyFileError, load_hierarchy, resolve_policy, selection_arch
 
 
 @dataclass
@@ -45,6 +45,9 @@ class MAPPOConfig(SelectionOptions, ClipPPOConfig):
     # global state [H_1..H_N, T_1..T_M] (14); arch=mlp only
     critic_input: str = "observations"
     warm_start: Optional[str] = "p2p"  # paper: from scratch (null)
+    # fine-tune: the actor starts from the selector of this hierarchy (.pt or shipped name, e.g.
+    # selection_mappo_scratch) and the critic from scratch; its arch must match this config's
+    init_actor: Optional[str] = None
     # "mlp": the fixed-size networks above (SelectionActor, CentralCritic); "set": the size-agnostic
     # attention actor and pooling critic of models/set_selection.py (issue 11), which ignore
     # hidden/features/critic_hidden and read the set_* and sensing keys below instead
@@ -76,6 +79,8 @@ class MAPPO(ClipPPOLearner):
             self.actor_net = SelectionActor(n, m, cfg.hidden, scale, cfg.features).to(self.device)
             self.critic_net = CentralCritic(n, m, cfg.critic_hidden, scale, cfg.critic_input,
                                             commit=cfg.commit).to(self.device)
+        if cfg.init_actor:
+            self._load_actor(cfg.init_actor)
         obs, logits = (GROUP, "observation"), (GROUP, "logits")
         # with commitment the env's action mask pins a committed herder's choice (tasks/commitment.py)
         logit_module = TensorDictModule(MaskedLogits(self.actor_net), in_keys=[obs, (GROUP, "action_mask")],
@@ -90,6 +95,18 @@ class MAPPO(ClipPPOLearner):
         self._wire(cfg)
         if cfg.commit:  # the loss re-evaluates log-probabilities under the same masks
             self.loss_keys.append((GROUP, "action_mask"))
+
+    def _load_actor(self, name: str) -> None:
+        """Copy the selector weights of hierarchy ``name`` into the actor (one-line errors on a mismatch)."""
+        selector, _ = load_hierarchy(resolve_policy(name, key="algo.init_actor", prefix="selection_"))
+        if selector.kind != "mappo":
+            raise PolicyFileError(f"algo.init_actor={name!r} holds a {selector.kind} selector: allowed a mappo one")
+        try:
+            self.actor_net.load_state_dict(selector.net.state_dict())
+        except RuntimeError:
+            raise PolicyFileError(f"algo.init_actor={name!r}: its selector's layers do not match this run's "
+                                  f"algo.arch/hidden/features and level sizes (allowed: a hierarchy trained "
+                                  f"with the same)") from None
 
     def _batch_stats(self, batch) -> dict[str, float]:
         """Besides the explained variance: how often a herder's choice changes from one decision to

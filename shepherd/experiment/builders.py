@@ -81,11 +81,11 @@ def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
     return cls, a
 
 
-def policy_heuristic_free(name: str, key: str) -> bool:
+def policy_heuristic_free(name: str, key: str, prefix: str = "driving_") -> bool:
     """Whether the policy ``name`` (shipped name or ``.pt``) was trained with no heuristic in its loop,
     as its record (the ``.json`` beside it) says with ``"heuristic_free": true``."""
     try:
-        path = resolve_policy(name, key=key, prefix="driving_")
+        path = resolve_policy(name, key=key, prefix=prefix)
     except FileNotFoundError as err:
         raise ConfigError(str(err)) from None
     record = path.with_suffix(".json")
@@ -104,9 +104,11 @@ def heuristic_in_loop(a: Any, n_targets: int) -> str | None:
         return f"algo.warm_start={a.warm_start!r}: a scratch run learns from its own experience only (allowed: null)"
     if n_targets > 1 and getattr(a, "chooser", "random") != "random":
         return f"algo.chooser={a.chooser!r}: P2P would pick the herd driver's targets (allowed: random)"
+    # MAPPO's init_actor is a selection hierarchy; every other starting or frozen policy is a driver
     for key in ("init_actor", "driver"):
         name = getattr(a, key, None)
-        if name and not policy_heuristic_free(name, f"algo.{key}"):
+        prefix = "selection_" if key == "init_actor" and getattr(a, "name", "") == "mappo" else "driving_"
+        if name and not policy_heuristic_free(name, f"algo.{key}", prefix):
             return (f"algo.{key}={name!r}: its record does not say heuristic_free (allowed: driving_ppo "
                     f"or a .pt whose .json was written by a heuristic-free run)")
     return None

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import pytest
+import torch
 
 from shepherd.config import ConfigError
 from shepherd.controllers import heuristics
@@ -18,6 +19,9 @@ from shepherd.experiment.train_job import run
 HERD_TINY = ["level=herd_driving", "env=training_herd", "progress=false", "validation.episodes=3",
              "validation.final_episodes=3", "validation.every_frames=1", "level.horizon=2", "eval_env.physics.dt=0.05",
              "checkpoint_every_s=0", "algo.num_envs=8", "algo.rollout_steps=5", "algo.total_frames=80"]
+DRV_TINY = ["level=driving", "level.stop_on_target=false", "progress=false", "validation.episodes=3",
+            "validation.final_episodes=3", "validation.every_frames=1", "level.horizon=2", "eval_env.physics.dt=0.05",
+            "checkpoint_every_s=0", "algo.num_envs=8", "algo.rollout_steps=5", "algo.total_frames=80"]
 SEL_TINY = ["level=selection", "progress=false", "validation.episodes=3", "validation.final_episodes=3",
             "validation.every_frames=1", "level.horizon=2", "level.containment_time=0.5", "eval_env.physics.dt=0.05",
             "checkpoint_every_s=0", "algo.num_envs=8", "algo.rollout_steps=4", "algo.total_frames=64",
@@ -49,6 +53,7 @@ def no_heuristics(monkeypatch: pytest.MonkeyPatch) -> None:
     (["level=herd_driving", "algo=ppo_herd_scratch", "algo.chooser=p2p"], "algo.chooser='p2p'"),
     (["level=herd_driving", "algo=apg_scratch", "algo.init_actor=driving_herd_bc"], "algo.init_actor='driving_herd_bc'"),
     (["level=driving", "algo=ppo", "algo.scratch=true", "algo.init_actor=driving_herd"], "algo.init_actor='driving_herd'"),
+    (["level=selection", "algo=mappo_scratch", "algo.init_actor=selection_mappo"], "algo.init_actor='selection_mappo'"),
 ])
 def test_a_scratch_run_refuses_every_heuristic_input(compose, overrides: list[str], key: str) -> None:
     with pytest.raises(ConfigError, match="algo.scratch=true refuses " + key.replace("(", r"\(")):
@@ -66,6 +71,8 @@ def test_the_scratch_presets_are_scratch(compose) -> None:
     assert sel.scratch and sel.warm_start is None and sel.commit and sel.driver == "driving_herd_scratch"
     drv = compose("train", ["level=herd_driving", "algo=apg_scratch"]).algo
     assert drv.scratch and drv.chooser == "random" and drv.init_actor == "driving_ppo_paper"
+    one = compose("train", ["level=driving", "algo=apg_drive_scratch"]).algo
+    assert one.scratch and one.chooser == "random" and one.init_actor == "driving_ppo" and one.name == "apg"
     ppo = compose("train", ["level=herd_driving", "algo=ppo_herd_scratch"]).algo
     assert ppo.scratch and ppo.chooser == "random" and ppo.init_actor == "driving_ppo"
     assert ppo.reward.k_a == 0 and ppo.reward.k_s == 0 and ppo.reward.k_p > 0
@@ -84,6 +91,43 @@ def test_scratch_driver_and_selector_train_with_every_heuristic_disabled(tmp_pat
     sel = json.loads((tmp_path / "sel" / "policy.json").read_text())
     assert sel["heuristic_free"] is True and sel["arch"]["commit"] is True
     assert not (tmp_path / "sel" / "warm_start.json").exists()
+
+
+def test_the_three_step_scratch_driver_chains_with_every_heuristic_disabled(tmp_path: Path, compose,
+                                                                            no_heuristics) -> None:
+    """APG at 1H1T from driving_ppo (apg_drive_scratch), then APG in the herd from its output
+    (apg_scratch): each record says heuristic_free, so the next step's guard accepts it."""
+    run(compose("train", ["algo=apg_drive_scratch", *DRV_TINY]), tmp_path / "one")
+    one = json.loads((tmp_path / "one" / "policy.json").read_text())
+    assert one["heuristic_free"] is True and one["algo"] == "apg" and one["preset"] == "scratch"
+    run(compose("train", ["algo=apg_scratch", *HERD_TINY, f"algo.init_actor={tmp_path / 'one' / 'policy.pt'}"]),
+        tmp_path / "herd")
+    assert json.loads((tmp_path / "herd" / "policy.json").read_text())["heuristic_free"] is True
+
+
+def test_apg_from_a_fresh_network_is_heuristic_free(tmp_path: Path, compose, no_heuristics) -> None:
+    """algo.init_actor=null starts APG from a freshly drawn actor of algo.hidden's widths."""
+    run(compose("train", ["algo=apg", "algo.init_actor=null", "algo.chooser=random", "algo.scratch=true",
+                          "algo.hidden=[16,16]", *DRV_TINY]), tmp_path)
+    rec = json.loads((tmp_path / "policy.json").read_text())
+    assert rec["heuristic_free"] is True and rec["arch"]["hidden"] == [16, 16]
+
+
+def test_mappo_fine_tunes_from_a_heuristic_free_hierarchy(compose) -> None:
+    """algo.init_actor copies the shipped scratch selector into the actor; the guard accepts it (its
+    record says heuristic_free), and a network of other widths fails naming the key."""
+    from shepherd.experiment.builders import build_training
+    from shepherd.policy_io import PolicyFileError, load_hierarchy, shipped_policy_path
+
+    shipped, _ = load_hierarchy(shipped_policy_path("selection_mappo_scratch"))
+    setup = build_training(compose("train", ["algo=mappo_scratch", *SEL_TINY, "algo.init_actor=selection_mappo_scratch"]))
+    got = setup.learner.actor_net.state_dict()
+    assert all(torch.equal(got[k], v) for k, v in shipped.net.state_dict().items())
+    fresh = build_training(compose("train", ["algo=mappo_scratch", *SEL_TINY])).learner.actor_net.state_dict()
+    assert not all(torch.equal(fresh[k], v) for k, v in shipped.net.state_dict().items())
+    with pytest.raises(PolicyFileError, match="algo.init_actor='selection_mappo_scratch': its selector's layers"):
+        build_training(compose("train", ["algo=mappo_scratch", *SEL_TINY, "algo.init_actor=selection_mappo_scratch",
+                                         "algo.hidden=[32]"]))
 
 
 def test_ppo_herd_driver_trains_with_every_heuristic_disabled(tmp_path: Path, compose, no_heuristics) -> None:
