@@ -256,3 +256,36 @@ def test_recorded_command_has_no_machine_paths(monkeypatch: pytest.MonkeyPatch, 
 
     monkeypatch.setattr(sys, "argv", [str(repo_root / "shepherd" / "experiment" / "imitation.py"), "--steps", "5"])
     assert command_line() == "shepherd/experiment/imitation.py --steps 5"
+
+
+# columns of progress.csv that measure this machine's speed, not the run
+_TIMING = {"wall_time_s", "fps", "collect_s", "update_s"}
+
+
+@pytest.mark.xfail(strict=True, reason="a resume restores the learner, the RNGs and the counters but restarts "
+                   "the environments' episodes (the env state is not checkpointed), so the batches after "
+                   "the split differ: docs/architecture.md, 'Resume'")
+def test_a_split_run_gives_the_same_counters_and_curve_as_an_unbroken_one(tmp_path: Path, train_cfg,
+                                                                          read_csv) -> None:
+    """Train 128 decisions in one go, and 64 then a resume to 128: same counters, the same
+    progress.csv and validation.csv (timing columns aside) and the same final weights. The counters
+    hold today (asserted first); the curve does not (xfail above)."""
+    from shepherd.experiment.checkpoint import load
+
+    whole = run(train_cfg("mappo", "algo.total_frames=128"), tmp_path / "whole")
+    run(train_cfg("mappo", "algo.total_frames=64"), tmp_path / "split")
+    state = load(tmp_path / "split" / "checkpoint.pt")
+    state["config"]["algo"]["total_frames"] = 128  # what a longer time_budget_s on resume does
+    torch.save(state, tmp_path / "split" / "checkpoint.pt")
+    split = run(train_cfg("mappo", f"resume={tmp_path / 'split'}"), tmp_path / "ignored")
+    for key in ("frames", "iterations", "episodes", "last_validation_frames", "best_success"):
+        assert split[key] == whole[key], key
+    for name in ("progress.csv", "validation.csv"):
+        a, b = read_csv(tmp_path / "whole" / name), read_csv(tmp_path / "split" / name)
+        assert len(a) == len(b) > 0, name
+        for row_a, row_b in zip(a, b):
+            assert {k: v for k, v in row_a.items() if k not in _TIMING} == \
+                   {k: v for k, v in row_b.items() if k not in _TIMING}, name
+    end_a, end_b = load(tmp_path / "whole" / "checkpoint.pt"), load(tmp_path / "split" / "checkpoint.pt")
+    for k, v in end_a["algo"]["actor"].items():
+        assert torch.equal(v, end_b["algo"]["actor"][k]), k
