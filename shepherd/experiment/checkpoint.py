@@ -2,7 +2,9 @@
 (:func:`shepherd.policy_io.save_torch`) and loaded with ``weights_only=True``.
 
 ``checkpoint.pt`` holds the learner's state, the counters, the resolved config, the seed and
-commit, torch's global RNG, the minibatch and env generators, and the best validation so far.
+commit, torch's global RNG, the minibatch and env generators, the best validation so far, and
+the environments' own state with the collector's carrier (:func:`env_state`): a resumed run
+continues every episode where it stopped, so a split run gives the numbers of an unbroken one.
 Resuming truncates ``progress.csv`` and ``validation.csv`` to the checkpoint's frame count, so
 rows logged after it (training that is now redone) are never duplicated.
 
@@ -16,6 +18,7 @@ trainer checkpoints first: a requeued job redoes no training.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import logging
 import signal
@@ -67,6 +70,74 @@ class HeldSignal:
             self._handler(*pending)
 
 
+def env_state(obj: Any) -> dict[str, Any]:
+    """The mutable state of a simulator or task object ``obj``, as a flat ``{"a.b": value}`` of
+    tensors, numbers, None, generator states and tuples of tensors (``weights_only`` loads it).
+
+    It walks ``obj.__dict__`` and, recursively, every shepherd object held there, except networks
+    (the frozen driver's weights are the config's) and dataclasses (parameters, not state)."""
+    out: dict[str, Any] = {}
+
+    def walk(node: Any, prefix: str, seen: set[int]) -> None:
+        if id(node) in seen:
+            return
+        seen.add(id(node))
+        for name, value in vars(node).items():
+            key = f"{prefix}{name}"
+            if isinstance(value, torch.Tensor):
+                out[key] = value.detach().clone()
+            elif isinstance(value, torch.Generator):
+                out[key] = {"generator_state": value.get_state()}
+            elif value is None or isinstance(value, (bool, int, float)):
+                out[key] = value
+            elif isinstance(value, tuple) and value and all(isinstance(v, torch.Tensor) for v in value):
+                out[key] = {"tensors": [v.detach().clone() for v in value]}
+            elif (type(value).__module__.startswith("shepherd.") and hasattr(value, "__dict__")
+                  and not isinstance(value, torch.nn.Module) and not dataclasses.is_dataclass(value)):
+                walk(value, key + ".", seen)
+
+    walk(obj, "", set())
+    return out
+
+
+def load_env_state(obj: Any, state: dict[str, Any]) -> None:
+    """Write ``state`` (from :func:`env_state` of an object built by the same config) back into ``obj``."""
+    for key, value in state.items():
+        *path, name = key.split(".")
+        node = obj
+        for part in path:
+            node = getattr(node, part)
+        current = getattr(node, name, None)
+        if isinstance(value, dict) and "generator_state" in value:
+            current.set_state(value["generator_state"])
+        elif isinstance(value, dict) and "tensors" in value:
+            setattr(node, name, type(current)(*value["tensors"]))  # the NamedTuple type it had
+        else:
+            setattr(node, name, value)
+
+
+def save_env(runner, base_env) -> dict[str, Any] | None:
+    """The env's state and the collector's carrier (the step's observation and running returns),
+    or None for a learner that rolls its own physics (its state_dict holds that)."""
+    carrier = getattr(getattr(runner, "collector", None), "_carrier", None)  # gone once the collector closed
+    if carrier is None or base_env is None:
+        return None
+    leaves = carrier.items(include_nested=True, leaves_only=True)
+    return {"sim": env_state(base_env.sim), "task": env_state(base_env.task),
+            "carrier": {key: value.clone() for key, value in leaves}}
+
+
+def restore_env(runner, base_env, state: dict[str, Any] | None) -> None:
+    """Apply :func:`save_env`'s ``state`` after the collector is built (building it resets the env)."""
+    collector = getattr(runner, "collector", None)
+    if state is None or collector is None or base_env is None:
+        return
+    load_env_state(base_env.sim, state["sim"])
+    load_env_state(base_env.task, state["task"])
+    for key, value in state["carrier"].items():  # into the reset's carrier, which has the nested batch sizes
+        collector._carrier.set(key, value)
+
+
 # what a checkpoint must hold for restore(); written by save()
 REQUIRED = ("algo", "counters", "config", "torch_rng", "generator")
 
@@ -93,6 +164,8 @@ def save(trainer, path: Path) -> None:
              "seed": int(trainer.cfg.seed), "git_commit": trainer.commit,
              "torch_rng": torch.get_rng_state(), "generator": s.generator.get_state(),
              "env_generator": s.base_env.sim.generator.get_state() if s.base_env is not None else None,
+             "env_state": (trainer.closed_env_state if getattr(trainer, "closed_env_state", None) is not None
+                           else save_env(getattr(trainer, "runner", None), s.base_env)),
              **trainer.ranking.state_dict()}
     save_torch(state, path)
 
@@ -108,6 +181,7 @@ def restore(trainer, path: Path) -> None:
         if s.base_env is not None:
             s.base_env.sim.generator.set_state(state["env_generator"])
         trainer.ranking.load_state_dict(state)
+        trainer.pending_env_state = state.get("env_state")  # applied once the collector exists
     except (KeyError, RuntimeError, TypeError, ValueError) as err:
         # only the file's content is applied here: a learner state of another algorithm or
         # architecture (a checkpoint.pt copied from another run), or a damaged RNG state

@@ -48,6 +48,9 @@ class Trainer:
         self.counters = {"frames": 0, "iterations": 0, "wall_time_s": 0.0, "episodes": 0,
                          "bar_met_frames": None, "bar_met_wall_time_s": None, "last_validation_frames": 0}
         self.commit = git_commit()
+        self.runner = None  # built by run(); a checkpoint saves its collector's carrier
+        self.pending_env_state = None  # a resumed run's env state, applied once run() builds the collector
+        self.closed_env_state = None  # the env state when the collector closed, for the last checkpoint
         self.warm_started = False  # a warm-started policy is validated before training: reported, never exported
 
     def warm_start(self) -> None:
@@ -89,8 +92,12 @@ class Trainer:
         cfg, a, c, s = self.cfg, self.algo_cfg, self.counters, self.setup
         logger = self._logger = make_logger(cfg, self.run_dir, name=f"{cfg.level.name}-{a.name}-s{cfg.seed}")
         self._val_log = CSVLogger(self.run_dir / "validation.csv")
-        runner = (GradientRunner(s.learner) if isinstance(s.learner, GradientLearner) else
-                  CollectorRunner(s.env, s.learner, a.num_envs * a.rollout_steps, s.scenario.containment_time))
+        runner = self.runner = (GradientRunner(s.learner) if isinstance(s.learner, GradientLearner) else
+                                CollectorRunner(s.env, s.learner, a.num_envs * a.rollout_steps,
+                                                s.scenario.containment_time))
+        # a resumed run continues its episodes: the env state is applied after the collector's reset
+        checkpoint.restore_env(runner, s.base_env, self.pending_env_state)
+        self.pending_env_state = None
         pbar = tqdm(total=a.total_frames, initial=c["frames"], unit="frame", unit_scale=True,
                     disable=not cfg.progress, desc=f"{cfg.level.name}/{a.name}", mininterval=1.0)
         stop_reason = "total_frames"
@@ -133,6 +140,7 @@ class Trainer:
                 self.maybe_validate(pbar, force=True)  # the final policy is always validated: it may be the best
         finally:
             held.restore()
+            self.closed_env_state = checkpoint.save_env(runner, s.base_env)  # the collector drops it on close
             runner.close()
             pbar.close()
         checkpoint.save(self, self.run_dir / checkpoint.NAME)

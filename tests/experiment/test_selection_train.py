@@ -262,22 +262,26 @@ def test_recorded_command_has_no_machine_paths(monkeypatch: pytest.MonkeyPatch, 
 _TIMING = {"wall_time_s", "fps", "collect_s", "update_s"}
 
 
-@pytest.mark.xfail(strict=True, reason="a resume restores the learner, the RNGs and the counters but restarts "
-                   "the environments' episodes (the env state is not checkpointed), so the batches after "
-                   "the split differ: docs/architecture.md, 'Resume'")
-def test_a_split_run_gives_the_same_counters_and_curve_as_an_unbroken_one(tmp_path: Path, train_cfg,
-                                                                          read_csv) -> None:
+_NO_BUFFER = pytest.mark.xfail(strict=True, reason="DQN's replay buffer (up to 1M transitions) is not "
+                               "checkpointed: a resumed DQN refills it before updating again (docs/architecture.md)")
+
+
+@pytest.mark.parametrize("algo", ["mappo", "ppo", pytest.param("dqn_ps", marks=_NO_BUFFER),
+                                  pytest.param("dqn", marks=_NO_BUFFER)])
+def test_a_split_run_gives_the_same_counters_and_curve_as_an_unbroken_one(tmp_path: Path, train_cfg, read_csv,
+                                                                          algo: str) -> None:
     """Train 128 decisions in one go, and 64 then a resume to 128: same counters, the same
-    progress.csv and validation.csv (timing columns aside) and the same final weights. The counters
-    hold today (asserted first); the curve does not (xfail above)."""
+    progress.csv and validation.csv (timing columns aside) and the same final weights: the
+    checkpoint carries the environments' state, so the resumed run continues their episodes."""
     from shepherd.experiment.checkpoint import load
 
-    whole = run(train_cfg("mappo", "algo.total_frames=128"), tmp_path / "whole")
-    run(train_cfg("mappo", "algo.total_frames=64"), tmp_path / "split")
+    half = int(train_cfg(algo).algo.total_frames)
+    whole = run(train_cfg(algo, f"algo.total_frames={2 * half}"), tmp_path / "whole")
+    run(train_cfg(algo, f"algo.total_frames={half}"), tmp_path / "split")
     state = load(tmp_path / "split" / "checkpoint.pt")
-    state["config"]["algo"]["total_frames"] = 128  # what a longer time_budget_s on resume does
+    state["config"]["algo"]["total_frames"] = 2 * half  # what a longer time_budget_s on resume does
     torch.save(state, tmp_path / "split" / "checkpoint.pt")
-    split = run(train_cfg("mappo", f"resume={tmp_path / 'split'}"), tmp_path / "ignored")
+    split = run(train_cfg(algo, f"resume={tmp_path / 'split'}"), tmp_path / "ignored")
     for key in ("frames", "iterations", "episodes", "last_validation_frames", "best_success"):
         assert split[key] == whole[key], key
     for name in ("progress.csv", "validation.csv"):
@@ -287,5 +291,6 @@ def test_a_split_run_gives_the_same_counters_and_curve_as_an_unbroken_one(tmp_pa
             assert {k: v for k, v in row_a.items() if k not in _TIMING} == \
                    {k: v for k, v in row_b.items() if k not in _TIMING}, name
     end_a, end_b = load(tmp_path / "whole" / "checkpoint.pt"), load(tmp_path / "split" / "checkpoint.pt")
-    for k, v in end_a["algo"]["actor"].items():
-        assert torch.equal(v, end_b["algo"]["actor"][k]), k
+    net = "actor" if "actor" in end_a["algo"] else "q"
+    for k, v in end_a["algo"][net].items():
+        assert torch.equal(v, end_b["algo"][net][k]), k
