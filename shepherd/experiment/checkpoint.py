@@ -117,25 +117,21 @@ def load_env_state(obj: Any, state: dict[str, Any]) -> None:
 
 
 def save_env(runner, base_env) -> dict[str, Any] | None:
-    """The env's state and the collector's carrier (the step's observation and running returns),
-    or None for a learner that rolls its own physics (its state_dict holds that)."""
-    carrier = getattr(getattr(runner, "collector", None), "_carrier", None)  # gone once the collector closed
+    """The env's state and the collector's carrier, or None for a learner that rolls its own
+    physics (its state_dict holds that) or before the runner exists."""
+    carrier = runner.carrier_state() if hasattr(runner, "carrier_state") else None
     if carrier is None or base_env is None:
         return None
-    leaves = carrier.items(include_nested=True, leaves_only=True)
-    return {"sim": env_state(base_env.sim), "task": env_state(base_env.task),
-            "carrier": {key: value.clone() for key, value in leaves}}
+    return {"sim": env_state(base_env.sim), "task": env_state(base_env.task), "carrier": carrier}
 
 
 def restore_env(runner, base_env, state: dict[str, Any] | None) -> None:
     """Apply :func:`save_env`'s ``state`` after the collector is built (building it resets the env)."""
-    collector = getattr(runner, "collector", None)
-    if state is None or collector is None or base_env is None:
+    if state is None or base_env is None or not hasattr(runner, "load_carrier"):
         return
     load_env_state(base_env.sim, state["sim"])
     load_env_state(base_env.task, state["task"])
-    for key, value in state["carrier"].items():  # into the reset's carrier, which has the nested batch sizes
-        collector._carrier.set(key, value)
+    runner.load_carrier(state["carrier"])
 
 
 # what a checkpoint must hold for restore(); written by save()
@@ -164,8 +160,7 @@ def save(trainer, path: Path) -> None:
              "seed": int(trainer.cfg.seed), "git_commit": trainer.commit,
              "torch_rng": torch.get_rng_state(), "generator": s.generator.get_state(),
              "env_generator": s.base_env.sim.generator.get_state() if s.base_env is not None else None,
-             "env_state": (trainer.closed_env_state if getattr(trainer, "closed_env_state", None) is not None
-                           else save_env(getattr(trainer, "runner", None), s.base_env)),
+             "env_state": save_env(getattr(trainer, "runner", None), s.base_env),
              **trainer.ranking.state_dict()}
     save_torch(state, path)
 

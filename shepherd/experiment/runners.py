@@ -49,6 +49,7 @@ class CollectorRunner:
         # say so explicitly, so torchrl 0.16's automatic registration changes nothing
         self.collector = Collector(env, learner.policy, frames_per_batch=frames_per_batch, total_frames=-1,
                                    auto_register_policy_transforms=False)
+        self._closed_carrier: dict | None = None
 
     def __iter__(self) -> Iterator[Iteration]:
         t_last = time.perf_counter()
@@ -61,7 +62,22 @@ class CollectorRunner:
             yield Iteration(batch.numel(), episodes, stats, t_collect, t_update)
             t_last = time.perf_counter()  # the trainer's validation and checkpoints are not collection time
 
+    def carrier_state(self) -> dict | None:
+        """The collector's carrier (the current step's observation and running returns) as
+        ``{nested key: tensor}``, for a checkpoint; after :meth:`close`, the carrier it had then."""
+        carrier = getattr(self.collector, "_carrier", None)  # torchrl's Collector drops it on shutdown
+        if carrier is None:
+            return self._closed_carrier
+        return {key: value.clone() for key, value in carrier.items(include_nested=True, leaves_only=True)}
+
+    def load_carrier(self, state: dict) -> None:
+        """Write :meth:`carrier_state`'s ``state`` into the freshly reset carrier (which already has
+        the nested batch sizes), so the next batch continues the checkpointed episodes."""
+        for key, value in state.items():
+            self.collector._carrier.set(key, value)
+
     def close(self) -> None:
+        self._closed_carrier = self.carrier_state()
         self.collector.shutdown()
 
 

@@ -50,7 +50,6 @@ class Trainer:
         self.commit = git_commit()
         self.runner = None  # built by run(); a checkpoint saves its collector's carrier
         self.pending_env_state = None  # a resumed run's env state, applied once run() builds the collector
-        self.closed_env_state = None  # the env state when the collector closed, for the last checkpoint
         self.warm_started = False  # a warm-started policy is validated before training: reported, never exported
 
     def warm_start(self) -> None:
@@ -140,7 +139,6 @@ class Trainer:
                 self.maybe_validate(pbar, force=True)  # the final policy is always validated: it may be the best
         finally:
             held.restore()
-            self.closed_env_state = checkpoint.save_env(runner, s.base_env)  # the collector drops it on close
             runner.close()
             pbar.close()
         checkpoint.save(self, self.run_dir / checkpoint.NAME)
