@@ -40,7 +40,7 @@ import torch
 
 from shepherd.models.driving import FEATURES, DrivingFeatures, DrivingPolicy, GaussianDrivingActor, QDrivingNet
 from shepherd.models.selection import SELECTION_FEATURES, SelectionPolicy, make_selection_net
-from shepherd.models.set_selection import SetSelectionPolicy, make_set_actor
+from shepherd.models.set_selection import TARGET_KEYS, SetSelectionPolicy, make_set_actor
 
 PRETRAINED = Path(__file__).resolve().parent / "pretrained"
 DRIVING_FORMAT = "shepherd.driving.v1"
@@ -380,6 +380,8 @@ def _set_selector(blob: dict[str, Any], a: dict[str, Any], where: str) -> Select
     radius = a.get("sensing_radius", 0.0)
     _require(isinstance(radius, (int, float)) and not isinstance(radius, bool) and math.isfinite(radius)
              and radius >= 0, where, f"has arch.sensing_radius={radius!r}", "a finite number >= 0 (0: no limit)")
+    keys = a.get("target_keys", "all")
+    _require(keys in TARGET_KEYS, where, f"has arch.target_keys={keys!r}", f"one of {list(TARGET_KEYS)}")
     net = make_set_actor(a)
     _load_weights(net, blob["state_dict"], where)
     return SetSelectionPolicy(net.eval())

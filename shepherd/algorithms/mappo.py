@@ -55,6 +55,7 @@ class MAPPOConfig(SelectionOptions, ClipPPOConfig):
     set_dim: int = 64  # token width
     set_heads: int = 4  # attention heads (divides set_dim)
     set_layers: int = 2  # rounds of target -> (self, herders, targets) attention
+    set_target_keys: str = "all"  # "all": targets attend to every sensed target; "mean": to their mean (cheaper)
     set_hidden: list[int] = field(default_factory=lambda: [64])  # per-target score MLP
     set_critic_hidden: list[int] = field(default_factory=lambda: [64])  # critic head after pooling
     sensed_targets: int = 0  # each herder senses its k nearest targets; 0 = all
@@ -73,8 +74,10 @@ class MAPPO(ClipPPOLearner):
         if cfg.arch == "set":
             sensing = Sensing(cfg.sensed_targets, cfg.sensed_herders, float(cfg.sensing_radius))
             self.actor_net = SetSelectionActor(n, m, cfg.set_hidden, scale, cfg.set_dim, cfg.set_heads,
-                                               cfg.set_layers, sensing).to(self.device)
-            self.critic_net = SetCritic(cfg.set_critic_hidden, scale, cfg.set_dim, cfg.set_heads).to(self.device)
+                                               cfg.set_layers, sensing, cfg.set_target_keys,
+                                               scenario.goal_radius).to(self.device)
+            self.critic_net = SetCritic(cfg.set_critic_hidden, scale, cfg.set_dim, cfg.set_heads,
+                                        scenario.goal_radius).to(self.device)
         else:
             self.actor_net = SelectionActor(n, m, cfg.hidden, scale, cfg.features).to(self.device)
             self.critic_net = CentralCritic(n, m, cfg.critic_hidden, scale, cfg.critic_input,

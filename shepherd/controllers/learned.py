@@ -144,6 +144,8 @@ class SetHierarchicalController(HierarchicalController):
         if not getattr(selector.net, "size_agnostic", False):
             raise ValueError("SetHierarchicalController needs a size-agnostic (set-based) selection policy")
         self._hold(scenario, selector, driver, decision_steps, name)
+        # its entity features measure distances from this scenario's goal edge, whatever it trained at
+        selector.net.goal_radius = float(scenario.goal_radius)
         self._perm: Tensor | None = None
 
     def choose(self, herders: Tensor, targets: Tensor, td: TensorDictBase) -> Tensor:

@@ -25,6 +25,7 @@ from shepherd.controllers import Controller, DrivingController, HierarchicalCont
 from shepherd.envs import ShepherdEnv, get_level
 from shepherd.models.driving import DrivingPolicy
 from shepherd.models.selection import CRITIC_INPUTS
+from shepherd.models.set_selection import TARGET_KEYS
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.policy_io import PolicyFileError, load_driving_policy, resolve_policy
 from shepherd.tasks import RewardParams
@@ -66,6 +67,7 @@ def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
                               f"(physics steps per decision)")
         if a.warm_start not in (None, "p2p"):
             raise ConfigError(f"algo.warm_start={a.warm_start!r} is unknown: allowed 'p2p' or null")
+        _check_warm_start_sizes(a)
         if a.commit and name != "mappo":
             raise ConfigError(f"algo.commit=true is implemented for mappo only (algo.name={name!r}): allowed false")
     if hasattr(a, "arch"):  # MAPPO's network: the fixed-size MLPs or the set-based ones (issue 11)
@@ -117,6 +119,23 @@ def heuristic_in_loop(a: Any, n_targets: int) -> str | None:
 SELECTION_ARCHS = ("mlp", "set")
 
 
+def _check_warm_start_sizes(a: Any) -> None:
+    """``algo.warm_start_sizes``: a list of ``[N, M, rho_0, rho_G]``, for a set-based P2P warm start only."""
+    sizes = list(a.warm_start_sizes or [])
+    if not sizes:
+        return
+    if a.warm_start != "p2p" or getattr(a, "arch", "mlp") != "set":
+        raise ConfigError(f"algo.warm_start_sizes={[list(x) for x in sizes]} needs algo.warm_start=p2p and "
+                          f"algo.arch=set (a fixed-size network reads one size): allowed [] otherwise")
+    for entry in sizes:
+        e = list(entry) if not isinstance(entry, (str, int, float)) else [entry]
+        ok = len(e) == 4 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in e)
+        ok = ok and all(isinstance(v, int) and v >= 1 for v in e[:2]) and math.isfinite(e[2]) and 0 < e[3] < e[2]
+        if not ok:
+            raise ConfigError(f"algo.warm_start_sizes entry {e} is out of range: allowed [N, M, rho_0, rho_G] with "
+                              f"integers N, M >= 1 and 0 < rho_G < rho_0 (m)")
+
+
 def _check_set_arch(a: Any) -> None:
     """``algo.arch`` and, for ``set``, its widths and sensing, each failing with a one-line ConfigError."""
     if a.arch not in SELECTION_ARCHS:
@@ -129,6 +148,8 @@ def _check_set_arch(a: Any) -> None:
     if a.set_dim % a.set_heads:
         raise ConfigError(f"algo.set_heads={a.set_heads} does not divide algo.set_dim={a.set_dim}: "
                           f"allowed a divisor of set_dim")
+    if a.set_target_keys not in TARGET_KEYS:
+        raise ConfigError(f"algo.set_target_keys={a.set_target_keys!r} is unknown: allowed one of {list(TARGET_KEYS)}")
     for key in ("set_hidden", "set_critic_hidden"):
         hidden = list(getattr(a, key))
         if not hidden or not all(isinstance(h, int) and h >= 1 for h in hidden):

@@ -12,6 +12,7 @@ fine-tunes them (docs/selection.md says what each warm start bought):
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -117,18 +118,92 @@ def distill_selector(logits_fn: nn.Module, obs: Tensor, labels: Tensor, *, steps
     return fit(logits_fn, loss_fn, obs.shape[0], lambda n: (obs, labels), steps, batch=batch, lr=lr, generator=g)
 
 
+@dataclasses.dataclass
+class SizeStates:
+    """P2P's states at one size: observations ``[S, N, 2(N+M)]``, labels ``[S, N]`` and the goal radius (m)."""
+
+    scenario: ScenarioParams
+    obs: Tensor
+    labels: Tensor
+
+    @property
+    def name(self) -> str:
+        return f"{self.scenario.n_herders}x{self.scenario.n_targets}"
+
+
+def distill_mixed(net: nn.Module, data: list[SizeStates], *, steps: int, seed: int = 0, batch: int = 4096,
+                  lr: float = 1e-3) -> list[float]:
+    """Fit a size-agnostic selector (``net.goal_radius`` is set per size) to P2P's choices at several
+    sizes: step i draws from size ``i % len(data)``, ``batch`` states at the first size and, at the
+    others, as many herder-target pairs (``batch * N_0 M_0 / (N M)`` states, at least 64), so every
+    size weighs the same and no step costs more than another. Cross-entropy (nats) per step."""
+    g = torch.Generator().manual_seed(seed)
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
+    base = data[0].scenario.n_herders * data[0].scenario.n_targets
+    sizes = [max(64, batch * base // (d.scenario.n_herders * d.scenario.n_targets)) for d in data]
+    history = []
+    for i in range(steps):
+        d, b = data[i % len(data)], sizes[i % len(data)]
+        idx = torch.randint(0, d.obs.shape[0], (b,), generator=g)
+        net.goal_radius = d.scenario.goal_radius
+        logits = net(d.obs[idx])
+        loss = nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]), d.labels[idx].reshape(-1))
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        sched.step()
+        if i % 100 == 0 or i == steps - 1:
+            history.append(float(loss.detach()))
+    return history
+
+
+def warm_start_scenarios(scenario: ScenarioParams, sizes: list) -> list[ScenarioParams]:
+    """The level's ``scenario`` and one per ``[N, M, rho_0, rho_G]`` of ``sizes`` (300 s, the scaling level's horizon)."""
+    extra = [dataclasses.replace(scenario, n_herders=int(n), n_targets=int(m), start_radius=float(r0),
+                                 goal_radius=float(rg), horizon=max(scenario.horizon, 300.0), sensed_targets=0)
+             for n, m, r0, rg in (list(s) for s in sizes)]
+    return [scenario, *extra]
+
+
 def warm_start_selector(learner, scenario: ScenarioParams, algo_cfg, seed: int) -> dict[str, Any]:
     """Behaviour-clone P2P's choices into ``learner.warm_start_net()`` (a selection learner) from
-    ``algo_cfg.warm_start_episodes`` P2P rollouts on ``scenario``; returns what ``warm_start.json`` records."""
+    ``algo_cfg.warm_start_episodes`` P2P rollouts on ``scenario`` (and, with ``algo_cfg.warm_start_sizes``,
+    fewer at each larger size: ``episodes * M_0 / M``, at least 8, states every ``5 M / M_0`` steps);
+    returns what ``warm_start.json`` records."""
     t0 = time.perf_counter()
-    obs, labels = p2p_selection_states(scenario, int(algo_cfg.warm_start_episodes), seed=seed + 17)
-    obs, labels = obs.to(learner.device), labels.to(learner.device)
-    labels = learner.warm_start_labels(obs, labels)  # the same tensor unless the network senses fewer targets
+    scenarios = warm_start_scenarios(scenario, list(getattr(algo_cfg, "warm_start_sizes", None) or []))
     net = learner.warm_start_net()
-    history = distill_selector(net, obs, labels, steps=int(algo_cfg.warm_start_steps), seed=seed)
+    episodes, m0 = int(algo_cfg.warm_start_episodes), scenario.n_targets
+    data = []
+    for k, sc in enumerate(scenarios):
+        ratio = max(1, round(sc.n_targets / m0))
+        obs, labels = p2p_selection_states(sc, max(8, episodes // ratio) if k else episodes, seed=seed + 17 + k,
+                                           every=5 * ratio)
+        obs, labels = obs.to(learner.device), labels.to(learner.device)
+        if hasattr(net, "goal_radius"):
+            net.goal_radius = sc.goal_radius
+        labels = learner.warm_start_labels(obs, labels)  # the same tensor unless the network senses fewer targets
+        data.append(SizeStates(sc, obs, labels))
+    if len(data) == 1:
+        history = distill_selector(net, data[0].obs, data[0].labels, steps=int(algo_cfg.warm_start_steps), seed=seed)
+    else:
+        history = distill_mixed(net, data, steps=int(algo_cfg.warm_start_steps), seed=seed)
+    hits = {}
+    for d in data:
+        if hasattr(net, "goal_radius"):
+            net.goal_radius = d.scenario.goal_radius
+        hits[d.name] = agreement(net, d.obs, d.labels)
+    if hasattr(net, "goal_radius"):
+        net.goal_radius = scenario.goal_radius  # back to the level it trains on
     learner.after_warm_start()
-    return {"states": int(obs.shape[0]), "final_cross_entropy": history[-1],
-            "agreement_with_p2p": agreement(net, obs, labels), "seconds": time.perf_counter() - t0}
+    info = {"states": int(data[0].obs.shape[0]), "final_cross_entropy": history[-1],
+            "agreement_with_p2p": hits[data[0].name], "seconds": time.perf_counter() - t0}
+    if len(data) > 1:
+        info["sizes"] = {d.name: {"states": int(d.obs.shape[0]), "start_radius": d.scenario.start_radius,
+                                  "goal_radius": d.scenario.goal_radius, "agreement_with_p2p": hits[d.name]}
+                         for d in data}
+    return info
 
 
 def agreement(logits_fn: nn.Module, obs: Tensor, labels: Tensor) -> float:
@@ -139,6 +214,7 @@ def agreement(logits_fn: nn.Module, obs: Tensor, labels: Tensor) -> float:
 
 
 __all__ = ["polar_driving_labels", "driving_pairs", "distill_driver", "p2p_selection_states", "distill_selector",
+           "SizeStates", "distill_mixed", "warm_start_scenarios",
            "agreement", "warm_start_selector", "make_herd_driver"]
 
 

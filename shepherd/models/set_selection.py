@@ -41,7 +41,10 @@ from shepherd.models.mlp import mlp
 from shepherd.models.selection import MASKED_LOGIT, SelectionPolicy
 from shepherd.physics.angles import atan2, wrap_angle
 
-ENTITY_FEATURES = 7  # per-entity input width of entity_features
+ENTITY_FEATURES = 8  # per-entity input width of entity_features
+# what a target token attends to besides self and the sensed herders: every sensed target ("all",
+# O(k^2) per herder) or their masked mean as one key ("mean", O(k): P2P-like rules need no more)
+TARGET_KEYS = ("all", "mean")
 
 
 @dataclass(frozen=True)
@@ -74,15 +77,17 @@ def split_observation(obs: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     return pts[..., 0, :], pts[..., 1:n, :], pts[..., n:, :]
 
 
-def entity_features(own: Tensor, points: Tensor, scale: float) -> Tensor:
+def entity_features(own: Tensor, points: Tensor, scale: float, goal_radius: float = 0.0) -> Tensor:
     """Per-entity features of goal-centred ``points [..., K, 2]`` seen by a herder at ``own [..., 2]`` (m).
 
     The frame is rotated so that the herder lies on the +x axis: the task is symmetric under
     rotations about the goal, so expressing everything in that frame spares the network from
     learning the symmetry. Columns (lengths / ``scale``, angles / pi):
     relative position to the herder (2), position from the goal (2), radius from the goal,
-    distance to the herder, and the angle around the goal relative to the herder's own angle
-    (the ``polar`` features' angle, as sector-based cooperation reads it).
+    distance to the herder, the angle around the goal relative to the herder's own angle
+    (the ``polar`` features' angle, as sector-based cooperation reads it), and the signed distance
+    outside the goal's edge, ``|p| - goal_radius`` (m): a target is inside where it is <= 0, at
+    any goal radius, so one network can serve every rho_G it is told (the rest is in metres).
     """
     r_own = own.norm(dim=-1, keepdim=True)
     # cos/sin of the herder's angle around the goal; a herder on the goal centre keeps the world frame
@@ -98,8 +103,9 @@ def entity_features(own: Tensor, points: Tensor, scale: float) -> Tensor:
     every = torch.cat([own.unsqueeze(-2), points], dim=-2)
     th = atan2(every[..., 1], every[..., 0])
     gap = wrap_angle(th[..., 1:] - th[..., :1]) / math.pi
-    return torch.cat([rotate(rel) / scale, rotate(points) / scale, points.norm(dim=-1, keepdim=True) / scale,
-                      rel.norm(dim=-1, keepdim=True) / scale, gap.unsqueeze(-1)], dim=-1)
+    r = points.norm(dim=-1, keepdim=True)
+    return torch.cat([rotate(rel) / scale, rotate(points) / scale, r / scale,
+                      rel.norm(dim=-1, keepdim=True) / scale, gap.unsqueeze(-1), (r - goal_radius) / scale], dim=-1)
 
 
 def k_nearest(dist: Tensor, valid: Tensor, k: int) -> tuple[Tensor, Tensor]:
@@ -149,11 +155,12 @@ class EntityEncoder(nn.Module):
         super().__init__()
         self.own, self.herder, self.target = (mlp(ENTITY_FEATURES, dim, [dim]) for _ in range(3))
 
-    def forward(self, own: Tensor, others: Tensor, targets: Tensor, scale: float) -> tuple[Tensor, Tensor, Tensor]:
+    def forward(self, own: Tensor, others: Tensor, targets: Tensor, scale: float, goal_radius: float = 0.0
+                ) -> tuple[Tensor, Tensor, Tensor]:
         """Tokens of self ``[..., 1, d]``, of ``others [..., K, 2]`` and of ``targets [..., K', 2]`` (m)."""
-        return (self.own(entity_features(own, own.unsqueeze(-2), scale)),
-                self.herder(entity_features(own, others, scale)),
-                self.target(entity_features(own, targets, scale)))
+        return (self.own(entity_features(own, own.unsqueeze(-2), scale, goal_radius)),
+                self.herder(entity_features(own, others, scale, goal_radius)),
+                self.target(entity_features(own, targets, scale, goal_radius)))
 
 
 class MaskedAttention(nn.Module):
@@ -198,8 +205,14 @@ class SetSelectionActor(nn.Module):
     size_agnostic = True
 
     def __init__(self, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float, dim: int = 64,
-                 heads: int = 4, layers: int = 2, sensing: Sensing | None = None):
+                 heads: int = 4, layers: int = 2, sensing: Sensing | None = None, target_keys: str = "all",
+                 goal_radius: float = 0.0):
         super().__init__()
+        # not a weight: the goal radius of the scenario it runs in (m), set again by whoever deploys it
+        self.goal_radius = float(goal_radius)
+        if target_keys not in TARGET_KEYS:
+            raise ValueError(f"set_target_keys={target_keys!r} is unknown: allowed one of {list(TARGET_KEYS)}")
+        self.target_keys = target_keys
         self.n_herders, self.n_targets, self.hidden, self.scale = n_herders, n_targets, list(hidden), float(scale)
         self.dim, self.heads, self.layers = int(dim), int(heads), int(layers)
         self.sensing = sensing or Sensing()
@@ -243,13 +256,19 @@ class SetSelectionActor(nn.Module):
         own, others, h_ok, targets, t_ok, t_idx, t_valid = self.sense(obs, target_mask, herder_mask)
         lead = own.shape[:-1]  # [..., N]: every herder row is one independent set problem
         flat = lambda x: x.reshape(lead.numel(), *x.shape[len(lead):])  # noqa: E731  (explicit: N-1 may be 0)
-        own_tok, h_tok, t_tok = self.encoder(flat(own), flat(others), flat(targets), self.scale)
+        own_tok, h_tok, t_tok = self.encoder(flat(own), flat(others), flat(targets), self.scale, self.goal_radius)
         h_ok, t_ok = flat(h_ok), flat(t_ok)
         always = torch.ones_like(t_ok[..., :1])
         for block in self.blocks:
-            # each target attends to self, the sensed herders and the sensed targets (as they are this round)
-            ctx = torch.cat([own_tok, h_tok, t_tok], dim=-2)
-            t_tok = block(t_tok, ctx, torch.cat([always, h_ok, t_ok], dim=-1))
+            # each target attends to self, the sensed herders and the sensed targets (as they are this
+            # round), or, with target_keys="mean", their masked mean as one key: O(k) per herder, not O(k^2)
+            if self.target_keys == "all":
+                ctx, ok = torch.cat([own_tok, h_tok, t_tok], dim=-2), torch.cat([always, h_ok, t_ok], dim=-1)
+            else:
+                w = t_ok.unsqueeze(-1).to(t_tok.dtype)
+                pooled = (t_tok * w).sum(dim=-2, keepdim=True) / w.sum(dim=-2, keepdim=True).clamp_min(1.0)
+                ctx, ok = torch.cat([own_tok, h_tok, pooled], dim=-2), torch.cat([always, h_ok, always], dim=-1)
+            t_tok = block(t_tok, ctx, ok)
         scores = self.score(torch.cat([t_tok, own_tok.expand_as(t_tok)], dim=-1)).squeeze(-1)
         scores = masked_logits(scores, t_ok).reshape(*lead, -1)
         # sensed slot -> global target index (an identity map when every target is sensed)
@@ -262,7 +281,8 @@ class SetSelectionActor(nn.Module):
         return {"network": "set", "n_herders": self.n_herders, "n_targets": self.n_targets, "hidden": list(self.hidden),
                 "scale": self.scale, "features": "set", "dim": self.dim, "heads": self.heads, "layers": self.layers,
                 "sensed_targets": self.sensing.targets, "sensed_herders": self.sensing.herders,
-                "sensing_radius": float(self.sensing.radius)}
+                "sensing_radius": float(self.sensing.radius), "target_keys": self.target_keys,
+                "goal_radius": self.goal_radius, "entity_features": ENTITY_FEATURES}
 
 
 class SetCritic(nn.Module):
@@ -274,9 +294,9 @@ class SetCritic(nn.Module):
     Attention and means are symmetric, so V is invariant to the order of targets and of herders.
     """
 
-    def __init__(self, hidden: Sequence[int], scale: float, dim: int = 64, heads: int = 4):
+    def __init__(self, hidden: Sequence[int], scale: float, dim: int = 64, heads: int = 4, goal_radius: float = 0.0):
         super().__init__()
-        self.scale = float(scale)
+        self.scale, self.goal_radius = float(scale), float(goal_radius)
         self.encoder = EntityEncoder(dim)
         self.pool = MaskedAttention(dim, heads)
         self.head = mlp(3 * dim, 1, list(hidden))
@@ -286,7 +306,7 @@ class SetCritic(nn.Module):
         t_valid, h_valid = _row_masks(obs, target_mask, herder_mask)
         lead = own.shape[:-1]
         flat = lambda x: x.reshape(lead.numel(), *x.shape[len(lead):])  # noqa: E731  (explicit: N-1 may be 0)
-        own_tok, h_tok, t_tok = self.encoder(flat(own), flat(others), flat(targets), self.scale)
+        own_tok, h_tok, t_tok = self.encoder(flat(own), flat(others), flat(targets), self.scale, self.goal_radius)
         h_ok, t_ok = flat(h_valid), flat(t_valid)
         ctx = torch.cat([own_tok, h_tok, t_tok], dim=-2)
         pooled = self.pool(own_tok, ctx, torch.cat([torch.ones_like(t_ok[..., :1]), h_ok, t_ok], dim=-1))
@@ -304,7 +324,8 @@ def make_set_actor(arch: dict[str, Any]) -> SetSelectionActor:
     sensing = Sensing(int(arch.get("sensed_targets", 0)), int(arch.get("sensed_herders", 0)),
                       float(arch.get("sensing_radius", 0.0)))
     return SetSelectionActor(arch["n_herders"], arch["n_targets"], arch["hidden"], arch["scale"], arch["dim"],
-                             arch["heads"], arch["layers"], sensing)
+                             arch["heads"], arch["layers"], sensing, arch.get("target_keys", "all"),
+                             float(arch.get("goal_radius", 0.0)))
 
 
 
@@ -321,6 +342,6 @@ class SetSelectionPolicy(SelectionPolicy):
         return self.net(obs, target_mask, herder_mask).argmax(dim=-1)
 
 
-__all__ = ["MASKED_LOGIT", "Sensing", "split_observation", "entity_features", "k_nearest", "EntityEncoder",
+__all__ = ["MASKED_LOGIT", "TARGET_KEYS", "Sensing", "split_observation", "entity_features", "k_nearest", "EntityEncoder",
            "MaskedAttention",
            "masked_logits", "SetSelectionActor", "SetCritic", "SetSelectionPolicy", "make_set_actor"]

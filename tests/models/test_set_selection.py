@@ -12,8 +12,8 @@ import pytest
 import torch
 
 from shepherd.config import ConfigError
-from shepherd.models.set_selection import (MASKED_LOGIT, Sensing, SetCritic, SetSelectionActor, SetSelectionPolicy,
-                                           k_nearest, split_observation)
+from shepherd.models.set_selection import (MASKED_LOGIT, TARGET_KEYS, Sensing, SetCritic, SetSelectionActor,
+                                           SetSelectionPolicy, entity_features, k_nearest, split_observation)
 from shepherd.tasks.base import herder_observations, observation_permutation
 from shepherd.tasks.topological import nearest_neighbours
 
@@ -23,9 +23,11 @@ SENSINGS = {"all": Sensing(), "k-nearest": Sensing(targets=3, herders=1), "radiu
 QUIET = ["hydra/job_logging=disabled", "hydra/hydra_logging=disabled", "hydra.output_subdir=null"]
 
 
-def _actor(sensing: Sensing = Sensing(), seed: int = 0, dtype=torch.float64) -> SetSelectionActor:
+def _actor(sensing: Sensing = Sensing(), seed: int = 0, dtype=torch.float64, keys: str = "all",
+           goal_radius: float = 5.0) -> SetSelectionActor:
     torch.manual_seed(seed)
-    return SetSelectionActor(2, 5, [16], SCALE, dim=16, heads=2, layers=2, sensing=sensing).to(dtype).eval()
+    return SetSelectionActor(2, 5, [16], SCALE, dim=16, heads=2, layers=2, sensing=sensing, target_keys=keys,
+                             goal_radius=goal_radius).to(dtype).eval()
 
 
 def _critic(seed: int = 1, dtype=torch.float64) -> SetCritic:
@@ -42,9 +44,10 @@ def _obs(h: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
     return herder_observations(h, t, observation_permutation(h.shape[-2]))
 
 
+@pytest.mark.parametrize("keys", TARGET_KEYS)
 @pytest.mark.parametrize("name", sorted(SENSINGS))
-def test_permuting_targets_permutes_scores_and_permuting_herders_changes_nothing(name: str) -> None:
-    actor, critic = _actor(SENSINGS[name]), _critic()
+def test_permuting_targets_permutes_scores_and_permuting_herders_changes_nothing(name: str, keys: str) -> None:
+    actor, critic = _actor(SENSINGS[name], keys=keys), _critic()
     h, t = _state(4, 3, 7)
     with torch.no_grad():
         logits, value = actor(_obs(h, t)), critic(_obs(h, t))
@@ -63,9 +66,10 @@ def test_permuting_targets_permutes_scores_and_permuting_herders_changes_nothing
         torch.testing.assert_close(critic(swapped), value, rtol=0, atol=1e-10)
 
 
+@pytest.mark.parametrize("keys", TARGET_KEYS)
 @pytest.mark.parametrize("name", sorted(SENSINGS))
-def test_padded_targets_and_herders_change_nothing(name: str) -> None:
-    actor, critic = _actor(SENSINGS[name]), _critic()
+def test_padded_targets_and_herders_change_nothing(name: str, keys: str) -> None:
+    actor, critic = _actor(SENSINGS[name], keys=keys), _critic()
     h, t = _state(3, 3, 6)
     # padding placed right next to the herders, where k-nearest or radius sensing would pick it up
     h_pad = torch.cat([h, h[:, :2] + 0.5], dim=1)
@@ -81,6 +85,56 @@ def test_padded_targets_and_herders_change_nothing(name: str) -> None:
         torch.testing.assert_close(v_pad[:, :3], value, rtol=0, atol=1e-10)
         policy = SetSelectionPolicy(actor)
         assert (policy(_obs(h_pad, t_pad), target_mask, herder_mask)[:, :3] < 6).all()
+
+
+def test_the_goal_edge_feature_is_the_signed_distance_outside_the_goal() -> None:
+    own = torch.tensor([[10.0, 0.0]], dtype=torch.float64)
+    pts = torch.tensor([[[3.0, 4.0], [0.0, -9.0], [0.0, 0.0]]], dtype=torch.float64)  # radii 5, 9, 0 m
+    f = entity_features(own, pts, SCALE, goal_radius=7.0)
+    torch.testing.assert_close(f[0, :, -1], torch.tensor([-2.0, 2.0, -7.0], dtype=torch.float64) / SCALE)
+    torch.testing.assert_close(f[0, :, 4], torch.tensor([5.0, 9.0, 0.0], dtype=torch.float64) / SCALE)
+    # the actor reads it: the same state scores differently when told another goal radius
+    actor = _actor()
+    h, t = _state(2, 2, 5)
+    with torch.no_grad():
+        before = actor(_obs(h, t))
+        actor.goal_radius = 10.0
+        assert not torch.allclose(actor(_obs(h, t)), before)
+
+
+def test_the_set_hierarchy_tells_its_selector_the_scenarios_goal_radius(tmp_path: Path) -> None:
+    from shepherd.controllers import SetHierarchicalController
+    from shepherd.physics import ScenarioParams
+    from shepherd.policy_io import load_driving_policy, shipped_policy_path
+
+    actor = _actor(dtype=torch.float32, goal_radius=5.0)
+    driver = load_driving_policy(shipped_policy_path("driving_herd"))
+    SetHierarchicalController(ScenarioParams(n_herders=5, n_targets=50, goal_radius=7.5), SetSelectionPolicy(actor),
+                              driver)
+    assert actor.goal_radius == 7.5
+    assert actor.arch()["goal_radius"] == 7.5 and actor.arch()["entity_features"] == 8
+
+
+def test_the_mixed_size_warm_start_fits_every_size() -> None:
+    """distill_mixed over 2x5 and 4x20 states labelled by a rule any size can follow (chase the
+    target farthest outside the goal, whose radius differs per size): the fit holds at both."""
+    from shepherd.experiment.imitation import SizeStates, distill_mixed
+    from shepherd.physics import ScenarioParams
+
+    data = []
+    for k, (n, m, rg) in enumerate(((2, 5, 5.0), (4, 20, 9.0))):
+        h, t = _state(512, n, m, seed=10 + k, dtype=torch.float32)
+        labels = t.norm(dim=-1).argmax(dim=-1, keepdim=True).expand(512, n)
+        data.append(SizeStates(ScenarioParams(n_herders=n, n_targets=m, goal_radius=rg), _obs(h, t), labels))
+    torch.manual_seed(0)
+    actor = SetSelectionActor(2, 5, [32], SCALE, dim=16, heads=2, layers=1, target_keys="mean")
+    history = distill_mixed(actor, data, steps=300, batch=256, lr=3e-3)
+    assert history[-1] < 0.5 * history[0]
+    for d in data:
+        actor.goal_radius = d.scenario.goal_radius
+        with torch.no_grad():
+            hit = (actor(d.obs).argmax(-1) == d.labels).float().mean()
+        assert hit > 0.8, (d.name, float(hit))  # chance: 1/5 and 1/20
 
 
 def test_one_module_runs_at_every_size() -> None:
@@ -172,6 +226,10 @@ def test_default_mappo_keeps_its_mlp_networks(compose) -> None:
     ("algo.set_hidden=[]", "algo.set_hidden"),
     ("algo.sensed_targets=-1", "algo.sensed_targets"),
     ("algo.sensing_radius=-2", "algo.sensing_radius"),
+    ("algo.set_target_keys=some", "algo.set_target_keys"),
+    ("algo.warm_start_sizes=[[5,50,25]]", "algo.warm_start_sizes"),
+    ("algo.warm_start_sizes=[[5,50,10,25]]", "algo.warm_start_sizes"),
+    ("algo.warm_start_sizes=[[0,50,25,10]]", "algo.warm_start_sizes"),
 ])
 def test_bad_set_keys_name_the_key_and_what_is_allowed(override: str, key: str, compose) -> None:
     from shepherd.experiment.builders import algo_config
@@ -226,3 +284,11 @@ def test_train_then_evaluate_at_selection_and_scaling_through_the_cli(cli, tmp_p
         metrics = read_json(out / "metrics.json")
         assert metrics["episodes"] == 2
         assert ("scaling" in metrics) == (level == "scaling")
+
+
+def test_mixed_warm_start_sizes_need_a_set_network(compose) -> None:
+    from shepherd.experiment.builders import algo_config
+
+    with pytest.raises(ConfigError, match=r"algo\.warm_start_sizes=.*algo\.arch=set.*allowed \[\]") as err:
+        algo_config(compose("train", ["level=selection", "algo=mappo", "algo.warm_start_sizes=[[5,50,25,10]]"]))
+    assert "\n" not in str(err.value)
