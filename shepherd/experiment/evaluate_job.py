@@ -138,6 +138,11 @@ def _write_last(results: list[EvaluationResult], target: Path, out_dir: Path, sc
                 level) -> dict[str, float] | None:
     """The last controller's files, then the comparison of all (if several); its p-values."""
     _write_single(results[-1], target, scenario, cfg, level)
+    if len(results) > 1 and level.scaling and cfg.plots:
+        from shepherd.experiment.plots import chi_plot
+
+        chi_plot(results, out_dir / "chi_t.png", f"N={scenario.n_herders}, M={scenario.n_targets}, "
+                 f"rho_G={scenario.goal_radius:g} m: {cfg.episodes} episodes, seed {cfg.seed}")
     return _write_comparison(results, out_dir, cfg) if len(results) > 1 else None
 
 
@@ -166,7 +171,7 @@ def _write_comparison(results: list[EvaluationResult], out_dir: Path, cfg: DictC
 
 
 def _write_single(res: EvaluationResult, out: Path, scenario, cfg: DictConfig, level) -> None:
-    from shepherd.experiment.plots import boxplots, scaling_plot, tracking_plot, trajectory_plot
+    from shepherd.experiment.plots import boxplots, chi_plot, scaling_plot, tracking_plot, trajectory_plot
 
     goal_radius = scenario.goal_radius
     out.mkdir(parents=True, exist_ok=True)
@@ -181,6 +186,10 @@ def _write_single(res: EvaluationResult, out: Path, scenario, cfg: DictConfig, l
             tracking_plot(res, goal_radius, scenario.start_radius, out / "tracking.png")
         if level.scaling:
             scaling_plot(res, goal_radius, out / "scaling.png")
+            chi_plot([res], out / "chi_t.png", f"{res.name}: {res.summary['episodes']} episodes")
+    if level.scaling:
+        np.savez_compressed(out / "chi_t.npz", t=np.arange(res.chi_per_second.shape[1], dtype=np.float32),
+                            chi=res.chi_per_second)
 
 
 def _write_video(res: EvaluationResult, out: Path, scenario) -> None:

@@ -50,6 +50,8 @@ class EvaluationResult:
     example: dict[str, np.ndarray] = field(default_factory=dict)  # episode 0: positions over time
     trajectories: dict[str, np.ndarray] | None = None
     episode_info: dict[str, torch.Tensor] = field(default_factory=dict)  # per-episode conditions, e.g. drawn sigma
+    # large herds: chi of every episode once a second, [E, K], held at its last value after the episode's end
+    chi_per_second: np.ndarray | None = None
 
 
 def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: int = 1000, seed: int = 0, *,
@@ -117,7 +119,18 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
         if save_trajectories else None
     if traj is not None:
         traj.update({k: v.numpy() for k, v in info.items()})
-    return EvaluationResult(name, per_episode, summary, wall, example, traj, info)
+    chi_s = np.concatenate([part["chi_per_second"] for part in parts]) if scaling else None
+    return EvaluationResult(name, per_episode, summary, wall, example, traj, info, chi_s)
+
+
+def chi_per_second(chi_t: torch.Tensor, lengths: torch.Tensor, dt: float) -> np.ndarray:
+    """``chi_t [B, K+1]`` (one value per state) at t = 0, 1, 2... s up to the horizon, ``[B, K/steps + 1]``
+    float32; past an episode's last state (``lengths [B]``, in steps) its last chi is held, as
+    :func:`shepherd.metrics.scaling_metrics` counts an episode that ended early."""
+    steps = max(1, int(round(1.0 / dt)))
+    idx = torch.arange(0, chi_t.shape[1], steps, device=chi_t.device)
+    at = torch.minimum(idx.unsqueeze(0), lengths.long().unsqueeze(-1))
+    return chi_t.gather(1, at).float().cpu().numpy()
 
 
 @dataclass
@@ -173,6 +186,7 @@ class _BatchJob:
             example["dt"] = np.asarray(scenario.physics.dt)
             if self.scaling:
                 example.update({k: rec[k][0, :n0].cpu().numpy() for k in ("chi", "mean_distance", "std_distance")})
+        chi_s = chi_per_second(rec["chi"], rec["lengths"], scenario.physics.dt) if self.scaling else None
         trajectories = None
         if self.save_trajectories:
             trajectories = {k: rec[k].cpu().numpy()
@@ -180,7 +194,8 @@ class _BatchJob:
         # plain tensors, not inference tensors, so that callers may use them freely
         metrics = {k: v.clone() for k, v in metrics.items()}
         info = {k: v.clone() for k, v in info.items()}
-        return {"metrics": metrics, "info": info, "example": example, "trajectories": trajectories}
+        return {"metrics": metrics, "info": info, "example": example, "trajectories": trajectories,
+                "chi_per_second": chi_s}
 
 
 def cpu_cores() -> int:

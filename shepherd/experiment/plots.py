@@ -114,6 +114,30 @@ def scaling_plot(result: EvaluationResult, goal_radius: float, path: Path) -> Pa
     return Path(path)
 
 
+def chi_plot(results: list[EvaluationResult], path: Path, title: str = "") -> Path:
+    """chi(t) of large-herd evaluations, one line per controller: the mean over episodes, with the
+    band between the 10th and 90th percentiles (``EvaluationResult.chi_per_second``)."""
+    fig = Figure(figsize=(7, 4), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for k, res in enumerate(results):
+        chi = np.asarray(res.chi_per_second)
+        t = np.arange(chi.shape[1])
+        color = f"C{k}"
+        lo, hi = np.percentile(chi, [10, 90], axis=0)
+        ax.fill_between(t, lo, hi, color=color, alpha=0.15, linewidth=0)
+        ax.plot(t, chi.mean(axis=0), color=color, lw=1.5, label=f"{res.name} (mean, 10-90%)")
+    ax.axvline(60.0, color="0.5", ls=":", lw=1, label="first minute")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("chi, fraction of targets inside the goal")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(title, fontsize=9)
+    fig.savefig(path, dpi=120)
+    return Path(path)
+
+
 def trajectory_plot(result: EvaluationResult, goal_radius: float, path: Path) -> Path:
     """Episode 0's trajectory (colour gradient over time) and the agents' distance from the goal."""
     from shepherd.viz.render import plot_trajectory

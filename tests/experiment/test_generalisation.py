@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from shepherd.config import ConfigError
@@ -64,6 +65,11 @@ def test_scaling_level_runs_the_two_by_five_hierarchy_at_five_by_fifty(compose, 
     assert set(scaling) == {"chi_reached_one_rate", "criterion_rate", "chi_after_first_minute"}
     assert "chi_after_first_minute" in read_csv(tmp_path / "p2p" / "episodes.csv")[0]
     assert (tmp_path / "mappo" / "scaling.png").exists()
+    # chi once a second per episode (2 s horizon: t = 0, 1, 2), and one figure of both controllers
+    chi = np.load(tmp_path / "p2p" / "chi_t.npz")
+    assert chi["t"].tolist() == [0.0, 1.0, 2.0] and chi["chi"].shape == (2, 3)
+    assert ((0 <= chi["chi"]) & (chi["chi"] <= 1)).all()
+    assert (tmp_path / "chi_t.png").exists()
 
 
 def test_scaling_presets_compose(compose):
