@@ -44,6 +44,15 @@ class HierarchyParams:
 
 
 @dataclasses.dataclass(frozen=True)
+class SetHierarchyParams(HierarchyParams):
+    """A size-agnostic (set-based) selector over its driver (issue 11), at any N, M. It decides every
+    0.3 s by default, P2P's re-selection period: at N=10, M=100 a decision at every 0.01 s step
+    would cost 30 times as much attention for choices that rarely change within 0.3 s."""
+
+    decision_interval: float = 0.3
+
+
+@dataclasses.dataclass(frozen=True)
 class RandomCommitParams:
     """Uniformly random target choices, each held until that target is inside the goal
     (tasks/commitment.py), over a trained driver: what a selector that learned nothing does under
@@ -139,6 +148,7 @@ for _name, _ctor, _params in (
         ("dqn_ps_paper", learned_hierarchy("selection_dqn_ps_paper", "dqn"), HierarchyParams),
         ("mappo_commit", learned_hierarchy("selection_mappo_commit", "mappo"), HierarchyParams),
         ("mappo_scratch", learned_hierarchy("selection_mappo_scratch", "mappo"), HierarchyParams),
+        ("mappo_set", learned_hierarchy("selection_mappo_set", "mappo"), SetHierarchyParams),
         ("random_commit", random_commit, RandomCommitParams)):
     register_controller(_name, _ctor, _params)
 

@@ -128,7 +128,7 @@ class SizeStates:
 
     @property
     def name(self) -> str:
-        return f"{self.scenario.n_herders}x{self.scenario.n_targets}"
+        return f"{self.scenario.n_herders}x{self.scenario.n_targets}_rhoG{self.scenario.goal_radius:g}"
 
 
 def distill_mixed(net: nn.Module, data: list[SizeStates], *, steps: int, seed: int = 0, batch: int = 4096,

@@ -135,6 +135,8 @@ def test_the_mixed_size_warm_start_fits_every_size() -> None:
         with torch.no_grad():
             hit = (actor(d.obs).argmax(-1) == d.labels).float().mean()
         assert hit > 0.8, (d.name, float(hit))  # chance: 1/5 and 1/20
+    # warm_start.json keys each size by N, M and rho_G: two radii at one size are two entries
+    assert [d.name for d in data] == ["2x5_rhoG5", "4x20_rhoG9"]
 
 
 def test_one_module_runs_at_every_size() -> None:
