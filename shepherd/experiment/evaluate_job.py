@@ -141,7 +141,8 @@ def _write_last(results: list[EvaluationResult], target: Path, out_dir: Path, sc
     if len(results) > 1 and level.scaling and cfg.plots:
         from shepherd.experiment.plots import chi_plot
 
-        chi_plot(results, out_dir / "chi_t.png", f"N={scenario.n_herders}, M={scenario.n_targets}, "
+        chi_plot([(r.name, r.chi_per_second) for r in results], out_dir / "chi_t.png",
+                 f"N={scenario.n_herders}, M={scenario.n_targets}, "
                  f"rho_G={scenario.goal_radius:g} m: {cfg.episodes} episodes, seed {cfg.seed}")
     return _write_comparison(results, out_dir, cfg) if len(results) > 1 else None
 
@@ -186,7 +187,7 @@ def _write_single(res: EvaluationResult, out: Path, scenario, cfg: DictConfig, l
             tracking_plot(res, goal_radius, scenario.start_radius, out / "tracking.png")
         if level.scaling:
             scaling_plot(res, goal_radius, out / "scaling.png")
-            chi_plot([res], out / "chi_t.png", f"{res.name}: {res.summary['episodes']} episodes")
+            chi_plot([(res.name, res.chi_per_second)], out / "chi_t.png", f"{res.name}: {res.summary['episodes']} episodes")
     if level.scaling:
         np.savez_compressed(out / "chi_t.npz", t=np.arange(res.chi_per_second.shape[1], dtype=np.float32),
                             chi=res.chi_per_second)

@@ -19,6 +19,11 @@ positions around one target 10 m from the goal (one panel per driver), the quick
 where a driver pushes from and how it approaches from the goal side.
 
     python -m shepherd.experiment.figures field --policies driving_ppo driving_ppo_paper driving_herd
+
+``chi`` draws chi(t) (mean over episodes, 10-90% band) of several ``evaluate.py level=scaling``
+runs in one figure, from the ``chi_t.npz`` each writes (issue 11's figure of three controllers):
+
+    python -m shepherd.experiment.figures chi RUN_A RUN_B/p2p --labels set-based P2P --name chi_5x50.png
 """
 
 from __future__ import annotations
@@ -158,6 +163,23 @@ def driving_fields(out: Path, policies: list[str], target_radius: float = 10.0, 
     return path
 
 
+def chi_figure(dirs: list[Path], path: Path, labels: list[str] | None = None, title: str = "") -> Path:
+    """One chi(t) figure from the ``chi_t.npz`` of several ``evaluate.py level=scaling`` runs."""
+    from shepherd.experiment.plots import chi_plot
+
+    labels = labels or [Path(d).name for d in dirs]
+    if len(labels) != len(dirs):
+        raise SystemExit(f"--labels: {len(labels)} given for {len(dirs)} directories: allowed one per directory")
+    series = []
+    for d, name in zip(dirs, labels):
+        f = Path(d) / "chi_t.npz"
+        if not f.exists():
+            raise SystemExit(f"{f} does not exist: allowed the output directory of an evaluate.py level=scaling run "
+                             f"(or one controller's subdirectory of a compare run)")
+        series.append((name, np.load(f)["chi"]))
+    return chi_plot(series, path, title)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="what", required=True)
@@ -176,8 +198,17 @@ def main() -> None:
     f.add_argument("--policies", nargs="+", default=["driving_ppo", "driving_ppo_paper", "driving_herd"],
                    help="shipped driver names or policy .pt files")
     f.add_argument("--out", type=Path, default=Path("docs/figures"))
+    c = sub.add_parser("chi", help="chi(t) of large-herd evaluations (their chi_t.npz) in one figure")
+    c.add_argument("dirs", nargs="+", type=Path, help="evaluation output directories, each holding chi_t.npz")
+    c.add_argument("--labels", nargs="*", default=None, help="one per directory (default: the directory names)")
+    c.add_argument("--title", default="")
+    c.add_argument("--out", type=Path, default=Path("docs/figures"))
+    c.add_argument("--name", default="chi_t.png", help="file name under --out")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.what == "chi":
+        print(chi_figure(args.dirs, args.out / args.name, args.labels, args.title))
+        return
     if args.what == "field":
         print(driving_fields(args.out, args.policies))
         return

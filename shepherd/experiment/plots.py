@@ -114,19 +114,20 @@ def scaling_plot(result: EvaluationResult, goal_radius: float, path: Path) -> Pa
     return Path(path)
 
 
-def chi_plot(results: list[EvaluationResult], path: Path, title: str = "") -> Path:
-    """chi(t) of large-herd evaluations, one line per controller: the mean over episodes, with the
-    band between the 10th and 90th percentiles (``EvaluationResult.chi_per_second``)."""
+def chi_plot(series: list[tuple[str, np.ndarray]], path: Path, title: str = "") -> Path:
+    """chi(t) of large-herd evaluations, one line per ``(name, chi [E, K])`` (chi once a second,
+    :attr:`EvaluationResult.chi_per_second`): the mean over episodes, with the band between the
+    10th and 90th percentiles."""
     fig = Figure(figsize=(7, 4), constrained_layout=True)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    for k, res in enumerate(results):
-        chi = np.asarray(res.chi_per_second)
+    for k, (name, chi) in enumerate(series):
+        chi = np.asarray(chi)
         t = np.arange(chi.shape[1])
         color = f"C{k}"
         lo, hi = np.percentile(chi, [10, 90], axis=0)
         ax.fill_between(t, lo, hi, color=color, alpha=0.15, linewidth=0)
-        ax.plot(t, chi.mean(axis=0), color=color, lw=1.5, label=f"{res.name} (mean, 10-90%)")
+        ax.plot(t, chi.mean(axis=0), color=color, lw=1.5, label=f"{name} (mean, 10-90%)")
     ax.axvline(60.0, color="0.5", ls=":", lw=1, label="first minute")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("chi, fraction of targets inside the goal")

@@ -17,3 +17,19 @@ def test_driving_fields_writes_a_png_from_a_name_and_a_path(tmp_path):
 def test_driving_fields_names_a_missing_policy(tmp_path):
     with pytest.raises(FileNotFoundError, match=r"--policies='nope'"):
         driving_fields(tmp_path, ["nope"], points=5)
+
+
+def test_chi_figure_draws_every_run_and_names_a_missing_one(tmp_path: Path) -> None:
+    import numpy as np
+
+    from shepherd.experiment.figures import chi_figure
+
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+        np.savez_compressed(tmp_path / name / "chi_t.npz", t=np.arange(4.0), chi=np.full((3, 4), 0.5))
+    out = chi_figure([tmp_path / "a", tmp_path / "b"], tmp_path / "chi.png", ["A", "B"])
+    assert out.exists() and out.stat().st_size > 0
+    with pytest.raises(SystemExit, match=r"missing.chi_t\.npz does not exist"):
+        chi_figure([tmp_path / "missing"], tmp_path / "x.png")
+    with pytest.raises(SystemExit, match="--labels: 1 given for 2"):
+        chi_figure([tmp_path / "a", tmp_path / "b"], tmp_path / "x.png", ["A"])
