@@ -120,7 +120,8 @@ def distill_selector(logits_fn: nn.Module, obs: Tensor, labels: Tensor, *, steps
 
 @dataclasses.dataclass
 class SizeStates:
-    """P2P's states at one size: observations ``[S, N, 2(N+M)]``, labels ``[S, N]`` and the goal radius (m)."""
+    """P2P's states at one size (``scenario``: its N, M, rho_0, rho_G): observations
+    ``[S, N, 2(N+M)]`` and labels ``[S, N]``."""
 
     scenario: ScenarioParams
     obs: Tensor
