@@ -183,7 +183,8 @@ def test_every_shipped_policy_names_commands_that_exist_and_compose(meta_path, c
             algo_config(cfg)  # the algorithm accepts every key
             assert cfg.algo.name == meta["algo"] and cfg.algo.preset == meta["preset"], command
             if "hidden" in meta.get("arch", {}) and "hidden" in cfg.algo:  # defaults move on; the command pins
-                assert list(cfg.algo.hidden) == meta["arch"]["hidden"], command
+                key = "set_hidden" if meta["arch"].get("network") == "set" else "hidden"  # a set selector's score MLP
+                assert list(cfg.algo[key]) == meta["arch"]["hidden"], command
         elif argv[1:3] == ["-m", "shepherd.experiment.export"]:
             args = export.parser().parse_args(argv[3:])
             assert args.out == Path("shepherd/pretrained") / meta_path.with_suffix(".pt").name

@@ -11,7 +11,7 @@ from shepherd.physics import PhysicsParams, ScenarioParams
 
 def test_registry_names_every_controller() -> None:
     assert set(CONTROLLERS) == {"p2p", "lama", "pierson_schwager", "ppo", "dqn", "mappo", "dqn_ps", "mappo_paper",
-                                "dqn_ps_paper", "mappo_commit", "mappo_scratch", "random_commit"}
+                                "dqn_ps_paper", "mappo_commit", "mappo_scratch", "mappo_set", "random_commit"}
 
 
 def test_p2p_holds_its_selection_for_decision_interval() -> None:

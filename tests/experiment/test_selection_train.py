@@ -164,7 +164,7 @@ def test_warm_start_learns_p2p_choices() -> None:
     assert agreement(actor, obs, labels) > max(0.7, before + 0.2)
 
 
-@pytest.mark.parametrize("name", ["mappo", "dqn_ps", "mappo_commit", "mappo_scratch"])
+@pytest.mark.parametrize("name", ["mappo", "dqn_ps", "mappo_commit", "mappo_scratch", "mappo_set"])
 def test_shipped_selection_policies_load_and_act(name: str) -> None:
     ctrl = make_controller(name, ScenarioParams())
     assert isinstance(ctrl, HierarchicalController) and ctrl.name == name
@@ -294,3 +294,17 @@ def test_a_split_run_gives_the_same_counters_and_curve_as_an_unbroken_one(tmp_pa
     net = "actor" if "actor" in end_a["algo"] else "q"
     for k, v in end_a["algo"][net].items():
         assert torch.equal(v, end_b["algo"][net][k]), k
+
+
+def test_the_shipped_set_selector_runs_with_the_same_weights_at_every_size() -> None:
+    """controller=mappo_set: one file, at N=2, M=5 and at the large-herd sizes, told each goal radius."""
+    from shepherd.controllers import SetHierarchicalController
+
+    for n, m, r0, rg in ((2, 5, 25.0, 5.0), (5, 50, 25.0, 7.5), (10, 100, 35.36, 14.14)):
+        scenario = ScenarioParams(n_herders=n, n_targets=m, start_radius=r0, goal_radius=rg)
+        ctrl = make_controller("mappo_set", scenario)
+        assert isinstance(ctrl, SetHierarchicalController) and ctrl.schedule.decision_steps == 30  # 0.3 s
+        assert ctrl.selector.net.goal_radius == rg
+        td = ctrl(ShepherdEnv(scenario, 2, seed=0).reset())
+        sel = td[("herders", "selected")]
+        assert sel.shape == (2, n) and sel.min() >= 0 and sel.max() < m
