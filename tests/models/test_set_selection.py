@@ -294,3 +294,16 @@ def test_mixed_warm_start_sizes_need_a_set_network(compose) -> None:
     with pytest.raises(ConfigError, match=r"algo\.warm_start_sizes=.*algo\.arch=set.*allowed \[\]") as err:
         algo_config(compose("train", ["level=selection", "algo=mappo", "algo.warm_start_sizes=[[5,50,25,10]]"]))
     assert "\n" not in str(err.value)
+
+
+def test_the_mappo_set_preset_is_the_shipped_policys_training_command(compose) -> None:
+    import shlex
+
+    from shepherd.policy_io import shipped_policy_path
+
+    meta = json.loads(shipped_policy_path("selection_mappo_set").with_suffix(".json").read_text())
+    argv = shlex.split(meta["made_by"][0])
+    shipped = compose("train", [a for a in argv[2:] if a.startswith(("algo", "level="))]).algo
+    preset = compose("train", ["level=selection", "algo=mappo_set"]).algo
+    assert dict(preset) == dict(shipped)
+    assert meta["arch"]["network"] == "set" and meta["arch"]["target_keys"] == "mean"
