@@ -16,7 +16,7 @@ from shepherd.physics import PhysicsParams, ScenarioParams
 from shepherd.physics.dynamics import Cohesion
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
-PRESETS = sorted(p.stem for p in (CONF / "algo").glob("*.yaml"))  # <algo>_paper and <algo>_scratch
+PRESETS = sorted(p.stem for p in (CONF / "algo").glob("*.yaml"))  # <algo>_paper, <algo>_scratch, mappo_set
 
 
 def test_physics_config_defaults_match_physics_params() -> None:
@@ -55,8 +55,11 @@ def test_composed_fast_preset_is_the_dataclass_defaults(name: str, compose) -> N
 def test_presets_only_set_fields_of_their_algorithm(preset: str, compose) -> None:
     raw = OmegaConf.to_container(OmegaConf.load(CONF / "algo" / f"{preset}.yaml"))
     base = raw.pop("defaults")[0]
-    kind = preset.rsplit("_", 1)[-1]  # <algo>_paper, <algo>_scratch or <algo>_<what>_scratch (ppo_herd_scratch)
-    assert preset.startswith(f"{base}_") and kind in ("paper", "scratch"), "a preset extends the algorithm it is named after"
+    # <algo>_paper, <algo>_scratch, <algo>_<what>_scratch (ppo_herd_scratch), or a variant of the
+    # fast preset that keeps preset=fast (mappo_set: the set selector's training keys)
+    kind = preset.rsplit("_", 1)[-1]
+    kind = kind if kind in ("paper", "scratch") else "fast"
+    assert preset.startswith(f"{base}_"), "a preset extends the algorithm it is named after"
     fields = {f.name for f in dataclasses.fields(ALGORITHMS[base].config_class)}
     assert set(raw) <= fields, f"unknown keys in conf/algo/{preset}.yaml: {set(raw) - fields}"
     level = "selection" if ALGORITHMS[base].family == "selection" else "driving"
