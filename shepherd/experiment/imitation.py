@@ -160,9 +160,10 @@ def distill_mixed(net: nn.Module, data: list[SizeStates], *, steps: int, seed: i
 
 
 def warm_start_scenarios(scenario: ScenarioParams, sizes: list) -> list[ScenarioParams]:
-    """The level's ``scenario`` and one per ``[N, M, rho_0, rho_G]`` of ``sizes`` (300 s, the scaling level's horizon)."""
+    """The level's ``scenario`` and one per ``[N, M, rho_0, rho_G]`` of ``sizes``, each with twice the
+    level's horizon (300 s from the selection level's 150 s, as level=scaling doubles it)."""
     extra = [dataclasses.replace(scenario, n_herders=int(n), n_targets=int(m), start_radius=float(r0),
-                                 goal_radius=float(rg), horizon=max(scenario.horizon, 300.0), sensed_targets=0)
+                                 goal_radius=float(rg), horizon=2.0 * scenario.horizon, sensed_targets=0)
              for n, m, r0, rg in (list(s) for s in sizes)]
     return [scenario, *extra]
 

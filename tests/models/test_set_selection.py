@@ -264,16 +264,20 @@ def test_bad_arch_network_in_a_policy_file_is_refused(tmp_path: Path) -> None:
 
 
 def test_train_then_evaluate_at_selection_and_scaling_through_the_cli(cli, tmp_path: Path, read_json) -> None:
-    """A few iterations of ``train.py level=selection algo=mappo algo.arch=set``, then its policy.pt,
-    unchanged, through ``evaluate.py controller=mappo`` at N=2, M=5 and at N=5, M=50."""
+    """A few iterations of ``train.py level=selection algo=mappo algo.arch=set`` after a warm start
+    over two sizes, then its policy.pt, unchanged, through ``evaluate.py controller=mappo`` at
+    N=2, M=5 and at N=5, M=50."""
     run = tmp_path / "train"
     tiny = ["progress=false", "validation.episodes=2", "validation.final_episodes=2", "validation.every_frames=1",
             "level.horizon=2", "level.containment_time=0.5", "eval_env.physics.dt=0.05", "checkpoint_every_s=0",
             "algo.warm_start_episodes=2", "algo.warm_start_steps=3", "algo.num_envs=8", "algo.rollout_steps=4",
             "algo.total_frames=64", "algo.minibatch_size=16", "algo.critic_warmup_iterations=1"]
     code, err = cli("train.py", f"hydra.run.dir={run}", "level=selection", "algo=mappo", *tiny, *SET_SMALL,
-                    "algo.sensed_targets=3", "algo.sensed_herders=1", *QUIET)
+                    "algo.sensed_targets=3", "algo.sensed_herders=1", "algo.warm_start_sizes=[[4,20,20,8]]", *QUIET)
     assert code == 0, err
+    # the mixed-size warm start: P2P's states at the level's 2x5 and at 4x20, each fitted
+    sizes = json.loads((run / "warm_start.json").read_text())["sizes"]
+    assert set(sizes) == {"2x5_rhoG5", "4x20_rhoG8"} and all(v["states"] > 0 for v in sizes.values())
     arch = json.loads((run / "policy.json").read_text())["arch"]
     assert arch["network"] == "set" and (arch["sensed_targets"], arch["sensed_herders"], arch["dim"]) == (3, 1, 16)
     quick = ["baseline=null", "episodes=2", "video=false", "plots=false", "progress=false", "workers=1",
