@@ -187,7 +187,8 @@ def _write_single(res: EvaluationResult, out: Path, scenario, cfg: DictConfig, l
             tracking_plot(res, goal_radius, scenario.start_radius, out / "tracking.png")
         if level.scaling:
             scaling_plot(res, goal_radius, out / "scaling.png")
-            chi_plot([(res.name, res.chi_per_second)], out / "chi_t.png", f"{res.name}: {res.summary['episodes']} episodes")
+            chi_plot([(res.name, res.chi_per_second)], out / "chi_t.png",
+                     f"{res.name}: {res.summary['episodes']} episodes")
     if level.scaling:
         np.savez_compressed(out / "chi_t.npz", t=np.arange(res.chi_per_second.shape[1], dtype=np.float32),
                             chi=res.chi_per_second)

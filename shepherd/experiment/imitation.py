@@ -171,7 +171,8 @@ def warm_start_scenarios(scenario: ScenarioParams, sizes: list) -> list[Scenario
 def warm_start_selector(learner, scenario: ScenarioParams, algo_cfg, seed: int) -> dict[str, Any]:
     """Behaviour-clone P2P's choices into ``learner.warm_start_net()`` (a selection learner) from
     ``algo_cfg.warm_start_episodes`` P2P rollouts on ``scenario`` (and, with ``algo_cfg.warm_start_sizes``,
-    fewer at each larger size: ``episodes * M_0 / M``, at least 8, states every ``5 M / M_0`` steps);
+    fewer at each larger size: ``episodes // r``, at least 8, a state every ``5 r`` steps, with
+    ``r = round(M / M_0)``);
     returns what ``warm_start.json`` records."""
     t0 = time.perf_counter()
     scenarios = warm_start_scenarios(scenario, list(getattr(algo_cfg, "warm_start_sizes", None) or []))
