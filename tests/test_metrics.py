@@ -550,8 +550,9 @@ def test_scaling_metrics_against_a_hand_computation():
 def test_chi_per_second_samples_every_second_and_holds_the_last_value():
     from shepherd.experiment.evaluation import chi_per_second
 
-    # dt = 0.5 s: every second state; episode 1 ended at state 3 (1.5 s), so 2 s shows its chi at 1.5 s
+    # dt = 0.5 s: every second state; episode 1 ended at state 3 (1.5 s), so 2 s shows its chi at 1.5 s;
+    # the horizon (6 steps, 3 s) is past what the batch recorded: its last second holds each last chi
     chi = torch.tensor([[0.1, 0.2, 0.3, 0.4, 0.5], [0.2, 0.4, 0.6, 0.8, 0.0]])
-    out = chi_per_second(chi, torch.tensor([4, 3]), dt=0.5)
-    assert out.shape == (2, 3)
-    assert out.ravel().tolist() == pytest.approx([0.1, 0.3, 0.5, 0.2, 0.6, 0.8])
+    out = chi_per_second(chi, torch.tensor([4, 3]), dt=0.5, horizon_steps=6)
+    assert out.shape == (2, 4)
+    assert out.ravel().tolist() == pytest.approx([0.1, 0.3, 0.5, 0.5, 0.2, 0.6, 0.8, 0.8])

@@ -123,12 +123,13 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
     return EvaluationResult(name, per_episode, summary, wall, example, traj, info, chi_s)
 
 
-def chi_per_second(chi_t: torch.Tensor, lengths: torch.Tensor, dt: float) -> np.ndarray:
-    """``chi_t [B, K+1]`` (one value per state) at t = 0, 1, 2... s up to the horizon, ``[B, K/steps + 1]``
-    float32; past an episode's last state (``lengths [B]``, in steps) its last chi is held, as
+def chi_per_second(chi_t: torch.Tensor, lengths: torch.Tensor, dt: float, horizon_steps: int) -> np.ndarray:
+    """``chi_t [B, K+1]`` (one value per state) at t = 0, 1, 2... s up to the horizon
+    (``horizon_steps``), ``[B, horizon_steps/steps + 1]`` float32, whatever K the batch reached;
+    past an episode's last state (``lengths [B]``, in steps, <= K) its last chi is held, as
     :func:`shepherd.metrics.scaling_metrics` counts an episode that ended early."""
     steps = max(1, int(round(1.0 / dt)))
-    idx = torch.arange(0, chi_t.shape[1], steps, device=chi_t.device)
+    idx = torch.arange(0, int(horizon_steps) + 1, steps, device=chi_t.device)
     at = torch.minimum(idx.unsqueeze(0), lengths.long().unsqueeze(-1))
     return chi_t.gather(1, at).float().cpu().numpy()
 
@@ -186,7 +187,8 @@ class _BatchJob:
             example["dt"] = np.asarray(scenario.physics.dt)
             if self.scaling:
                 example.update({k: rec[k][0, :n0].cpu().numpy() for k in ("chi", "mean_distance", "std_distance")})
-        chi_s = chi_per_second(rec["chi"], rec["lengths"], scenario.physics.dt) if self.scaling else None
+        chi_s = chi_per_second(rec["chi"], rec["lengths"], scenario.physics.dt, scenario.horizon_steps) \
+            if self.scaling else None
         trajectories = None
         if self.save_trajectories:
             trajectories = {k: rec[k].cpu().numpy()
