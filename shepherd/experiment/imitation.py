@@ -39,16 +39,14 @@ def driving_pairs(n: int, scenario: ScenarioParams, generator: torch.Generator) 
     return t + offset, t
 
 
-def fit(net: nn.Module, loss_fn, n_samples: int, sample, steps: int, batch: int = 4096, lr: float = 1e-3,
-        generator: torch.Generator | None = None) -> list[float]:
-    """Minimise ``loss_fn(net, *sample(batch))`` for ``steps`` Adam steps with a cosine schedule."""
+def optimise(net: nn.Module, step_loss, steps: int, lr: float = 1e-3) -> list[float]:
+    """Minimise ``step_loss(i)`` (the loss of step ``i``, a scalar tensor) for ``steps`` Adam steps with
+    a cosine schedule; the loss every 100 steps and at the last."""
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
-    data = sample(n_samples)
     history = []
     for i in range(steps):
-        idx = torch.randint(0, n_samples, (batch,), generator=generator)
-        loss = loss_fn(net, *(d[idx] for d in data))
+        loss = step_loss(i)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -56,6 +54,18 @@ def fit(net: nn.Module, loss_fn, n_samples: int, sample, steps: int, batch: int 
         if i % 100 == 0 or i == steps - 1:
             history.append(float(loss.detach()))
     return history
+
+
+def fit(net: nn.Module, loss_fn, n_samples: int, sample, steps: int, batch: int = 4096, lr: float = 1e-3,
+        generator: torch.Generator | None = None) -> list[float]:
+    """Minimise ``loss_fn(net, *sample(batch))`` for ``steps`` Adam steps with a cosine schedule."""
+    data = sample(n_samples)
+
+    def step_loss(i: int) -> Tensor:
+        idx = torch.randint(0, n_samples, (batch,), generator=generator)
+        return loss_fn(net, *(d[idx] for d in data))
+
+    return optimise(net, step_loss, steps, lr)
 
 
 def distill_driver(actor: nn.Module, scenario: ScenarioParams, *, samples: int = 2_000_000, steps: int = 3000,
@@ -139,24 +149,17 @@ def distill_mixed(net: nn.Module, data: list[SizeStates], *, steps: int, seed: i
     others, as many herder-target pairs (``batch * N_0 M_0 / (N M)`` states, at least 64), so every
     size weighs the same and no step costs more than another. Cross-entropy (nats) per step."""
     g = torch.Generator().manual_seed(seed)
-    opt = torch.optim.Adam(net.parameters(), lr=lr)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
     base = data[0].scenario.n_herders * data[0].scenario.n_targets
     sizes = [max(64, batch * base // (d.scenario.n_herders * d.scenario.n_targets)) for d in data]
-    history = []
-    for i in range(steps):
+
+    def step_loss(i: int) -> Tensor:
         d, b = data[i % len(data)], sizes[i % len(data)]
         idx = torch.randint(0, d.obs.shape[0], (b,), generator=g)
         net.goal_radius = d.scenario.goal_radius
         logits = net(d.obs[idx])
-        loss = nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]), d.labels[idx].reshape(-1))
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        sched.step()
-        if i % 100 == 0 or i == steps - 1:
-            history.append(float(loss.detach()))
-    return history
+        return nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]), d.labels[idx].reshape(-1))
+
+    return optimise(net, step_loss, steps, lr)
 
 
 def warm_start_scenarios(scenario: ScenarioParams, sizes: list) -> list[ScenarioParams]:
@@ -177,6 +180,11 @@ def warm_start_selector(learner, scenario: ScenarioParams, algo_cfg, seed: int) 
     t0 = time.perf_counter()
     scenarios = warm_start_scenarios(scenario, list(getattr(algo_cfg, "warm_start_sizes", None) or []))
     net = learner.warm_start_net()
+
+    def tell(sc: ScenarioParams) -> None:  # a set actor reads the goal radius of the states it scores
+        if hasattr(net, "goal_radius"):
+            net.goal_radius = sc.goal_radius
+
     episodes, m0 = int(algo_cfg.warm_start_episodes), scenario.n_targets
     data = []
     for k, sc in enumerate(scenarios):
@@ -184,8 +192,7 @@ def warm_start_selector(learner, scenario: ScenarioParams, algo_cfg, seed: int) 
         obs, labels = p2p_selection_states(sc, max(8, episodes // ratio) if k else episodes, seed=seed + 17 + k,
                                            every=5 * ratio)
         obs, labels = obs.to(learner.device), labels.to(learner.device)
-        if hasattr(net, "goal_radius"):
-            net.goal_radius = sc.goal_radius
+        tell(sc)
         labels = learner.warm_start_labels(obs, labels)  # the same tensor unless the network senses fewer targets
         data.append(SizeStates(sc, obs, labels))
     if len(data) == 1:
@@ -194,11 +201,9 @@ def warm_start_selector(learner, scenario: ScenarioParams, algo_cfg, seed: int) 
         history = distill_mixed(net, data, steps=int(algo_cfg.warm_start_steps), seed=seed)
     hits = {}
     for d in data:
-        if hasattr(net, "goal_radius"):
-            net.goal_radius = d.scenario.goal_radius
+        tell(d.scenario)
         hits[d.name] = agreement(net, d.obs, d.labels)
-    if hasattr(net, "goal_radius"):
-        net.goal_radius = scenario.goal_radius  # back to the level it trains on
+    tell(scenario)  # back to the level it trains on
     learner.after_warm_start()
     info = {"states": int(data[0].obs.shape[0]), "final_cross_entropy": history[-1],
             "agreement_with_p2p": hits[data[0].name], "seconds": time.perf_counter() - t0}
@@ -216,9 +221,9 @@ def agreement(logits_fn: nn.Module, obs: Tensor, labels: Tensor) -> float:
         return hits / labels.numel()
 
 
-__all__ = ["polar_driving_labels", "driving_pairs", "distill_driver", "p2p_selection_states", "distill_selector",
-           "SizeStates", "distill_mixed", "warm_start_scenarios",
-           "agreement", "warm_start_selector", "make_herd_driver"]
+__all__ = ["optimise", "fit", "polar_driving_labels", "driving_pairs", "distill_driver", "p2p_selection_states",
+           "distill_selector", "SizeStates", "distill_mixed", "warm_start_scenarios", "agreement",
+           "warm_start_selector", "make_herd_driver"]
 
 
 def make_herd_driver(out: str, *, steps: int = 3000, seed: int = 0, episodes: int = 1000,

@@ -86,8 +86,8 @@ def entity_features(own: Tensor, points: Tensor, scale: float, goal_radius: floa
     relative position to the herder (2), position from the goal (2), radius from the goal,
     distance to the herder, the angle around the goal relative to the herder's own angle
     (the ``polar`` features' angle, as sector-based cooperation reads it), and the signed distance
-    outside the goal's edge, ``|p| - goal_radius`` (m): a target is inside where it is <= 0, at
-    any goal radius, so one network can serve every rho_G it is told (the rest is in metres).
+    outside the goal's edge, ``|p| - goal_radius`` (over ``scale`` like every length): a target is
+    inside where it is <= 0, at any goal radius, so one network can serve every rho_G it is told.
     """
     r_own = own.norm(dim=-1, keepdim=True)
     # cos/sin of the herder's angle around the goal; a herder on the goal centre keeps the world frame
@@ -189,6 +189,12 @@ class MaskedAttention(nn.Module):
         return x + self.ff(self.norm_ff(x))
 
 
+def masked_mean(tok: Tensor, ok: Tensor) -> Tensor:
+    """Mean of the tokens ``tok [..., K, d]`` where ``ok [..., K]``; zero where there is none (N = 1)."""
+    w = ok.unsqueeze(-1).to(tok.dtype)
+    return (tok * w).sum(dim=-2) / w.sum(dim=-2).clamp_min(1.0)
+
+
 def masked_logits(scores: Tensor, valid: Tensor) -> Tensor:
     """``scores`` where ``valid``, else :data:`MASKED_LOGIT`."""
     return scores.masked_fill(~valid, MASKED_LOGIT)
@@ -265,8 +271,7 @@ class SetSelectionActor(nn.Module):
             if self.target_keys == "all":
                 ctx, ok = torch.cat([own_tok, h_tok, t_tok], dim=-2), torch.cat([always, h_ok, t_ok], dim=-1)
             else:
-                w = t_ok.unsqueeze(-1).to(t_tok.dtype)
-                pooled = (t_tok * w).sum(dim=-2, keepdim=True) / w.sum(dim=-2, keepdim=True).clamp_min(1.0)
+                pooled = masked_mean(t_tok, t_ok).unsqueeze(-2)
                 ctx, ok = torch.cat([own_tok, h_tok, pooled], dim=-2), torch.cat([always, h_ok, always], dim=-1)
             t_tok = block(t_tok, ctx, ok)
         scores = self.score(torch.cat([t_tok, own_tok.expand_as(t_tok)], dim=-1)).squeeze(-1)
@@ -310,12 +315,7 @@ class SetCritic(nn.Module):
         h_ok, t_ok = flat(h_valid), flat(t_valid)
         ctx = torch.cat([own_tok, h_tok, t_tok], dim=-2)
         pooled = self.pool(own_tok, ctx, torch.cat([torch.ones_like(t_ok[..., :1]), h_ok, t_ok], dim=-1))
-
-        def mean(tok: Tensor, ok: Tensor) -> Tensor:  # zero when there is none (N = 1)
-            w = ok.unsqueeze(-1).to(tok.dtype)
-            return (tok * w).sum(dim=-2) / w.sum(dim=-2).clamp_min(1.0)
-
-        x = torch.cat([pooled.squeeze(-2), mean(h_tok, h_ok), mean(t_tok, t_ok)], dim=-1)
+        x = torch.cat([pooled.squeeze(-2), masked_mean(h_tok, h_ok), masked_mean(t_tok, t_ok)], dim=-1)
         return self.head(x).reshape(*lead, 1)
 
 
@@ -344,4 +344,4 @@ class SetSelectionPolicy(SelectionPolicy):
 
 __all__ = ["MASKED_LOGIT", "TARGET_KEYS", "Sensing", "split_observation", "entity_features", "k_nearest", "EntityEncoder",
            "MaskedAttention",
-           "masked_logits", "SetSelectionActor", "SetCritic", "SetSelectionPolicy", "make_set_actor"]
+           "masked_mean", "masked_logits", "SetSelectionActor", "SetCritic", "SetSelectionPolicy", "make_set_actor"]
