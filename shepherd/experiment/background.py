@@ -13,7 +13,20 @@ No thread is ever started in the parent, so forking the evaluator's workers stay
 from __future__ import annotations
 
 import multiprocessing as mp
+import signal
 from typing import Any, Callable
+
+
+def child_signals() -> None:
+    """Called first in every forked process: give back the signals the parent may have taken over.
+
+    A submitit job (SLURM, ``hydra/launcher=submitit_local``) installs Python handlers in the
+    trainer: SIGTERM is ignored ("bypassed") and SIGUSR2 requeues the job. A fork inherits them,
+    so a worker that ``Pool.terminate`` sends SIGTERM would not die (and the pool's join would wait
+    for ever), and a worker that SLURM's USR2 reaches would requeue the job itself. A child takes
+    SIGTERM's default (it dies) and ignores SIGUSR2: preemption is the parent's business."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGUSR2, signal.SIG_IGN)
 
 
 def _run(fn: Callable[..., Any], args: tuple, conn) -> None:
@@ -21,6 +34,7 @@ def _run(fn: Callable[..., Any], args: tuple, conn) -> None:
 
     import torch
 
+    child_signals()
     torch.set_num_threads(1)  # the parent's evaluator workers own the other cores
     os.nice(10)  # and come first: a writer fills the cores' idle moments (a batch's tail, the gaps between)
     try:

@@ -27,6 +27,7 @@ from torch import Tensor
 from tqdm.auto import tqdm
 
 from shepherd.controllers.base import Controller
+from shepherd.experiment.background import child_signals
 from shepherd.metrics import (cooperation_series, episode_metrics, jump_threshold, scaling_metrics, summarize,
                               summarize_scaling, summarize_tracking, tracking_metrics)
 from shepherd.physics.dynamics import PERTURBABLE, EnvPhysics
@@ -234,16 +235,24 @@ def _run_forked(job: _BatchJob, workers: int, while_waiting: Callable[[], None] 
     total = job.n_batches * job.scenario.horizon_steps
     bar = tqdm(total=total, desc=f"{job.name} [{job.n_batches} batches, {workers} workers]", disable=not job.progress,
                unit="step", leave=False, mininterval=0.5)
+    pool = ctx.Pool(workers, initializer=child_signals)
+    done = False
     try:
-        with ctx.Pool(workers) as pool:
-            pending = pool.map_async(_forked_batch, range(job.n_batches), chunksize=1)
-            if while_waiting is not None:
-                while_waiting()
-            while not pending.ready():
-                pending.wait(0.5)
-                bar.update(sum(job.counter) - bar.n)
-            parts = pending.get()
+        pending = pool.map_async(_forked_batch, range(job.n_batches), chunksize=1)
+        if while_waiting is not None:
+            while_waiting()
+        while not pending.ready():
+            pending.wait(0.5)
+            bar.update(sum(job.counter) - bar.n)
+        parts = pending.get()
+        done = True
     finally:
+        # finished: the workers leave on their own (close); otherwise they are killed (terminate)
+        if done:
+            pool.close()
+        else:
+            pool.terminate()
+        pool.join()
         bar.close()
         _FORKED_JOB, job.counter = None, None
     return parts
