@@ -50,6 +50,23 @@ class SetHierarchyParams(HierarchyParams):
     would cost 30 times as much attention for choices that rarely change within 0.3 s."""
 
     decision_interval: float = 0.3
+    # what each herder senses, overriding the policy's own (None: as trained, in its policy.json's arch);
+    # not in the weights, so one set of weights runs under any sensing (models/set_selection.py, Sensing)
+    sensed_targets: int | None = None  # the k nearest targets (0: all)
+    sensed_herders: int | None = None  # the k nearest other herders (0: all)
+    sensing_radius: float | None = None  # only entities within this many metres (0: no limit)
+
+
+SENSING_KEYS = {"sensed_targets": "targets", "sensed_herders": "herders", "sensing_radius": "radius"}
+
+
+def sensing_override(net: Any, params: HierarchyParams) -> None:
+    """Give a set-based selector ``net`` the sensing that ``params`` (``controller.sensed_*``) asks for."""
+    asked = {field: getattr(params, key) for key, field in SENSING_KEYS.items() if getattr(params, key, None) is not None}
+    try:
+        net.sensing = dataclasses.replace(net.sensing, **asked)  # Sensing checks every value
+    except ValueError as err:
+        raise ConfigError(f"controller.{err}") from None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,6 +122,7 @@ def learned_hierarchy(shipped: str, kind: str) -> Callable[..., Controller]:
             raise ConfigError(f"controller.checkpoint={str(path)!r} holds a {selector.kind} selection policy, not {kind}")
         steps = max(1, round(params.decision_interval / scenario.physics.dt))
         if getattr(selector.net, "size_agnostic", False):  # a set-based selector: any N, M, its own sensing
+            sensing_override(selector.net, params)
             return SetHierarchicalController(scenario, selector, driver, decision_steps=steps,
                                              name=shipped.removeprefix("selection_"))
         try:

@@ -308,3 +308,22 @@ def test_the_shipped_set_selector_runs_with_the_same_weights_at_every_size() -> 
         td = ctrl(ShepherdEnv(scenario, 2, seed=0).reset())
         sel = td[("herders", "selected")]
         assert sel.shape == (2, n) and sel.min() >= 0 and sel.max() < m
+
+
+def test_controller_keys_override_the_set_selectors_sensing_and_bad_values_name_the_key() -> None:
+    """controller.sensed_targets=1: each herder senses only its nearest target, so that is its choice
+    (with the policy's own all-sensing it is not); the weights are the same file's."""
+    scenario = ScenarioParams(n_herders=5, n_targets=50, start_radius=25.0, goal_radius=10.0)
+    gen = torch.Generator().manual_seed(3)
+    herders, targets = torch.rand(8, 5, 2, generator=gen) * 40 - 20, torch.rand(8, 50, 2, generator=gen) * 40 - 20
+    nearest = torch.cdist(herders, targets).argmin(-1)  # [B, N]
+
+    default = make_controller("mappo_set", scenario)
+    assert default.selector.net.sensing.targets == 0  # as trained: every target
+    assert not torch.equal(default.choose(herders, targets, None), nearest)
+    one = make_controller({"name": "mappo_set", "sensed_targets": 1, "sensing_radius": 100.0}, scenario)
+    assert (one.selector.net.sensing.targets, one.selector.net.sensing.radius) == (1, 100.0)
+    assert torch.equal(one.choose(herders, targets, None), nearest)
+    for key, bad in (("sensed_targets", -1), ("sensed_herders", 2.5), ("sensing_radius", float("inf"))):
+        with pytest.raises(ConfigError, match=f"^controller.{key}=.* out of range"):
+            make_controller({"name": "mappo_set", key: bad}, scenario)
