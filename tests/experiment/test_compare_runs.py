@@ -1,0 +1,48 @@
+"""``python -m shepherd.experiment.statistics A B``: Mann-Whitney U between two evaluations run
+apart, from their episodes.csv, with evaluate.py's statistics."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+from scipy.stats import mannwhitneyu
+
+from shepherd.experiment.statistics import compare_runs, main, read_episodes
+from shepherd.metrics import METRIC_NAMES
+
+
+def _write(path: Path, settling: list[float | None], chi: list[float]) -> Path:
+    path.mkdir(parents=True)
+    with open(path / "episodes.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["episode", "success", "length", *METRIC_NAMES, "chi_after_first_minute"])
+        for e, (t, c) in enumerate(zip(settling, chi)):  # every metric is t here; only settling_time is read
+            w.writerow([e, int(t is not None), 300.0 if t is None else t, *["" if t is None else t] * len(METRIC_NAMES), c])
+    return path
+
+
+def test_two_runs_compare_over_successful_episodes_with_evaluates_statistics(tmp_path: Path, capsys) -> None:
+    a = _write(tmp_path / "a", [10.0, 12.0, None, 11.0], [0.99, 0.98, 0.50, 1.0])
+    b = _write(tmp_path / "b", [20.0, 21.0, 25.0, 22.0], [0.97, 0.96, 0.95, 0.94])
+    ep = read_episodes(a)
+    assert ep["success"].tolist() == [True, True, False, True]  # an empty cell (a failure) is NaN
+    main([str(a), str(b / "episodes.csv")])
+    out = {line[:34].strip(): line[34:].split() for line in capsys.readouterr().out.splitlines()[3:]}
+    assert out["success rate"] == ["75.0%", "100.0%"]
+    # t* over the successful episodes only; an even count's median is the mean of the middle two
+    assert out["settling_time (median)"][:2] == ["11", "21.5"]
+    p = mannwhitneyu([10.0, 12.0, 11.0], [20.0, 21.0, 25.0, 22.0], alternative="two-sided").pvalue
+    assert float(out["settling_time (median)"][2]) == pytest.approx(p, rel=1e-2)
+    # chi after the first minute is over every episode, failures included, and a mean
+    assert float(out["chi_after_first_minute (mean)"][0]) == pytest.approx((0.99 + 0.98 + 0.5 + 1.0) / 4, abs=1e-4)
+
+
+def test_runs_of_different_episodes_or_a_missing_file_are_one_line_errors(tmp_path: Path) -> None:
+    a = _write(tmp_path / "a", [10.0, 12.0], [0.99, 0.98])
+    b = _write(tmp_path / "b", [10.0, 12.0, 13.0], [0.99, 0.98, 0.97])
+    with pytest.raises(ValueError, match="different episodes"):
+        compare_runs(a, b)
+    with pytest.raises(SystemExit, match="^error: .*nowhere.* does not exist"):
+        main([str(a), str(tmp_path / "nowhere")])
