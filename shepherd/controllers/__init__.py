@@ -41,6 +41,9 @@ class HierarchyParams:
 
     checkpoint: str | None = None
     decision_interval: float = 0.0
+    # a driving policy (shipped name or .pt) to run under the selector instead of the one stored
+    # with it: the same choices over another driver (which layer limits a result?)
+    driver: str | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,6 +98,15 @@ def _policy_path(params, shipped: str):
         raise ConfigError(str(err)) from None
 
 
+def _other_driver(name: str):
+    try:
+        return load_driving_policy(resolve_policy(name, key="controller.driver", prefix="driving_"))
+    except FileNotFoundError as err:
+        raise ConfigError(str(err)) from None
+    except PolicyFileError as err:
+        raise ConfigError(f"{err}; controller.driver takes a driving policy") from None
+
+
 def learned_driver(kind: str) -> Callable[..., Controller]:
     """Constructor of a trained driving controller whose policy is of ``kind`` (``ppo`` or ``dqn``)."""
     def build(scenario: ScenarioParams, params: LearnedParams) -> Controller:
@@ -120,6 +132,8 @@ def learned_hierarchy(shipped: str, kind: str) -> Callable[..., Controller]:
             raise ConfigError(f"controller.checkpoint: {err}") from None
         if selector.kind != kind:
             raise ConfigError(f"controller.checkpoint={str(path)!r} holds a {selector.kind} selection policy, not {kind}")
+        if params.driver:
+            driver = _other_driver(params.driver)
         steps = max(1, round(params.decision_interval / scenario.physics.dt))
         if getattr(selector.net, "size_agnostic", False):  # a set-based selector: any N, M, its own sensing
             sensing_override(selector.net, params)

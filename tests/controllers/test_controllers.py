@@ -45,3 +45,26 @@ def test_p2p_targets_and_chased_or_centroid() -> None:
     torch.testing.assert_close(chased, torch.tensor([[[8.0, 3.0], [34.0 / 3, 2.0 / 3]]]))
     u = polar_driving(herders, chased, p2p.scenario)
     assert u.shape == (1, 2, 2) and u.abs().max() <= p2p.scenario.physics.v_h + 1e-5
+
+
+def test_controller_driver_runs_a_hierarchys_selector_over_another_driver() -> None:
+    """controller.driver: the stored selector, another driving policy under it; a policy of the
+    wrong kind, or none, is a one-line error naming controller.driver."""
+    import pytest
+
+    from shepherd.config import ConfigError
+    from shepherd.controllers import make_controller
+    from shepherd.policy_io import load_driving_policy, shipped_policy_path
+
+    scenario = ScenarioParams()
+    stored = make_controller("mappo_scratch", scenario)  # stored over driving_herd_scratch
+    other = make_controller({"name": "mappo_scratch", "driver": "driving_herd"}, scenario)
+    want = load_driving_policy(shipped_policy_path("driving_herd")).state_dict()
+    got, before = other.driver.state_dict(), stored.driver.state_dict()
+    assert all(torch.equal(got[k], want[k]) for k in want)
+    assert not all(torch.equal(before[k], want[k]) for k in want)
+    assert all(torch.equal(p, q) for p, q in zip(other.selector.net.state_dict().values(),
+                                                 stored.selector.net.state_dict().values()))
+    for bad, why in (("selection_mappo", "not a shepherd.driving.v1 file"), ("no_such_driver", "neither a file")):
+        with pytest.raises(ConfigError, match=f"^controller.driver=.*{why}"):
+            make_controller({"name": "mappo_set", "driver": bad}, scenario)
