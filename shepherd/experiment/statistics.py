@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
 from pathlib import Path
 
@@ -68,11 +69,26 @@ def read_episodes(path: Path) -> dict[str, torch.Tensor]:
     return out
 
 
+def _recorded_seed(path: Path) -> int | None:
+    """The evaluation seed in the run_info.json beside ``path`` (or one level up: a compared
+    controller's directory), if there is one."""
+    d = path.parent if path.is_file() else path
+    for info in (d / "run_info.json", d.parent / "run_info.json"):
+        if info.is_file():
+            seed = json.loads(info.read_text()).get("config", {}).get("seed")
+            return None if seed is None else int(seed)
+    return None
+
+
 def compare_runs(a: Path, b: Path) -> str:
     """The table ``evaluate.py`` prints for two controllers, from two evaluations run apart (each
     with ``baseline=null``, say): success and median of each metric, and the Mann-Whitney p. The
     two must hold the same episodes (same ``episode`` column: same seed and count)."""
     ea, eb = read_episodes(a), read_episodes(b)
+    seeds = [_recorded_seed(Path(x)) for x in (a, b)]
+    if None not in seeds and seeds[0] != seeds[1]:
+        raise ValueError(f"{a} and {b} were evaluated with seed={seeds[0]} and seed={seeds[1]}: "
+                         f"compare evaluations of the same seed")
     if not torch.equal(ea["episode"], eb["episode"]):
         raise ValueError(f"{a} and {b} hold different episodes ({len(ea['episode'])} and {len(eb['episode'])} rows): "
                          f"compare evaluations of the same seed and episode count")

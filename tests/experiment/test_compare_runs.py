@@ -4,6 +4,7 @@ apart, from their episodes.csv, with evaluate.py's statistics."""
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import pytest
@@ -44,5 +45,10 @@ def test_runs_of_different_episodes_or_a_missing_file_are_one_line_errors(tmp_pa
     b = _write(tmp_path / "b", [10.0, 12.0, 13.0], [0.99, 0.98, 0.97])
     with pytest.raises(ValueError, match="different episodes"):
         compare_runs(a, b)
+    c = _write(tmp_path / "c", [10.0, 12.0], [0.99, 0.98])  # the same rows, another seed (run_info.json says)
+    (a / "run_info.json").write_text(json.dumps({"config": {"seed": 0}}))
+    (c / "run_info.json").write_text(json.dumps({"config": {"seed": 1}}))
+    with pytest.raises(ValueError, match="seed=0 and seed=1"):
+        compare_runs(a, c)
     with pytest.raises(SystemExit, match="^error: .*nowhere.* does not exist"):
         main([str(a), str(tmp_path / "nowhere")])
