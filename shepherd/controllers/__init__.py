@@ -50,13 +50,17 @@ class HierarchyParams:
 class SetHierarchyParams(HierarchyParams):
     """A size-agnostic (set-based) selector over its driver (issue 11), at any N, M. It decides every
     0.3 s by default, P2P's re-selection period: at N=10, M=100 a decision at every 0.01 s step
-    would cost 30 times as much attention for choices that rarely change within 0.3 s."""
+    would cost 30 times as much attention for choices that rarely change within 0.3 s.
+
+    Sensing overrides the policy's own (None: as trained, its policy.json's arch); it is not in the
+    weights (models/set_selection.py, Sensing). The default, the 10 nearest targets and 3 nearest
+    herders, is what docs/scaling.md measured best at 10x100 (78% success against 54.5% with every
+    entity sensed, as the shipped policy trained); at N=2, M=5 it senses everything, so results
+    there are those of the policy as trained (byte-identical episodes.csv)."""
 
     decision_interval: float = 0.3
-    # what each herder senses, overriding the policy's own (None: as trained, in its policy.json's arch);
-    # not in the weights, so one set of weights runs under any sensing (models/set_selection.py, Sensing)
-    sensed_targets: int | None = None  # the k nearest targets (0: all)
-    sensed_herders: int | None = None  # the k nearest other herders (0: all)
+    sensed_targets: int | None = 10  # the k nearest targets (0: all)
+    sensed_herders: int | None = 3  # the k nearest other herders (0: all)
     sensing_radius: float | None = None  # only entities within this many metres (0: no limit)
 
 

@@ -318,9 +318,11 @@ def test_controller_keys_override_the_set_selectors_sensing_and_bad_values_name_
     herders, targets = torch.rand(8, 5, 2, generator=gen) * 40 - 20, torch.rand(8, 50, 2, generator=gen) * 40 - 20
     nearest = torch.cdist(herders, targets).argmin(-1)  # [B, N]
 
-    default = make_controller("mappo_set", scenario)
-    assert default.selector.net.sensing.targets == 0  # as trained: every target
-    assert not torch.equal(default.choose(herders, targets, None), nearest)
+    sensing = make_controller("mappo_set", scenario).selector.net.sensing
+    assert (sensing.targets, sensing.herders) == (10, 3)  # the controller's default
+    as_trained = make_controller({"name": "mappo_set", "sensed_targets": None, "sensed_herders": None}, scenario)
+    assert as_trained.selector.net.sensing.targets == 0  # the policy's own: every target
+    assert not torch.equal(as_trained.choose(herders, targets, None), nearest)
     one = make_controller({"name": "mappo_set", "sensed_targets": 1, "sensing_radius": 100.0}, scenario)
     assert (one.selector.net.sensing.targets, one.selector.net.sensing.radius) == (1, 100.0)
     assert torch.equal(one.choose(herders, targets, None), nearest)
