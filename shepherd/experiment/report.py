@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import csv
+import json
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 from shepherd.experiment.evaluation import EvaluationResult
-from shepherd.metrics import METRIC_NAMES, SCALING_NAMES, TRACKING_NAMES
+from shepherd.metrics import METRIC_NAMES, SCALING_NAMES, TRACKING_NAMES, summarize, summarize_scaling
 from shepherd.policy_io import write_json  # noqa: F401  (the project's one atomic writer, re-exported)
 
 LABELS = {
@@ -58,6 +61,38 @@ def write_episode_table(path: Path, result: EvaluationResult) -> None:
                 v = float(data[k][e])
                 row.append("" if np.isnan(v) else f"{v:.6g}")
             w.writerow(row)
+
+
+BOOLEAN_COLUMNS = ("success", "tracked", "chi_reached_one", "criterion")
+
+
+def read_episode_table(path: Path, name: str | None = None) -> EvaluationResult:
+    """The twin of :func:`write_episode_table`: an ``episodes.csv`` (or the evaluation directory
+    holding it) back as an :class:`EvaluationResult` with its summary recomputed, so it prints with
+    :func:`format_table`. The tracking summary needs which episodes gathered, which the table does
+    not keep, so it is left out; the wall time is metrics.json's beside it (NaN without one).
+    ``name``: the directory's name by default."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "episodes.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} does not exist: give an evaluation directory or its episodes.csv")
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    missing = [k for k in ("episode", "success", *METRIC_NAMES) if not rows or k not in rows[0]]
+    if missing:
+        raise ValueError(f"{path} is not an evaluate.py episodes.csv: no rows, or no {missing[0]!r} column")
+    per_episode = {k: torch.tensor([float(r[k]) if r[k] != "" else math.nan for r in rows], dtype=torch.float64)
+                   for k in rows[0]}
+    for k in BOOLEAN_COLUMNS:
+        if k in per_episode:
+            per_episode[k] = per_episode[k] > 0.5
+    summary = summarize(per_episode)
+    if all(k in per_episode for k in (*SCALING_NAMES, "chi_reached_one", "criterion")):
+        summary["scaling"] = summarize_scaling(per_episode)
+    metrics = path.parent / "metrics.json"
+    wall = float(json.loads(metrics.read_text()).get("wall_time_s", math.nan)) if metrics.is_file() else math.nan
+    return EvaluationResult(name or path.parent.name, per_episode, summary, wall)
 
 
 def write_trajectories(path: Path, result: EvaluationResult) -> None:

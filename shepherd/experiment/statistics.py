@@ -6,7 +6,6 @@
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 from pathlib import Path
@@ -14,7 +13,9 @@ from pathlib import Path
 import torch
 from scipy.stats import mannwhitneyu
 
-from shepherd.metrics import METRIC_NAMES, SCALING_NAMES, TRACKING_NAMES, _stat
+from shepherd.experiment.evaluation import EvaluationResult
+from shepherd.experiment.report import format_table, read_episode_table
+from shepherd.metrics import METRIC_NAMES, SCALING_NAMES, TRACKING_NAMES
 
 
 def successful_values(per_episode: dict[str, torch.Tensor], metric: str, over: str | None = "success") -> torch.Tensor:
@@ -49,26 +50,6 @@ def mann_whitney(a: dict[str, torch.Tensor], b: dict[str, torch.Tensor]) -> dict
     return out
 
 
-def read_episodes(path: Path) -> dict[str, torch.Tensor]:
-    """An ``episodes.csv`` (or the evaluation directory holding it) as ``{column: [E]}``:
-    ``success`` and ``criterion`` bool, the rest float64 with NaN where a cell is empty."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / "episodes.csv"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} does not exist: give an evaluation directory or its episodes.csv")
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows or "success" not in rows[0]:
-        raise ValueError(f"{path} holds no episode rows with a 'success' column")
-    out = {k: torch.tensor([float(r[k]) if r[k] != "" else math.nan for r in rows], dtype=torch.float64)
-           for k in rows[0]}
-    for k in ("success", "criterion", "chi_reached_one"):
-        if k in out:
-            out[k] = out[k] > 0.5
-    return out
-
-
 def _recorded_seed(path: Path) -> int | None:
     """The evaluation seed in the run_info.json beside ``path`` (or one level up: a compared
     controller's directory), if there is one."""
@@ -80,31 +61,21 @@ def _recorded_seed(path: Path) -> int | None:
     return None
 
 
-def compare_runs(a: Path, b: Path) -> str:
-    """The table ``evaluate.py`` prints for two controllers, from two evaluations run apart (each
-    with ``baseline=null``, say): success and median of each metric, and the Mann-Whitney p. The
-    two must hold the same episodes (same ``episode`` column: same seed and count)."""
-    ea, eb = read_episodes(a), read_episodes(b)
+def compare_runs(a: Path, b: Path) -> tuple[list[EvaluationResult], dict[str, float | None]]:
+    """Two evaluations run apart (each with ``baseline=null``, say) as evaluate.py compares two
+    controllers: their results (:func:`~shepherd.experiment.report.read_episode_table`) and the
+    Mann-Whitney p of each metric. The two must hold the same episodes: the same ``episode``
+    column, and the same seed where their run_info.json records one."""
+    ra, rb = read_episode_table(a), read_episode_table(b)
     seeds = [_recorded_seed(Path(x)) for x in (a, b)]
     if None not in seeds and seeds[0] != seeds[1]:
         raise ValueError(f"{a} and {b} were evaluated with seed={seeds[0]} and seed={seeds[1]}: "
                          f"compare evaluations of the same seed")
+    ea, eb = ra.per_episode, rb.per_episode
     if not torch.equal(ea["episode"], eb["episode"]):
         raise ValueError(f"{a} and {b} hold different episodes ({len(ea['episode'])} and {len(eb['episode'])} rows): "
                          f"compare evaluations of the same seed and episode count")
-    p = mann_whitney(ea, eb)
-    lines = [f"{'metric':<34}{'A':>14}{'B':>14}{'p (Mann-Whitney)':>20}",
-             f"{'success rate':<34}{float(ea['success'].double().mean()):>14.1%}{float(eb['success'].double().mean()):>14.1%}"]
-    for metric, value in p.items():
-        over = None if metric in SCALING_NAMES else ("gathered" if metric in TRACKING_NAMES else "success")
-        if metric not in ea or metric not in eb:
-            continue
-        stat = "mean" if metric in SCALING_NAMES else "median"
-        # the statistics evaluate.py reports (metrics._stat: the median averages the middle two)
-        fa, fb = (_stat(successful_values(e, metric, over if over in e else None))[stat] for e in (ea, eb))
-        fa, fb = (math.nan if v is None else v for v in (fa, fb))
-        lines.append(f"{metric + f' ({stat})':<34}{fa:>14.4g}{fb:>14.4g}{('-' if value is None else f'{value:.2e}'):>20}")
-    return "\n".join(lines)
+    return [ra, rb], mann_whitney(ea, eb)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -114,9 +85,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("b", type=Path, help="the other (column B)")
     args = ap.parse_args(argv)
     try:
-        print(f"A: {args.a}\nB: {args.b}\n{compare_runs(args.a, args.b)}")
+        results, p = compare_runs(args.a, args.b)
     except (FileNotFoundError, ValueError) as err:
         raise SystemExit(f"error: {err}") from None
+    print(f"{results[0].name}: {args.a}\n{results[1].name}: {args.b}\n{format_table(results, p)}")
 
 
 if __name__ == "__main__":

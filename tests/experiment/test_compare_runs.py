@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from scipy.stats import mannwhitneyu
 
-from shepherd.experiment.statistics import compare_runs, main, read_episodes
+from shepherd.experiment.statistics import compare_runs, main
 from shepherd.metrics import METRIC_NAMES
 
 
@@ -18,26 +18,35 @@ def _write(path: Path, settling: list[float | None], chi: list[float]) -> Path:
     path.mkdir(parents=True)
     with open(path / "episodes.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["episode", "success", "length", *METRIC_NAMES, "chi_after_first_minute"])
+        w.writerow(["episode", "success", "length", *METRIC_NAMES, "chi_after_first_minute", "chi_reached_one",
+                    "criterion"])
         for e, (t, c) in enumerate(zip(settling, chi)):  # every metric is t here; only settling_time is read
-            w.writerow([e, int(t is not None), 300.0 if t is None else t, *["" if t is None else t] * len(METRIC_NAMES), c])
+            w.writerow([e, int(t is not None), 300.0 if t is None else t, *["" if t is None else t] * len(METRIC_NAMES), c,
+                        int(c == 1.0), int(c == 1.0)])
     return path
 
 
 def test_two_runs_compare_over_successful_episodes_with_evaluates_statistics(tmp_path: Path, capsys) -> None:
     a = _write(tmp_path / "a", [10.0, 12.0, None, 11.0], [0.99, 0.98, 0.50, 1.0])
     b = _write(tmp_path / "b", [20.0, 21.0, 25.0, 22.0], [0.97, 0.96, 0.95, 0.94])
-    ep = read_episodes(a)
-    assert ep["success"].tolist() == [True, True, False, True]  # an empty cell (a failure) is NaN
-    main([str(a), str(b / "episodes.csv")])
-    out = {line[:34].strip(): line[34:].split() for line in capsys.readouterr().out.splitlines()[3:]}
-    assert out["success rate"] == ["75.0%", "100.0%"]
+    results, p = compare_runs(a, b / "episodes.csv")
+    ra, rb = results
+    assert ra.per_episode["success"].tolist() == [True, True, False, True]  # an empty cell (a failure) is NaN
+    assert (ra.name, rb.name) == ("a", "b")
+    assert (ra.summary["success_rate"], rb.summary["success_rate"]) == (0.75, 1.0)
     # t* over the successful episodes only; an even count's median is the mean of the middle two
-    assert out["settling_time (median)"][:2] == ["11", "21.5"]
-    p = mannwhitneyu([10.0, 12.0, 11.0], [20.0, 21.0, 25.0, 22.0], alternative="two-sided").pvalue
-    assert float(out["settling_time (median)"][2]) == pytest.approx(p, rel=1e-2)
+    assert (ra.summary["settling_time"]["median"], rb.summary["settling_time"]["median"]) == (11.0, 21.5)
+    want = mannwhitneyu([10.0, 12.0, 11.0], [20.0, 21.0, 25.0, 22.0], alternative="two-sided").pvalue
+    assert p["settling_time"] == pytest.approx(want, rel=1e-9)
     # chi after the first minute is over every episode, failures included, and a mean
-    assert float(out["chi_after_first_minute (mean)"][0]) == pytest.approx((0.99 + 0.98 + 0.5 + 1.0) / 4, abs=1e-4)
+    chi = ra.summary["scaling"]["chi_after_first_minute"]["mean"]
+    assert chi == pytest.approx((0.99 + 0.98 + 0.5 + 1.0) / 4, abs=1e-9)
+    assert ra.summary["scaling"]["criterion_rate"] == 0.25
+    # the command prints evaluate.py's own table
+    main([str(a), str(b / "episodes.csv")])
+    out = capsys.readouterr().out
+    assert f"{want:.2e}" in next(line for line in out.splitlines() if line.startswith("t* (s)"))
+    assert "(med 11.00)" in out and "(med 21.50)" in out and "75.0%" in out
 
 
 def test_runs_of_different_episodes_or_a_missing_file_are_one_line_errors(tmp_path: Path) -> None:
@@ -52,3 +61,6 @@ def test_runs_of_different_episodes_or_a_missing_file_are_one_line_errors(tmp_pa
         compare_runs(a, c)
     with pytest.raises(SystemExit, match="^error: .*nowhere.* does not exist"):
         main([str(a), str(tmp_path / "nowhere")])
+    (tmp_path / "progress.csv").write_text("frames,iteration\n128,1\n")  # a CSV, but not an episodes table
+    with pytest.raises(SystemExit, match="^error: .*progress.csv is not an evaluate.py episodes.csv.*'episode'"):
+        main([str(a), str(tmp_path / "progress.csv")])

@@ -326,6 +326,11 @@ def test_controller_keys_override_the_set_selectors_sensing_and_bad_values_name_
     one = make_controller({"name": "mappo_set", "sensed_targets": 1, "sensing_radius": 100.0}, scenario)
     assert (one.selector.net.sensing.targets, one.selector.net.sensing.radius) == (1, 100.0)
     assert torch.equal(one.choose(herders, targets, None), nearest)
+    # at N=2, M=5 the default (10 targets, 3 herders) senses everything: the choices as trained
+    small = ScenarioParams()
+    h2, t5 = torch.rand(64, 2, 2, generator=gen) * 40 - 20, torch.rand(64, 5, 2, generator=gen) * 40 - 20
+    as_trained_2x5 = make_controller({"name": "mappo_set", "sensed_targets": None, "sensed_herders": None}, small)
+    assert torch.equal(make_controller("mappo_set", small).choose(h2, t5, None), as_trained_2x5.choose(h2, t5, None))
     for key, bad in (("sensed_targets", -1), ("sensed_herders", 2.5), ("sensing_radius", float("inf"))):
         with pytest.raises(ConfigError, match=f"^controller.{key}=.* out of range"):
             make_controller({"name": "mappo_set", key: bad}, scenario)
