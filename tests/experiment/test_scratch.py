@@ -141,3 +141,37 @@ def test_the_guard_catches_a_heuristic_run(tmp_path: Path, compose, no_heuristic
     """The disabled heuristics do fail a run that uses one: the test above can fail."""
     with pytest.raises(AssertionError, match="heuristic was called"):
         run(compose("train", ["algo=apg", *HERD_TINY]), tmp_path)
+
+
+def _pipeline_steps(script: Path) -> dict[str, list[str]]:
+    """``{step name: train.py overrides}`` from benchmarks/scratch_pipeline.sh's ``step`` lines."""
+    import shlex
+
+    text = script.read_text().replace("\\\n", " ")
+    common = shlex.split(text.split('common="', 1)[1].split('"', 1)[0])
+    steps = {}
+    for line in text.splitlines():
+        if line.startswith("step "):
+            name, *overrides = shlex.split(line)[1:]
+            steps[name] = overrides + common
+    return steps
+
+
+def test_the_scratch_pipeline_reproduces_the_shipped_runs(repo_root: Path, compose) -> None:
+    """benchmarks/scratch_pipeline.sh names the shipped runs' frame counts, seed and presets, and each
+    step's command composes, with each step's input the previous step's output (the shipped one here)."""
+    steps = _pipeline_steps(repo_root / "benchmarks" / "scratch_pipeline.sh")
+    assert list(steps) == ["drv", "herd", "sel"]
+    assert "algo.init_actor=$out/drv/policy.pt" in steps["herd"]  # each step trains on the one before
+    assert "algo.driver=$out/herd/policy.pt" in steps["sel"]
+    shipped = {"drv": "driving_ppo_paper", "herd": "driving_herd_scratch", "sel": "selection_mappo_scratch"}
+    inputs = {"$out/drv/policy.pt": "driving_ppo_paper", "$out/herd/policy.pt": "driving_herd_scratch"}
+    for name, overrides in steps.items():
+        overrides = [f"{k}={inputs.get(v, v)}" for k, v in (o.split("=", 1) for o in overrides)]
+        cfg = compose("train", [o for o in overrides if not o.startswith("hydra.")])
+        record = json.loads((repo_root / "shepherd" / "pretrained" / f"{shipped[name]}.json").read_text())
+        assert record["seed"] == cfg.seed and record["preset"] == cfg.algo.preset, name
+        if name == "sel":  # the kept policy is the best validated one, at or before the end
+            assert record["frames"] <= cfg.algo.total_frames and cfg.algo.scratch and not cfg.algo.warm_start
+        else:
+            assert record["frames"] == cfg.algo.total_frames, name
