@@ -5,6 +5,7 @@ is not heuristic-free), and a scratch run completes with every heuristic entry p
 from __future__ import annotations
 
 import json
+import shlex
 from pathlib import Path
 
 import pytest
@@ -145,8 +146,6 @@ def test_the_guard_catches_a_heuristic_run(tmp_path: Path, compose, no_heuristic
 
 def _pipeline_steps(script: Path) -> dict[str, list[str]]:
     """``{step name: train.py overrides}`` from benchmarks/scratch_pipeline.sh's ``step`` lines."""
-    import shlex
-
     text = script.read_text().replace("\\\n", " ")
     common = shlex.split(text.split('common="', 1)[1].split('"', 1)[0])
     steps = {}
@@ -157,7 +156,7 @@ def _pipeline_steps(script: Path) -> dict[str, list[str]]:
     return steps
 
 
-def test_the_scratch_pipeline_reproduces_the_shipped_runs(repo_root: Path, compose) -> None:
+def test_the_scratch_pipeline_pins_the_shipped_runs_seeds_and_frames(repo_root: Path, compose) -> None:
     """benchmarks/scratch_pipeline.sh names the shipped runs' frame counts, seed and presets, and each
     step's command composes, with each step's input the previous step's output (the shipped one here)."""
     steps = _pipeline_steps(repo_root / "benchmarks" / "scratch_pipeline.sh")
