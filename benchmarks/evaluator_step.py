@@ -4,6 +4,7 @@ controller's decision and observations), and torch.profiler's table of where the
     python benchmarks/evaluator_step.py level=scaling env.compile=true                  # topological MAPPO, B = 100
     python benchmarks/evaluator_step.py --batch 100 level=scaling env.compile=true controller=p2p
     python benchmarks/evaluator_step.py --steps 200 level=scaling_10x100 env.compile=true
+    python benchmarks/evaluator_step.py --diagnostics --no-profile level=scaling_10x100 env.compile=true
 
 Arguments after the options are ``evaluate.py`` overrides; the first controller they name is
 measured on episodes 0..B-1 of seed 0, as one batch of a forked ``evaluate.py`` worker runs them
@@ -35,6 +36,8 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=100, help="episodes stepped together (B)")
     ap.add_argument("--steps", type=int, default=300, help="timed steps")
     ap.add_argument("--no-profile", action="store_true", help="skip the torch.profiler table")
+    ap.add_argument("--diagnostics", action="store_true",
+                    help="also count jumps by contact kind and target exits (evaluate.py diagnostics=true)")
     args, overrides = ap.parse_known_args()
     torch.set_num_threads(1)
     register_configs()
@@ -44,7 +47,7 @@ def main() -> None:
     name, (key, values) = next(iter(controller_configs(cfg).items()))
     controller = make_controller(values, scenario, key)
     batch = _start_batch(controller, scenario, torch.arange(args.batch), 0, build_goal(cfg.env), "cpu",
-                         bool(cfg.env.compile), get_level(cfg.level.name).eval_task, None)
+                         bool(cfg.env.compile), get_level(cfg.level.name).eval_task, None, args.diagnostics)
     with torch.no_grad():
         for _ in range(50):
             batch.advance()

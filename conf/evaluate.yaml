@@ -20,6 +20,8 @@ batch_size: null        # environments stepped together; null = all episodes, sp
 workers: null           # processes (one thread each) the batches run in; null = one per CPU core, 1 = in this process
 compare: null           # e.g. [mappo,dqn_ps,p2p]: overrides controller/baseline; box plots + Mann-Whitney U
 save_trajectories: false
+diagnostics: false      # true: episodes.csv and the table also count jumps by contact kind (herder-herder or
+                        # herder-target) and the targets' exits from the goal disk (docs/model.md, "Metrics")
 video: true             # GIF of episode 0
 plots: true
 progress: true

@@ -116,6 +116,7 @@ class EvaluateConfig:
     baseline: Any = None  # composed like controller (default p2p); a name; or null for no comparison
     compare: Optional[list[str]] = None
     save_trajectories: bool = False
+    diagnostics: bool = False  # also count jumps by contact kind and the targets' exits from the goal (episodes.csv)
     video: bool = True
     plots: bool = True
     progress: bool = True

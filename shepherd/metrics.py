@@ -192,6 +192,9 @@ def tracking_metrics(chi_t: Tensor, centroid_distance: Tensor, lengths: Tensor, 
 
 
 SCALING_NAMES = ("chi_after_first_minute",)
+# evaluate.py diagnostics=true (counted by the evaluator, per episode): jumps by what the herder had
+# within r_c before the step (another herder; else a target; else neither), and targets leaving the goal disk
+DIAGNOSTIC_NAMES = ("jumps_herder_contact", "jumps_target_contact", "jumps_no_contact", "target_exits")
 
 
 def scaling_metrics(chi_t: Tensor, mean_distance: Tensor, lengths: Tensor, dt: float, goal_radius: float,
@@ -265,4 +268,7 @@ def summarize(per_episode: dict[str, Tensor]) -> dict[str, object]:
         j = per_episode["jumps"].double()
         summary["jumps"] = {"total": int(j.sum()), "per_episode_mean": float(j.mean()) if j.numel() else 0.0,
                             "episodes_with_jumps": int((j > 0).sum())}
+    if "target_exits" in per_episode:  # evaluate.py diagnostics=true: per-episode means over every episode
+        summary["diagnostics"] = {k: float(per_episode[k].double().mean()) if per_episode[k].numel() else 0.0
+                                  for k in DIAGNOSTIC_NAMES}
     return summary

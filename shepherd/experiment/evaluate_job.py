@@ -108,7 +108,7 @@ def run(cfg: DictConfig, out_dir: Path) -> list[EvaluationResult]:
                                   goal=goal, device=cfg.device, compile_physics=bool(cfg.env.compile),
                                   save_trajectories=bool(cfg.save_trajectories), progress=bool(cfg.progress),
                                   name=name, task=level.eval_task, tracking=level.tracking,
-                                  scaling=level.scaling, workers=workers,
+                                  scaling=level.scaling, workers=workers, diagnostics=bool(cfg.diagnostics),
                                   while_waiting=None if results else _import_writers)
         target = out_dir / name if len(names) > 1 else out_dir
         if cfg.video:  # the GIF takes as long as the rest together: a task of its own

@@ -28,8 +28,8 @@ from tqdm.auto import tqdm
 
 from shepherd.controllers.base import Controller
 from shepherd.experiment.background import child_signals
-from shepherd.metrics import (cooperation_series, episode_metrics, jump_threshold, scaling_metrics, summarize,
-                              summarize_scaling, summarize_tracking, tracking_metrics)
+from shepherd.metrics import (DIAGNOSTIC_NAMES, cooperation_series, episode_metrics, jump_threshold,
+                              scaling_metrics, summarize, summarize_scaling, summarize_tracking, tracking_metrics)
 from shepherd.physics.dynamics import PERTURBABLE, EnvPhysics
 from shepherd.physics.initial import episode_initial_conditions
 from shepherd.physics.perturbation import episode_physics
@@ -59,7 +59,7 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
                         batch_size: int | None = None, goal=None, device: str = "cpu", compile_physics: bool = False,
                         save_trajectories: bool = False, progress: bool = True, name: str = "controller",
                         task: Callable[[ScenarioParams], Task] = HerdingTask, tracking: bool = False,
-                        scaling: bool = False, workers: int = 1,
+                        scaling: bool = False, workers: int = 1, diagnostics: bool = False,
                         while_waiting: Callable[[], None] | None = None) -> EvaluationResult:
     """Run ``episodes`` seeded episodes of ``controller`` and compute the paper's metrics.
 
@@ -69,7 +69,9 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
     method it is called at the start of each batch. ``task`` builds the task the env runs (the
     level's evaluation task; controllers act with velocities). ``tracking``: also compute the
     tracking metrics (:func:`shepherd.metrics.tracking_metrics`) for a moving goal; ``scaling``:
-    the large-herd ones (:func:`shepherd.metrics.scaling_metrics`).
+    the large-herd ones (:func:`shepherd.metrics.scaling_metrics`). ``diagnostics``: also count, per
+    episode, the jumps by what the herder had within r_c before the step (another herder, else a
+    target, else neither) and the targets' exits from the goal disk (:data:`DIAGNOSTIC_NAMES`).
 
     ``workers`` > 1 (CPU only): the batches run in that many forked processes of one thread each
     (with ``batch_size=None`` the episodes are split into ``workers`` contiguous batches). An
@@ -92,7 +94,7 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
     t_start = time.perf_counter()
     n_batches = (episodes + batch_size - 1) // batch_size
     job = _BatchJob(controller, scenario, episodes, seed, batch_size, n_batches, goal, device, compile_physics,
-                    save_trajectories, progress, name, task, tracking, scaling)
+                    save_trajectories, progress, name, task, tracking, scaling, diagnostics=diagnostics)
     workers = min(workers, n_batches)
     if workers > 1 and torch.device(device).type == "cpu" and _can_fork():
         parts = _run_forked(job, workers, while_waiting)
@@ -156,6 +158,7 @@ class _BatchJob:
     tracking: bool
     scaling: bool
     counter: object = None  # shared integers (forked workers): each batch's steps done, for the parent's bar
+    diagnostics: bool = False
 
     @torch.inference_mode()  # no autograd bookkeeping: ~15% less per tensor op than no_grad on small batches
     def __call__(self, i: int) -> dict:
@@ -167,7 +170,7 @@ class _BatchJob:
             physics, floored = episode_physics(self.seed, ids, scenario.physics, scenario.perturbation)
             info = {**physics._asdict(), **{f"{k}_floored": floored[:, j] for j, k in enumerate(PERTURBABLE)}}
         batch = _start_batch(self.controller, scenario, ids, self.seed, self.goal, self.device, self.compile_physics,
-                             self.task, physics)
+                             self.task, physics, self.diagnostics)
         on_sync = None if self.counter is None else (lambda steps: self.counter.__setitem__(i, steps))
         rec = _rollout(batch, keep, self.progress and self.counter is None,
                        desc=f"{self.name} [{i + 1}/{self.n_batches}]", record_series=self.tracking or self.scaling,
@@ -177,6 +180,9 @@ class _BatchJob:
         if self.tracking:
             metrics.update(tracking_metrics(rec["chi"], rec["centroid"], rec["lengths"], scenario.chi_star,
                                             scenario.goal_radius))
+        if self.diagnostics:
+            metrics.update({name: v.double() for name, v in
+                            zip(DIAGNOSTIC_NAMES, (*rec["contact_jumps"].unbind(-1), rec["target_exits"]))})
         if self.scaling:
             metrics.update(scaling_metrics(rec["chi"], rec["mean_distance"], rec["lengths"], scenario.physics.dt,
                                            scenario.goal_radius))
@@ -262,7 +268,8 @@ MIN_BATCH = 16  # fewest environments stepped together (see _start_batch)
 
 
 def _start_batch(controller: Policy, scenario: ScenarioParams, ids: Tensor, seed: int, goal, device: str,
-                 compile_physics: bool, task: Callable[[ScenarioParams], Task], physics: EnvPhysics | None) -> "_Batch":
+                 compile_physics: bool, task: Callable[[ScenarioParams], Task], physics: EnvPhysics | None,
+                 diagnostics: bool = False) -> "_Batch":
     """Episodes ``ids`` of ``seed`` at their start: positions, constants and noise keys from ``(seed, episode)``.
 
     A batch of fewer than :data:`MIN_BATCH` episodes is padded with copies of its last one (whose
@@ -282,7 +289,7 @@ def _start_batch(controller: Policy, scenario: ScenarioParams, ids: Tensor, seed
     the_task.reset(sim, torch.ones(len(ids), dtype=torch.bool, device=sim.device))
     if hasattr(controller, "reset"):
         controller.reset(None)
-    return _Batch(sim, the_task, controller, episodes=len(ids) - pad)
+    return _Batch(sim, the_task, controller, episodes=len(ids) - pad, diagnostics=diagnostics)
 
 
 class _Batch:
@@ -296,11 +303,15 @@ class _Batch:
     batch shrinks under it.
     """
 
-    def __init__(self, sim: ShepherdSim, task: Task, controller: Policy, episodes: int):
+    def __init__(self, sim: ShepherdSim, task: Task, controller: Policy, episodes: int, diagnostics: bool = False):
         self.sim, self.task, self.controller = sim, task, controller
         self.episodes = episodes  # the first rows are the batch's episodes, any further ones padding
         self.jump_threshold = jump_threshold(sim.scenario.physics)
         self.direct = isinstance(controller, Controller) and type(controller).__call__ is Controller.__call__
+        # diagnostics: after each advance, ``contact_jumps [B, 3]`` counts the step's jumps by what the
+        # herder had within r_c before the step: another herder; else a target; else neither
+        self.diagnostics = diagnostics
+        self.contact_jumps: Tensor | None = None
 
     def advance(self) -> tuple[Tensor, Tensor, Tensor]:
         """Step every environment once; returns ``(selected [B, N] or None, herder path increment
@@ -317,15 +328,32 @@ class _Batch:
             td = self.controller(_as_tensordict(sim, obs))
             u, selected = td.get(("herders", "action")), td.get(("herders", "selected"), None)
         before = sim.herders
+        contacts = _contacts(before, sim.targets, sim.scenario.physics.r_c) if self.diagnostics else None
         self.task.advance(sim, u, selected)
         step = (sim.herders - before).norm(dim=-1)  # [B, N] (m)
-        return selected, step.mean(dim=-1), (step > self.jump_threshold).sum(dim=-1)
+        jumped = step > self.jump_threshold
+        if contacts is not None:
+            # the short-range term acts on the state before the step (explicit Euler), so a herder
+            # that jumped had an agent within r_c then: "neither" stays 0 unless something else moves herders
+            near_herder, near_target = contacts
+            self.contact_jumps = torch.stack([jumped & near_herder, jumped & ~near_herder & near_target,
+                                              jumped & ~near_herder & ~near_target], dim=-1).sum(dim=-2)
+        return selected, step.mean(dim=-1), jumped.sum(dim=-1)
 
     def keep(self, index: Tensor) -> None:
         self.sim.keep(index)
         self.task.keep(index)
         if hasattr(self.controller, "keep"):
             self.controller.keep(index)
+
+
+def _contacts(herders: Tensor, targets: Tensor, r_c: float) -> tuple[Tensor, Tensor]:
+    """``([B, N], [B, N])`` bool: each herder has another herder, and a target, within ``r_c`` (m),
+    as eq. (4) counts a pair (``|X_i - X_j| <= r_c``)."""
+    hh = (herders.unsqueeze(-2) - herders.unsqueeze(-3)).square().sum(dim=-1)  # [B, N, N] (m^2)
+    hh = hh + torch.diag(torch.full((herders.shape[-2],), float("inf"), device=herders.device))  # not itself
+    ht = (herders.unsqueeze(-2) - targets.unsqueeze(-3)).square().sum(dim=-1)  # [B, N, M] (m^2)
+    return (hh <= r_c**2).any(dim=-1), (ht <= r_c**2).any(dim=-1)
 
 
 class _Observations:
@@ -385,6 +413,11 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     rows = torch.arange(b, device=dev)  # batch row of each running environment
     inside[:, 0] = sim.chi_now >= s.chi_star
     series = {k: torch.zeros(b, k_max + 1, device=dev) for k in SERIES} if record_series else None
+    diagnostics = batch.diagnostics
+    if diagnostics:  # jumps by contact kind [B, 3] and targets leaving the goal disk [B]
+        contact_jumps = torch.zeros(b, 3, dtype=torch.long, device=dev)
+        exits = torch.zeros(b, dtype=torch.long, device=dev)
+        was_inside = _targets_inside(sim)
     if series:
         _record_series(series, sim, rows, 0)
     pos = {"herders": [], "targets": [], "centers": []}
@@ -402,6 +435,11 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
         if series:
             _record_series(series, sim, rows, k + 1)
         jumps[rows] += torch.where(done[rows], 0, step_jumps)  # steps after an episode's end do not count
+        if diagnostics:
+            contact_jumps[rows] += torch.where(done[rows].unsqueeze(-1), 0, batch.contact_jumps)
+            now_inside = _targets_inside(sim)
+            exits[rows] += torch.where(done[rows], 0, (was_inside[rows] & ~now_inside).sum(dim=-1))
+            was_inside[rows] = now_inside
         ended = sim.terminated | sim.truncated
         newly = ended & ~done[rows]
         lengths[rows] = torch.where(newly, k + 1, lengths[rows])
@@ -438,12 +476,19 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
            "cooperation": cooperation, "selected": selected_all[:e, :steps], "jumps": jumps[:e]}
     if keep_positions:
         rec.update({key: torch.stack(v, dim=1)[:e] for key, v in pos.items()})
+    if diagnostics:
+        rec.update({"contact_jumps": contact_jumps[:e], "target_exits": exits[:e]})
     if series:
         rec.update({key: v[:e, : steps + 1] for key, v in series.items()})
     return rec
 
 
 SERIES = ("chi", "centroid", "mean_distance", "std_distance")
+
+
+def _targets_inside(sim: ShepherdSim) -> Tensor:
+    """``[B, M]`` bool: each target within the goal disk, as chi counts it (:func:`fraction_inside`)."""
+    return (sim.targets - sim.center.unsqueeze(-2)).norm(dim=-1) <= sim.scenario.goal_radius
 
 
 def _record_series(series: dict[str, torch.Tensor], sim: ShepherdSim, rows: Tensor, k: int) -> None:

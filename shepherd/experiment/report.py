@@ -12,7 +12,7 @@ import numpy as np
 import torch
 
 from shepherd.experiment.evaluation import EvaluationResult
-from shepherd.metrics import METRIC_NAMES, SCALING_NAMES, TRACKING_NAMES, summarize, summarize_scaling
+from shepherd.metrics import DIAGNOSTIC_NAMES, METRIC_NAMES, SCALING_NAMES, TRACKING_NAMES, summarize, summarize_scaling
 from shepherd.policy_io import write_json  # noqa: F401  (the project's one atomic writer, re-exported)
 
 LABELS = {
@@ -37,7 +37,7 @@ def metrics_json(result: EvaluationResult) -> dict[str, Any]:
     s = result.summary
     out: dict[str, Any] = {"episodes": s["episodes"], "success_rate": s["success_rate"], "wall_time_s": result.wall_time_s}
     out.update({name: s[name] for name in METRIC_NAMES})
-    for key in ("jumps", "perturbation", "tracking", "scaling"):
+    for key in ("jumps", "diagnostics", "perturbation", "tracking", "scaling"):
         if key in s:
             out[key] = s[key]
     return out
@@ -48,7 +48,7 @@ def write_episode_table(path: Path, result: EvaluationResult) -> None:
     episode's conditions (``EvaluationResult.episode_info``: drawn constants, floored flags)."""
     tracking = [k for k in (*TRACKING_NAMES, "tracked", *SCALING_NAMES, "chi_reached_one", "criterion")
                 if k in result.per_episode]
-    extra = ["jumps"] if "jumps" in result.per_episode else []
+    extra = [k for k in ("jumps", *DIAGNOSTIC_NAMES) if k in result.per_episode]
     cols = ["success", "length"] + list(METRIC_NAMES) + extra + tracking + list(result.episode_info)
     data = {k: result.per_episode[k].cpu().numpy().astype(float) for k in cols if k in result.per_episode}
     data.update({k: v.cpu().numpy().astype(float) for k, v in result.episode_info.items()})
@@ -140,6 +140,13 @@ def format_table(results: list[EvaluationResult], p_values: dict[str, float | No
     if all("jumps" in r.summary for r in results):
         rows.append(["jumps, per episode"] + [f"{r.summary['jumps']['per_episode_mean']:.2f} "
                                               f"({r.summary['jumps']['episodes_with_jumps']} episodes)" for r in results]
+                    + ([""] if p_values is not None else []))
+    if all("diagnostics" in r.summary for r in results):
+        d = [r.summary["diagnostics"] for r in results]
+        rows.append(["jumps: herder / target"] + [f"{x['jumps_herder_contact']:.2f} / {x['jumps_target_contact']:.2f}"
+                                                  + (f" (+{x['jumps_no_contact']:.2f})" if x["jumps_no_contact"] else "")
+                                                  for x in d] + ([""] if p_values is not None else []))
+        rows.append(["target exits, per ep."] + [f"{x['target_exits']:.2f}" for x in d]
                     + ([""] if p_values is not None else []))
     rows.append(["wall time (s)"] + [f"{r.wall_time_s:.1f}" for r in results] + ([""] if p_values is not None else []))
     widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
