@@ -193,8 +193,10 @@ def tracking_metrics(chi_t: Tensor, centroid_distance: Tensor, lengths: Tensor, 
 
 SCALING_NAMES = ("chi_after_first_minute",)
 # evaluate.py diagnostics=true (counted by the evaluator, per episode): jumps by what the herder had
-# within r_c before the step (another herder; else a target; else neither), and targets leaving the goal disk
-DIAGNOSTIC_NAMES = ("jumps_herder_contact", "jumps_target_contact", "jumps_no_contact", "target_exits")
+# within r_c before the step (another herder, of which: one pursuing the same target; else a target;
+# else neither), and targets leaving the goal disk
+DIAGNOSTIC_NAMES = ("jumps_herder_contact", "jumps_same_target", "jumps_target_contact", "jumps_no_contact",
+                    "target_exits")
 
 
 def scaling_metrics(chi_t: Tensor, mean_distance: Tensor, lengths: Tensor, dt: float, goal_radius: float,

@@ -70,8 +70,9 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
     level's evaluation task; controllers act with velocities). ``tracking``: also compute the
     tracking metrics (:func:`shepherd.metrics.tracking_metrics`) for a moving goal; ``scaling``:
     the large-herd ones (:func:`shepherd.metrics.scaling_metrics`). ``diagnostics``: also count, per
-    episode, the jumps by what the herder had within r_c before the step (another herder, else a
-    target, else neither) and the targets' exits from the goal disk (:data:`DIAGNOSTIC_NAMES`).
+    episode, the jumps by what the herder had within r_c before the step (another herder, and of
+    those one that pursued the same target; else a target; else neither) and the targets' exits
+    from the goal disk (:data:`DIAGNOSTIC_NAMES`).
 
     ``workers`` > 1 (CPU only): the batches run in that many forked processes of one thread each
     (with ``batch_size=None`` the episodes are split into ``workers`` contiguous batches). An
@@ -308,8 +309,9 @@ class _Batch:
         self.episodes = episodes  # the first rows are the batch's episodes, any further ones padding
         self.jump_threshold = jump_threshold(sim.scenario.physics)
         self.direct = isinstance(controller, Controller) and type(controller).__call__ is Controller.__call__
-        # diagnostics: after each advance, ``contact_jumps [B, 3]`` counts the step's jumps by what the
-        # herder had within r_c before the step: another herder; else a target; else neither
+        # diagnostics: after each advance, ``contact_jumps [B, 4]`` counts the step's jumps by what the
+        # herder had within r_c before the step: another herder (and, of those, one that pursued the
+        # same target); else a target; else neither
         self.diagnostics = diagnostics
         self.contact_jumps: Tensor | None = None
 
@@ -328,15 +330,16 @@ class _Batch:
             td = self.controller(_as_tensordict(sim, obs))
             u, selected = td.get(("herders", "action")), td.get(("herders", "selected"), None)
         before = sim.herders
-        contacts = _contacts(before, sim.targets, sim.scenario.physics.r_c) if self.diagnostics else None
+        contacts = _contacts(before, sim.targets, sim.scenario.physics.r_c, selected) if self.diagnostics else None
         self.task.advance(sim, u, selected)
         step = (sim.herders - before).norm(dim=-1)  # [B, N] (m)
         jumped = step > self.jump_threshold
         if contacts is not None:
             # the short-range term acts on the state before the step (explicit Euler), so a herder
             # that jumped had an agent within r_c then: "neither" stays 0 unless something else moves herders
-            near_herder, near_target = contacts
-            self.contact_jumps = torch.stack([jumped & near_herder, jumped & ~near_herder & near_target,
+            near_herder, same_target, near_target = contacts
+            self.contact_jumps = torch.stack([jumped & near_herder, jumped & same_target,
+                                              jumped & ~near_herder & near_target,
                                               jumped & ~near_herder & ~near_target], dim=-1).sum(dim=-2)
         return selected, step.mean(dim=-1), jumped.sum(dim=-1)
 
@@ -347,13 +350,20 @@ class _Batch:
             self.controller.keep(index)
 
 
-def _contacts(herders: Tensor, targets: Tensor, r_c: float) -> tuple[Tensor, Tensor]:
-    """``([B, N], [B, N])`` bool: each herder has another herder, and a target, within ``r_c`` (m),
-    as eq. (4) counts a pair (``|X_i - X_j| <= r_c``)."""
+def _contacts(herders: Tensor, targets: Tensor, r_c: float, selected: Tensor | None
+              ) -> tuple[Tensor, Tensor, Tensor]:
+    """``[B, N]`` bool each: the herder has another herder within ``r_c`` (m), as eq. (4) counts a
+    pair (``|X_i - X_j| <= r_c``); one that also pursues the same target (``selected [B, N]``, the
+    step's choices; all False without them); a target within ``r_c``."""
     hh = (herders.unsqueeze(-2) - herders.unsqueeze(-3)).square().sum(dim=-1)  # [B, N, N] (m^2)
     hh = hh + torch.diag(torch.full((herders.shape[-2],), float("inf"), device=herders.device))  # not itself
+    close = hh <= r_c**2
+    if selected is None:
+        same = torch.zeros_like(close)
+    else:
+        same = (selected.unsqueeze(-1) == selected.unsqueeze(-2)) & (selected >= 0).unsqueeze(-1)
     ht = (herders.unsqueeze(-2) - targets.unsqueeze(-3)).square().sum(dim=-1)  # [B, N, M] (m^2)
-    return (hh <= r_c**2).any(dim=-1), (ht <= r_c**2).any(dim=-1)
+    return close.any(dim=-1), (close & same).any(dim=-1), (ht <= r_c**2).any(dim=-1)
 
 
 class _Observations:
@@ -415,7 +425,7 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     series = {k: torch.zeros(b, k_max + 1, device=dev) for k in SERIES} if record_series else None
     diagnostics = batch.diagnostics
     if diagnostics:  # jumps by contact kind [B, 3] and targets leaving the goal disk [B]
-        contact_jumps = torch.zeros(b, 3, dtype=torch.long, device=dev)
+        contact_jumps = torch.zeros(b, 4, dtype=torch.long, device=dev)
         exits = torch.zeros(b, dtype=torch.long, device=dev)
         was_inside = _targets_inside(sim)
     if series:

@@ -146,6 +146,8 @@ def format_table(results: list[EvaluationResult], p_values: dict[str, float | No
         rows.append(["jumps: herder / target"] + [f"{x['jumps_herder_contact']:.2f} / {x['jumps_target_contact']:.2f}"
                                                   + (f" (+{x['jumps_no_contact']:.2f})" if x["jumps_no_contact"] else "")
                                                   for x in d] + ([""] if p_values is not None else []))
+        rows.append(["  same target"] + [f"{x['jumps_same_target']:.2f}" for x in d]
+                    + ([""] if p_values is not None else []))
         rows.append(["target exits, per ep."] + [f"{x['target_exits']:.2f}" for x in d]
                     + ([""] if p_values is not None else []))
     rows.append(["wall time (s)"] + [f"{r.wall_time_s:.1f}" for r in results] + ([""] if p_values is not None else []))

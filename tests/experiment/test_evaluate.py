@@ -492,8 +492,8 @@ def test_recompute_jumps_from_trajectories(tmp_path, run_job, columns, read_json
 
 def test_diagnostics_recomputed_from_trajectories(tmp_path, run_job, columns, read_json, read_csv):
     """``diagnostics=true`` adds, per episode, the jumps split by what the herder had within r_c
-    before the step (another herder; else a target; else neither) and the number of times a target
-    left the goal disk. Recompute all four from the saved positions with plain numpy; the other
+    before the step (another herder, and of those one that pursued the same target; else a target;
+    else neither) and the number of times a target left the goal disk. Recompute all four from the saved positions with plain numpy; the other
     columns must be those of the same run without diagnostics."""
     common = ("level=selection", "controller=mappo", "level.horizon=20", "episodes=8", "seed=4", *QUIET)
     out = run_job(tmp_path / "diag", *common, "save_trajectories=true", "diagnostics=true")
@@ -501,34 +501,56 @@ def test_diagnostics_recomputed_from_trajectories(tmp_path, run_job, columns, re
     traj = load_npz(out / "trajectories.npz")
     header, cols = columns(out / "episodes.csv")
     dt, v_h, r_c, rho_g = float(traj["dt"]), 12.0, 0.1, 5.0
-    expected = {k: [] for k in ("jumps_herder_contact", "jumps_target_contact", "jumps_no_contact", "target_exits")}
+    names = ("jumps_herder_contact", "jumps_same_target", "jumps_target_contact", "jumps_no_contact", "target_exits")
+    expected = {k: [] for k in names}
     for i in range(8):
         L = int(traj["lengths"][i])
         h = traj["herders"][i, : L + 1].astype(np.float64)  # [L+1, N, 2]
         t = traj["targets"][i, : L + 1].astype(np.float64)  # [L+1, M, 2]
         c = traj["goal_center"][i, : L + 1].astype(np.float64)  # [L+1, 2]
+        sel = traj["selected"][i, :L]  # [L, N]: the choice each step's control followed
         jumped = np.linalg.norm(h[1:] - h[:-1], axis=-1) > math.sqrt(2) * v_h * dt * (1 + 1e-3)  # [L, N]
-        counts = [0, 0, 0]
+        counts = [0, 0, 0, 0]
         for k, j in zip(*np.nonzero(jumped)):
-            others = np.delete(h[k], j, axis=0)
-            if (np.linalg.norm(others - h[k, j], axis=-1) <= r_c).any():
+            near = [o for o in range(h.shape[1]) if o != j and np.linalg.norm(h[k, o] - h[k, j]) <= r_c]
+            if near:
                 counts[0] += 1
+                counts[1] += any(sel[k, o] == sel[k, j] >= 0 for o in near)
             elif (np.linalg.norm(t[k] - h[k, j], axis=-1) <= r_c).any():
-                counts[1] += 1
-            else:
                 counts[2] += 1
+            else:
+                counts[3] += 1
         inside = np.linalg.norm(t - c[:, None], axis=-1) <= rho_g  # [L+1, M]
-        for key, v in zip(expected, (*counts, int((inside[:-1] & ~inside[1:]).sum()))):
+        for key, v in zip(names, (*counts, int((inside[:-1] & ~inside[1:]).sum()))):
             expected[key].append(v)
     for key, values in expected.items():
         assert list(cols[key].astype(int)) == values, key
     assert sum(expected["jumps_herder_contact"]) > 0, "no herder-herder jump: the split would compare zeros"
     assert sum(expected["target_exits"]) > 0, "no target left the goal: the count would compare zeros"
     assert expected["jumps_no_contact"] == [0] * 8  # only the short-range term moves a herder past its bound
-    assert list(cols["jumps"].astype(int)) == [sum(x) for x in zip(*list(expected.values())[:3])]
+    assert list(cols["jumps"].astype(int)) == [sum(x) for x in zip(*(expected[k] for k in (
+        "jumps_herder_contact", "jumps_target_contact", "jumps_no_contact")))]
     d = read_json(out / "metrics.json")["diagnostics"]
     assert d == {k: pytest.approx(sum(v) / 8) for k, v in expected.items()}
     # diagnostics only add columns
     plain_rows, diag_rows = read_csv(plain / "episodes.csv"), read_csv(out / "episodes.csv")
     assert [k for k in header if k not in plain_rows[0]] == list(expected)
     assert [{k: r[k] for k in plain_rows[0]} for r in diag_rows] == plain_rows
+
+
+def test_contacts_by_kind_on_a_hand_made_state():
+    """``_contacts`` on one state: herders 0 and 1 are 0.05 m apart chasing different targets,
+    herders 2 and 3 are 0.09 m apart chasing the same one,
+    herder 4 is 0.08 m from a target and far from every herder, herder 5 has no choice (-1) and
+    is alone."""
+    from shepherd.experiment.evaluation import _contacts
+
+    herders = torch.tensor([[[0.0, 0.0], [0.05, 0.0], [10.0, 0.0], [10.0, 0.09], [20.0, 0.0], [30.0, 0.0]]])
+    targets = torch.tensor([[[20.0, 0.08], [-5.0, -5.0]]])
+    selected = torch.tensor([[0, 1, 1, 1, 0, -1]])
+    near_herder, same_target, near_target = _contacts(herders, targets, 0.1, selected)
+    assert near_herder.tolist() == [[True, True, True, True, False, False]]
+    assert same_target.tolist() == [[False, False, True, True, False, False]]
+    assert near_target.tolist() == [[False, False, False, False, True, False]]
+    _, same_none, _ = _contacts(herders, targets, 0.1, None)
+    assert not same_none.any()
