@@ -424,7 +424,7 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     inside[:, 0] = sim.chi_now >= s.chi_star
     series = {k: torch.zeros(b, k_max + 1, device=dev) for k in SERIES} if record_series else None
     diagnostics = batch.diagnostics
-    if diagnostics:  # jumps by contact kind [B, 3] and targets leaving the goal disk [B]
+    if diagnostics:  # jumps by contact kind [B, 4] and targets leaving the goal disk [B]
         contact_jumps = torch.zeros(b, 4, dtype=torch.long, device=dev)
         exits = torch.zeros(b, dtype=torch.long, device=dev)
         was_inside = _targets_inside(sim)
