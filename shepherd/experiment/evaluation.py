@@ -31,6 +31,7 @@ from shepherd.experiment.background import child_signals
 from shepherd.metrics import (DIAGNOSTIC_NAMES, cooperation_series, episode_metrics, jump_threshold,
                               scaling_metrics, summarize, summarize_scaling, summarize_tracking, tracking_metrics)
 from shepherd.physics.dynamics import PERTURBABLE, EnvPhysics
+from shepherd.physics.goal import inside_goal
 from shepherd.physics.initial import episode_initial_conditions
 from shepherd.physics.perturbation import episode_physics
 from shepherd.physics.noise import episode_keys
@@ -427,7 +428,7 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     if diagnostics:  # jumps by contact kind [B, 4] and targets leaving the goal disk [B]
         contact_jumps = torch.zeros(b, 4, dtype=torch.long, device=dev)
         exits = torch.zeros(b, dtype=torch.long, device=dev)
-        was_inside = _targets_inside(sim)
+        was_inside = inside_goal(sim.targets, sim.center, s.goal_radius)
     if series:
         _record_series(series, sim, rows, 0)
     pos = {"herders": [], "targets": [], "centers": []}
@@ -447,7 +448,7 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
         jumps[rows] += torch.where(done[rows], 0, step_jumps)  # steps after an episode's end do not count
         if diagnostics:
             contact_jumps[rows] += torch.where(done[rows].unsqueeze(-1), 0, batch.contact_jumps)
-            now_inside = _targets_inside(sim)
+            now_inside = inside_goal(sim.targets, sim.center, s.goal_radius)
             exits[rows] += torch.where(done[rows], 0, (was_inside[rows] & ~now_inside).sum(dim=-1))
             was_inside[rows] = now_inside
         ended = sim.terminated | sim.truncated
@@ -494,11 +495,6 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
 
 
 SERIES = ("chi", "centroid", "mean_distance", "std_distance")
-
-
-def _targets_inside(sim: ShepherdSim) -> Tensor:
-    """``[B, M]`` bool: each target within the goal disk, as chi counts it (:func:`fraction_inside`)."""
-    return (sim.targets - sim.center.unsqueeze(-2)).norm(dim=-1) <= sim.scenario.goal_radius
 
 
 def _record_series(series: dict[str, torch.Tensor], sim: ShepherdSim, rows: Tensor, k: int) -> None:

@@ -104,7 +104,11 @@ class TrackingGoal:
 GOAL_TRAJECTORIES = {"static": StaticGoal, "linear": LinearGoal, "sigmoid": SigmoidGoal, "tracking": TrackingGoal}
 
 
+def inside_goal(targets: Tensor, center: Tensor, radius: float) -> Tensor:
+    """``[..., M]`` bool: each target ``[..., M, 2]`` within ``radius`` (m) of ``center`` ``[..., 2]``."""
+    return (targets - center.unsqueeze(-2)).norm(dim=-1) <= radius
+
+
 def fraction_inside(targets: Tensor, center: Tensor, radius: float) -> Tensor:
     """chi(t), eq. (6): fraction of targets ``[..., M, 2]`` within ``radius`` (m) of ``center`` ``[..., 2]``."""
-    dist = (targets - center.unsqueeze(-2)).norm(dim=-1)
-    return (dist <= radius).float().mean(dim=-1)
+    return inside_goal(targets, center, radius).float().mean(dim=-1)
