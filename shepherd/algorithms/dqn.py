@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.data import LazyTensorStorage, OneHot, ReplayBuffer
@@ -53,6 +53,12 @@ class DQNConfig(LearnerConfig):
     bins: int = 5
     reward_scale: float = 0.01  # the loss sees reward * scale: Q-values of order 10, not 1000 (paper: 1)
     reward: dict = field(default_factory=lambda: {"k_a": 0.5, "k_s": 1.0, "k_c": 0.1, "k_h": 5.0})
+
+
+def _leaves(tree: dict):
+    """The tensors of a nested dict, depth first."""
+    for v in tree.values():
+        yield from (_leaves(v) if isinstance(v, dict) else [v])
 
 
 class _IndexToVelocity(nn.Module):
@@ -156,15 +162,32 @@ class DQN(CollectorLearner):
         return stats
 
     def state_dict(self) -> dict:
+        """Networks, optimizer, epsilon, the target copy's step counter and the replay buffer: the
+        filled rows of the storage in storage order (a nested dict of tensors, so ``weights_only``
+        loads it) and the writer's cursor. A full buffer of 1M selection transitions is about 0.3 GB."""
+        n = len(self.buffer)
         return {"loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "eps": self.egreedy.eps.clone(), "frames_seen": self.frames_seen}
+                "eps": self.egreedy.eps.clone(), "frames_seen": self.frames_seen,
+                "target_counter": getattr(self.target_updater, "counter", 0),
+                "replay": {"rows": self.buffer.storage[:n].to_dict() if n else None,
+                           "writer": dict(self.buffer._writer.state_dict())}}
 
     def load_state_dict(self, state: dict) -> None:
         self.loss.load_state_dict(state["loss"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.egreedy.eps.copy_(state["eps"])
-        # the replay buffer is not checkpointed (up to 1M transitions): refill it before updating again
-        self.frames_seen = 0
+        if hasattr(self.target_updater, "counter"):  # HardUpdate copies every value_network_update_interval steps
+            self.target_updater.counter = int(state.get("target_counter", 0))
+        replay = state.get("replay")
+        if replay is None:  # a checkpoint from before the buffer was saved: refill it before updating again
+            self.frames_seen = 0
+            return
+        self.frames_seen = int(state["frames_seen"])
+        if replay["rows"] is not None:
+            # extending an empty storage writes the rows at 0..n-1: the saved storage order
+            rows = TensorDict(replay["rows"], batch_size=[len(next(iter(_leaves(replay["rows"]))))])
+            self.buffer.extend(rows.to(self.device))
+        self.buffer._writer.load_state_dict(replay["writer"])  # where the next transition goes
 
     def deployment_policy(self) -> DrivingPolicy:
         """Greedy policy for evaluation and export."""

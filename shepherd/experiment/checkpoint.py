@@ -177,6 +177,9 @@ def restore(trainer, path: Path) -> None:
             s.base_env.sim.generator.set_state(state["env_generator"])
         trainer.ranking.load_state_dict(state)
         trainer.pending_env_state = state.get("env_state")  # applied once the collector exists
+        # and torch's global RNG again then: building the collector runs the policy once, and an
+        # exploring policy (DQN's epsilon-greedy) draws from it there, which the unbroken run did not
+        trainer.pending_torch_rng = state["torch_rng"]
     except (KeyError, RuntimeError, TypeError, ValueError) as err:
         # only the file's content is applied here: a learner state of another algorithm or
         # architecture (a checkpoint.pt copied from another run), or a damaged RNG state

@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import torch
 from omegaconf import DictConfig
 from tqdm.auto import tqdm
 
@@ -50,6 +51,7 @@ class Trainer:
         self.commit = git_commit()
         self.runner = None  # built by run(); a checkpoint saves its collector's carrier
         self.pending_env_state = None  # a resumed run's env state, applied once run() builds the collector
+        self.pending_torch_rng = None  # ... and its global RNG state, set again after that
         self.warm_started = False  # a warm-started policy is validated before training: reported, never exported
 
     def warm_start(self) -> None:
@@ -96,7 +98,9 @@ class Trainer:
                                                 s.scenario.containment_time))
         # a resumed run continues its episodes: the env state is applied after the collector's reset
         checkpoint.restore_env(runner, s.base_env, self.pending_env_state)
-        self.pending_env_state = None
+        if self.pending_torch_rng is not None:
+            torch.set_rng_state(self.pending_torch_rng)
+        self.pending_env_state = self.pending_torch_rng = None
         pbar = tqdm(total=a.total_frames, initial=c["frames"], unit="frame", unit_scale=True,
                     disable=not cfg.progress, desc=f"{cfg.level.name}/{a.name}", mininterval=1.0)
         stop_reason = "total_frames"

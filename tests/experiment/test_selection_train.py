@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from tensordict import TensorDict
 
 from shepherd.config import ConfigError
 from shepherd.controllers import HierarchicalController, make_controller
@@ -262,17 +263,13 @@ def test_recorded_command_has_no_machine_paths(monkeypatch: pytest.MonkeyPatch, 
 _TIMING = {"wall_time_s", "fps", "collect_s", "update_s"}
 
 
-_NO_BUFFER = pytest.mark.xfail(strict=True, reason="DQN's replay buffer (up to 1M transitions) is not "
-                               "checkpointed: a resumed DQN refills it before updating again (docs/architecture.md)")
-
-
-@pytest.mark.parametrize("algo", ["mappo", "ppo", pytest.param("dqn_ps", marks=_NO_BUFFER),
-                                  pytest.param("dqn", marks=_NO_BUFFER)])
+@pytest.mark.parametrize("algo", ["mappo", "ppo", "dqn_ps", "dqn"])
 def test_a_split_run_gives_the_same_counters_and_curve_as_an_unbroken_one(tmp_path: Path, train_cfg, read_csv,
                                                                           algo: str) -> None:
     """Train 128 decisions in one go, and 64 then a resume to 128: same counters, the same
     progress.csv and validation.csv (timing columns aside) and the same final weights: the
-    checkpoint carries the environments' state, so the resumed run continues their episodes."""
+    checkpoint carries the environments' state, so the resumed run continues their episodes, and
+    DQN's replay buffer, so a resumed DQN samples the same minibatches."""
     from shepherd.experiment.checkpoint import load
 
     half = int(train_cfg(algo).algo.total_frames)
@@ -291,9 +288,14 @@ def test_a_split_run_gives_the_same_counters_and_curve_as_an_unbroken_one(tmp_pa
             assert {k: v for k, v in row_a.items() if k not in _TIMING} == \
                    {k: v for k, v in row_b.items() if k not in _TIMING}, name
     end_a, end_b = load(tmp_path / "whole" / "checkpoint.pt"), load(tmp_path / "split" / "checkpoint.pt")
-    net = "actor" if "actor" in end_a["algo"] else "q"
+    net = "actor" if "actor" in end_a["algo"] else "loss"  # DQN: the Q-network and its target copy
     for k, v in end_a["algo"][net].items():
         assert torch.equal(v, end_b["algo"][net][k]), k
+    if "replay" in end_a["algo"]:  # and DQN's replay buffer, row for row
+        rows_a, rows_b = end_a["algo"]["replay"], end_b["algo"]["replay"]
+        assert rows_a["writer"] == rows_b["writer"]
+        for key, value in TensorDict(rows_a["rows"], batch_size=[]).items(include_nested=True, leaves_only=True):
+            assert torch.equal(value, TensorDict(rows_b["rows"], batch_size=[])[key]), key
 
 
 def test_the_shipped_set_selector_runs_with_the_same_weights_at_every_size() -> None:
