@@ -80,7 +80,7 @@ class SelectionOptions:
     # join the level's own (arch=set only, issue 11); fewer episodes and a sparser stride the larger
     # M is, and equal weight per size (shepherd/experiment/imitation.py)
     warm_start_sizes: list = field(default_factory=list)
-    reward: dict = field(default_factory=lambda: {"k_t": 0.01, "k_u": 0.0})
+    reward: dict = field(default_factory=lambda: {"k_t": 0.01, "k_u": 0.0, "k_dup": 0.0})
 
 
 class Learner(ABC):

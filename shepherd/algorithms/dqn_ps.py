@@ -40,7 +40,7 @@ class DQNPSConfig(SelectionOptions, DQNConfig):
     features: str = "polar"  # obs / rho_0 plus angles around the goal (paper: raw)
     feature_scale: Optional[float] = None  # features=raw divide by this (m); None = rho_0; paper: 1 (unscaled)
     warm_start: str | None = "p2p"
-    reward: dict = field(default_factory=lambda: {"k_t": 1.0})
+    reward: dict = field(default_factory=lambda: {"k_t": 1.0, "k_u": 0.0, "k_dup": 0.0})
 
 
 class _OneHotToIndex(nn.Module):

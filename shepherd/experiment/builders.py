@@ -31,6 +31,7 @@ from shepherd.policy_io import PolicyFileError, load_driving_policy, resolve_pol
 from shepherd.tasks import RewardParams
 from shepherd.tasks.commitment import CHOOSERS
 
+SELECTION_REWARD_KEYS = ("k_t", "k_u", "k_dup")  # the gains of the selection reward (tasks/rewards.py)
 EPISODE_RETURN = (GROUP, "episode_reward")  # RewardSum's running return, per herder
 
 
@@ -211,7 +212,14 @@ def build_training(cfg: DictConfig) -> TrainingSetup:
         if level.family == "selection":
             driver, driver_path = resolve_driver(a.driver)
             options = {"driver": driver, "decision_steps": a.decision_steps, "commit": a.commit}
-            reward = RewardParams(objective="selection", **{k: v for k, v in a.reward.items() if k in ("k_t", "k_u")})
+            unknown = sorted(set(a.reward) - set(SELECTION_REWARD_KEYS))
+            if unknown:
+                raise ConfigError(f"algo.reward.{unknown[0]} is not a selection reward gain: allowed "
+                                  f"{list(SELECTION_REWARD_KEYS)} (shepherd/tasks/rewards.py)")
+            try:
+                reward = RewardParams(objective="selection", **a.reward)
+            except ValueError as e:
+                raise ConfigError(str(e).replace("reward.", "algo.reward.", 1)) from None
         else:
             reward = RewardParams(objective="driving", **a.reward)
             options = {"chooser": getattr(a, "chooser", "p2p"), "seed": seed}

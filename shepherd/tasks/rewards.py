@@ -13,7 +13,12 @@
   would charge every delivery with the next target's distance.
 - ``selection`` (eq. reward_L2), one global value shared by all herders:
   ``-k_t sum_i (|T_i - c| - rho_G) 1[T_i outside]``, minus, for herder j only, ``k_u |u_j|`` when
-  ``k_u > 0`` (an extension for per-herder credit on effort; the paper has ``k_u = 0``).
+  ``k_u > 0`` (an extension for per-herder credit on effort; the paper has ``k_u = 0``), and, when
+  ``k_dup > 0`` (not in the paper), ``k_dup`` per other herder pursuing the same target
+  (:func:`duplicate_choices`): a cost of duplicated chases, which in validation physics end in the
+  capped herder-herder push (docs/results.md, "Why the herders jump") but cost nothing in training
+  physics (alpha = 0). It reads the choices of the team, which only training sees; execution stays
+  decentralised.
 
 Gains default to the paper's PPO column (Table A3); the DQN column is 0.5, 1, 0.1, 5 and k_t = 1.
 """
@@ -22,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import torch
 from torch import Tensor
 
 
@@ -36,10 +42,13 @@ class RewardParams:
     k_d: float = 0.0  # driving only, not in the paper: per m of the driven target's distance from the centre
     k_u: float = 0.0  # selection only, not in the paper: per-herder speed penalty (per m/s), off by default
     k_p: float = 0.0  # herd driving only, not in the paper: per m of progress on the chosen target per step
+    k_dup: float = 0.0  # selection only, not in the paper: per step and per other herder chasing the same target
 
     def __post_init__(self):
         if self.objective not in OBJECTIVES:
             raise ValueError(f"reward objective={self.objective!r} is unknown: allowed one of {OBJECTIVES}")
+        if not self.k_dup >= 0:  # also refuses NaN
+            raise ValueError(f"reward.k_dup={self.k_dup!r} is out of range: allowed a number >= 0")
 
 
 OBJECTIVES = ("driving", "selection")
@@ -76,12 +85,19 @@ def selection_reward(targets: Tensor, center: Tensor, goal_radius: float, r: Rew
     return -r.k_t * excess.clamp_min(0.0).sum(dim=-1)
 
 
+def duplicate_choices(selected: Tensor) -> Tensor:
+    """Per herder, how many *other* herders chose the same target: ``selected [B, N]`` -> ``[B, N]`` (float)."""
+    same = selected.unsqueeze(-1) == selected.unsqueeze(-2)  # [B, N, N], the diagonal is each herder itself
+    return same.sum(dim=-1).to(torch.get_default_dtype()) - 1.0
+
+
 def herder_rewards(sim, r: RewardParams, selected: Tensor | None) -> Tensor:
     """Per-herder reward ``[B, N]`` for the current state of ``sim`` (a :class:`ShepherdSim`).
 
     ``driving``: each herder is scored against the target in ``selected [B, N]``; without it (no
     selection layer, e.g. random rollouts) against its nearest target, which for M = 1 is the target.
-    ``selection``: the shared global reward, repeated for every herder.
+    ``selection``: the shared global reward, repeated for every herder, less the per-herder terms
+    ``k_u`` and ``k_dup`` (the latter needs ``selected``).
     """
     center = sim.goal_center()
     n, m = sim.herders.shape[1], sim.targets.shape[1]
@@ -95,5 +111,9 @@ def herder_rewards(sim, r: RewardParams, selected: Tensor | None) -> Tensor:
         return driving_reward(sim.herders, driven, sim.last_u, center, goal_radius, r)
     shared = selection_reward(sim.targets, center, goal_radius, r).unsqueeze(-1).expand(-1, n)
     if r.k_u:
-        return shared - r.k_u * sim.last_u.norm(dim=-1)
+        shared = shared - r.k_u * sim.last_u.norm(dim=-1)
+    if r.k_dup:
+        if selected is None:
+            raise ValueError("reward.k_dup > 0 needs the herders' choices (selected), which this caller did not pass")
+        shared = shared - r.k_dup * duplicate_choices(selected)
     return shared

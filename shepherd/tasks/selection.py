@@ -94,7 +94,7 @@ class SelectionTask(HerdingTask):
             running = ~(terminated | truncated)
             herders, targets = goal_frame(sim)
             sim.step(drive_selected(self.driver, herders, targets, selected))
-            total += torch.where(running.unsqueeze(-1), herder_rewards(sim, self.reward_params, None),
+            total += torch.where(running.unsqueeze(-1), herder_rewards(sim, self.reward_params, selected),
                                  torch.zeros_like(total))
             terminated |= running & sim.terminated
             truncated |= running & sim.truncated

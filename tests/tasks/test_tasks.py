@@ -85,3 +85,33 @@ def test_tasks_check_their_reward_objective(shipped_driver) -> None:
         SelectionTask(scenario, shipped_driver(), reward=RewardParams(objective="driving"))
     with pytest.raises(ValueError, match="reward.objective='selection'"):
         HerdDrivingTask(scenario, chooser, steps, RewardParams(objective="selection"))
+
+
+def test_duplicate_choices_counts_the_other_herders_on_the_same_target() -> None:
+    from shepherd.tasks.rewards import duplicate_choices
+
+    selected = torch.tensor([[0, 0, 1], [2, 2, 2], [0, 1, 2]])
+    assert duplicate_choices(selected).tolist() == [[1.0, 1.0, 0.0], [2.0, 2.0, 2.0], [0.0, 0.0, 0.0]]
+
+
+def test_duplicate_penalty_is_k_dup_per_running_step_and_per_duplicate(shipped_driver) -> None:
+    """Two copies of one state stepped with the same choices and noise: the rewards differ by
+    exactly k_dup x (other herders on the same target) x (physics steps of the decision)."""
+    from shepherd.physics import ShepherdSim
+
+    scenario = ScenarioParams(n_herders=3, n_targets=5)
+    rewards = []
+    for k_dup in (0.0, 0.25):
+        task = SelectionTask(scenario, shipped_driver(), decision_steps=3,
+                             reward=RewardParams(objective="selection", k_dup=k_dup))
+        sim = ShepherdSim(scenario, 2, seed=4)
+        sim.reset()
+        rewards.append(task.step(sim, torch.tensor([[1, 1, 4], [0, 2, 3]]))[0])
+    extra = torch.tensor([[1.0, 1.0, 0.0], [0.0, 0.0, 0.0]]) * 0.25 * 3
+    torch.testing.assert_close(rewards[0] - rewards[1], extra)
+    assert (rewards[0] < 0).all()  # the shared excess-distance term is there in both
+    with pytest.raises(ValueError, match="reward.k_dup=-1"):
+        RewardParams(objective="selection", k_dup=-1)
+    with pytest.raises(ValueError, match="k_dup > 0 needs the herders' choices"):
+        from shepherd.tasks.rewards import herder_rewards
+        herder_rewards(sim, RewardParams(objective="selection", k_dup=0.1), None)
