@@ -24,6 +24,7 @@ from shepherd.algorithms.ppo import ClipPPOLearner
 from shepherd.models.selection import CentralCritic, MaskedLogits, SelectionActor, SelectionPolicy
 from shepherd.models.set_selection import MASKED_LOGIT, Sensing, SetCritic, SetSelectionActor, SetSelectionPolicy
 from shepherd.policy_io import PolicyFileError, load_hierarchy, resolve_policy, selection_arch
+from shepherd.tasks.rewards import duplicate_choices
 
 
 @dataclass
@@ -115,9 +116,13 @@ class MAPPO(ClipPPOLearner):
         """Besides the explained variance: how often a herder's choice changes from one decision to
         the next within an episode (``switch_rate``; a uniform random choice over M targets
         switches with probability 1 - 1/M), and the fraction of decisions after which every target
-        is inside the goal (``chi_one_rate``: does any training episode ever gather?)."""
+        is inside the goal (``chi_one_rate``: does any training episode ever gather?), and the
+        fraction of herder decisions whose target another herder also chose (``duplicate_rate``;
+        the sampled choices, before a commitment overrides them)."""
         stats = super()._batch_stats(batch)
         action = batch.get((GROUP, "action"))  # [B, T, N]
+        if action.shape[-1] > 1:
+            stats["duplicate_rate"] = float((duplicate_choices(action.flatten(0, -2)) > 0).float().mean())
         if action.shape[1] > 1:
             same_episode = ~batch.get(("next", "done"))[:, :-1]  # [B, T-1, 1]: step t+1 continues t's episode
             changed = (action[:, 1:] != action[:, :-1]) & same_episode

@@ -40,6 +40,8 @@ def test_untrained_mappo_switches_like_a_uniform_choice(tmp_path, run_script) ->
     assert proc.returncode == 0, proc.stderr[-2000:]
     rows = list(csv.DictReader(open(out / "progress.csv")))
     assert float(rows[0]["switch_rate"]) == pytest.approx(0.8, abs=0.08)
+    # two herders choosing uniformly among 5 targets pick the same one with probability 1/5
+    assert float(rows[0]["duplicate_rate"]) == pytest.approx(0.2, abs=0.06)
     for r in rows:
         assert 0.0 <= float(r["chi_one_rate"]) < 0.05  # 3-second episodes from the start disk: no gathering
         assert float(r["explained_variance"]) <= 1.0
