@@ -66,7 +66,11 @@ def test_sigkill_mid_run_then_resume_continues_from_the_last_checkpoint(tmp_path
     frames = [int(r["frames"]) for r in rows]
     assert frames == list(range(BATCH, end + 1, BATCH)), "one row per iteration, none duplicated or lost"
     assert [int(r["iteration"]) for r in rows] == list(range(1, len(rows) + 1))
-    assert rows[:at // BATCH] == before[:at // BATCH], "the rows up to the checkpoint are kept as they were"
+    # the rows up to the checkpoint are kept as they were; a column first logged after the resume
+    # (the episode columns, when no episode had ended before the kill: a loaded machine) is blank there
+    for old, new in zip(before[:at // BATCH], rows[:at // BATCH], strict=True):
+        assert {k: new[k] for k in old} == old, "the rows up to the checkpoint are kept as they were"
+        assert all(new[k] == "" for k in set(new) - set(old)), "a later column is blank in earlier rows"
     wall = [float(r["wall_time_s"]) for r in rows]
     assert all(a < b for a, b in itertools.pairwise(wall)), "training time continues from the checkpoint's"
     summary = read_json(run_dir / "train_summary.json")
