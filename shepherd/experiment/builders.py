@@ -195,6 +195,18 @@ class TrainingSetup:
         return None if self.env is None else self.env.base_env
 
 
+def _reward_params(objective: str, gains: dict) -> RewardParams:
+    """``RewardParams`` from ``algo.reward``; a bad gain is a one-line ``ConfigError`` naming it."""
+    try:
+        return RewardParams(objective=objective, **gains)
+    except ValueError as e:
+        raise ConfigError(str(e).replace("reward.", "algo.reward.", 1)) from None
+    except TypeError:  # a key RewardParams does not have
+        unknown = sorted(set(gains) - {f.name for f in dataclasses.fields(RewardParams)})
+        raise ConfigError(f"algo.reward.{unknown[0]} is not a reward gain: allowed "
+                          f"{[f.name for f in dataclasses.fields(RewardParams) if f.name != 'objective']}") from None
+
+
 def build_training(cfg: DictConfig) -> TrainingSetup:
     """Seed torch, then build the level's env (with ``RewardSum`` for episode returns) and the learner."""
     cls, a = algo_config(cfg)
@@ -216,12 +228,9 @@ def build_training(cfg: DictConfig) -> TrainingSetup:
             if unknown:
                 raise ConfigError(f"algo.reward.{unknown[0]} is not a selection reward gain: allowed "
                                   f"{list(SELECTION_REWARD_KEYS)} (shepherd/tasks/rewards.py)")
-            try:
-                reward = RewardParams(objective="selection", **a.reward)
-            except ValueError as e:
-                raise ConfigError(str(e).replace("reward.", "algo.reward.", 1)) from None
+            reward = _reward_params("selection", a.reward)
         else:
-            reward = RewardParams(objective="driving", **a.reward)
+            reward = _reward_params("driving", a.reward)
             options = {"chooser": getattr(a, "chooser", "p2p"), "seed": seed}
         task = level.train_task(scenario, reward, options)
         base = ShepherdEnv(scenario, a.num_envs, task=task, goal=goal, seed=seed, device=device,

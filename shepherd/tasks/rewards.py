@@ -25,6 +25,8 @@ Gains default to the paper's PPO column (Table A3); the DQN column is 0.5, 1, 0.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
 
 import torch
@@ -47,7 +49,11 @@ class RewardParams:
     def __post_init__(self):
         if self.objective not in OBJECTIVES:
             raise ValueError(f"reward objective={self.objective!r} is unknown: allowed one of {OBJECTIVES}")
-        if not self.k_dup >= 0:  # also refuses NaN
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.name != "objective" and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
+                raise ValueError(f"reward.{f.name}={v!r} is out of range: allowed a finite number")
+        if self.k_dup < 0:
             raise ValueError(f"reward.k_dup={self.k_dup!r} is out of range: allowed a number >= 0")
 
 
