@@ -55,12 +55,6 @@ class DQNConfig(LearnerConfig):
     reward: dict = field(default_factory=lambda: {"k_a": 0.5, "k_s": 1.0, "k_c": 0.1, "k_h": 5.0})
 
 
-def _leaves(tree: dict):
-    """The tensors of a nested dict, depth first."""
-    for v in tree.values():
-        yield from (_leaves(v) if isinstance(v, dict) else [v])
-
-
 class _IndexToVelocity(nn.Module):
     """One-hot action over the grid -> the velocity it stands for (m/s)."""
 
@@ -169,7 +163,7 @@ class DQN(CollectorLearner):
         return {"loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "eps": self.egreedy.eps.clone(), "frames_seen": self.frames_seen,
                 "target_counter": getattr(self.target_updater, "counter", 0),
-                "replay": {"rows": self.buffer.storage[:n].to_dict() if n else None,
+                "replay": {"n": n, "rows": self.buffer.storage[:n].to_dict() if n else None,
                            "writer": dict(self.buffer._writer.state_dict())}}
 
     def load_state_dict(self, state: dict) -> None:
@@ -183,10 +177,9 @@ class DQN(CollectorLearner):
             self.frames_seen = 0
             return
         self.frames_seen = int(state["frames_seen"])
-        if replay["rows"] is not None:
+        if replay["n"]:
             # extending an empty storage writes the rows at 0..n-1: the saved storage order
-            rows = TensorDict(replay["rows"], batch_size=[len(next(iter(_leaves(replay["rows"]))))])
-            self.buffer.extend(rows.to(self.device))
+            self.buffer.extend(TensorDict(replay["rows"], batch_size=[replay["n"]]).to(self.device))
         self.buffer._writer.load_state_dict(replay["writer"])  # where the next transition goes
 
     def deployment_policy(self) -> DrivingPolicy:

@@ -118,7 +118,8 @@ class MAPPO(ClipPPOLearner):
         switches with probability 1 - 1/M), and the fraction of decisions after which every target
         is inside the goal (``chi_one_rate``: does any training episode ever gather?), and the
         fraction of herder decisions whose target another herder also chose (``duplicate_rate``;
-        the sampled choices, before a commitment overrides them)."""
+        of the sampled choices, which under commitment are the committed targets: the action mask
+        leaves a committed herder one choice)."""
         stats = super()._batch_stats(batch)
         action = batch.get((GROUP, "action"))  # [B, T, N]
         if action.shape[-1] > 1:

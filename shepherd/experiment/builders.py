@@ -196,15 +196,19 @@ class TrainingSetup:
 
 
 def _reward_params(objective: str, gains: dict) -> RewardParams:
-    """``RewardParams`` from ``algo.reward``; a bad gain is a one-line ``ConfigError`` naming it."""
+    """``RewardParams`` from ``algo.reward``; a key the objective does not read, or a bad gain, is a
+    one-line ``ConfigError`` naming it. The driving objective takes every gain (``level=herd_driving``
+    adds the selection term to it); the selection one only :data:`SELECTION_REWARD_KEYS`."""
+    allowed = SELECTION_REWARD_KEYS if objective == "selection" else \
+        tuple(f.name for f in dataclasses.fields(RewardParams) if f.name != "objective")
+    unknown = sorted(set(gains) - set(allowed))
+    if unknown:
+        raise ConfigError(f"algo.reward.{unknown[0]} is not a {objective} reward gain: allowed {list(allowed)} "
+                          f"(shepherd/tasks/rewards.py)")
     try:
         return RewardParams(objective=objective, **gains)
     except ValueError as e:
         raise ConfigError(str(e).replace("reward.", "algo.reward.", 1)) from None
-    except TypeError:  # a key RewardParams does not have
-        unknown = sorted(set(gains) - {f.name for f in dataclasses.fields(RewardParams)})
-        raise ConfigError(f"algo.reward.{unknown[0]} is not a reward gain: allowed "
-                          f"{[f.name for f in dataclasses.fields(RewardParams) if f.name != 'objective']}") from None
 
 
 def build_training(cfg: DictConfig) -> TrainingSetup:
@@ -224,10 +228,6 @@ def build_training(cfg: DictConfig) -> TrainingSetup:
         if level.family == "selection":
             driver, driver_path = resolve_driver(a.driver)
             options = {"driver": driver, "decision_steps": a.decision_steps, "commit": a.commit}
-            unknown = sorted(set(a.reward) - set(SELECTION_REWARD_KEYS))
-            if unknown:
-                raise ConfigError(f"algo.reward.{unknown[0]} is not a selection reward gain: allowed "
-                                  f"{list(SELECTION_REWARD_KEYS)} (shepherd/tasks/rewards.py)")
             reward = _reward_params("selection", a.reward)
         else:
             reward = _reward_params("driving", a.reward)

@@ -37,6 +37,7 @@ from shepherd.physics.perturbation import episode_physics
 from shepherd.physics.noise import episode_keys
 from shepherd.physics.simulator import ScenarioParams, ShepherdSim
 from shepherd.tasks import HerdingTask, Task
+from shepherd.tasks.rewards import same_target_pairs
 
 Policy = Callable[[TensorDictBase], TensorDictBase]
 
@@ -359,10 +360,7 @@ def _contacts(herders: Tensor, targets: Tensor, r_c: float, selected: Tensor | N
     hh = (herders.unsqueeze(-2) - herders.unsqueeze(-3)).square().sum(dim=-1)  # [B, N, N] (m^2)
     hh = hh + torch.diag(torch.full((herders.shape[-2],), float("inf"), device=herders.device))  # not itself
     close = hh <= r_c**2
-    if selected is None:
-        same = torch.zeros_like(close)
-    else:
-        same = (selected.unsqueeze(-1) == selected.unsqueeze(-2)) & (selected >= 0).unsqueeze(-1)
+    same = torch.zeros_like(close) if selected is None else same_target_pairs(selected)
     ht = (herders.unsqueeze(-2) - targets.unsqueeze(-3)).square().sum(dim=-1)  # [B, N, M] (m^2)
     return close.any(dim=-1), (close & same).any(dim=-1), (ht <= r_c**2).any(dim=-1)
 

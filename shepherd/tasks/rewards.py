@@ -91,10 +91,17 @@ def selection_reward(targets: Tensor, center: Tensor, goal_radius: float, r: Rew
     return -r.k_t * excess.clamp_min(0.0).sum(dim=-1)
 
 
+def same_target_pairs(selected: Tensor) -> Tensor:
+    """``[B, N, N]`` bool: herders j != k chose the same target (``selected [B, N]``; an index < 0
+    means no choice and pairs with nobody)."""
+    n = selected.shape[-1]
+    eye = torch.eye(n, dtype=torch.bool, device=selected.device)
+    return (selected.unsqueeze(-1) == selected.unsqueeze(-2)) & (selected >= 0).unsqueeze(-1) & ~eye
+
+
 def duplicate_choices(selected: Tensor) -> Tensor:
     """Per herder, how many *other* herders chose the same target: ``selected [B, N]`` -> ``[B, N]`` (float)."""
-    same = selected.unsqueeze(-1) == selected.unsqueeze(-2)  # [B, N, N], the diagonal is each herder itself
-    return same.sum(dim=-1).to(torch.get_default_dtype()) - 1.0
+    return same_target_pairs(selected).sum(dim=-1).to(torch.get_default_dtype())
 
 
 def herder_rewards(sim, r: RewardParams, selected: Tensor | None) -> Tensor:
