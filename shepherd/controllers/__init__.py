@@ -47,6 +47,19 @@ class HierarchyParams:
 
 
 @dataclasses.dataclass(frozen=True)
+class TopologicalHierarchyParams(HierarchyParams):
+    """The shipped 2x5 hierarchy (``controller=mappo``). Under topological sensing (``level=scaling``,
+    ``level=scaling_10x100``) it runs over ``topological_driver`` unless ``driver`` is set; None =
+    the driver stored with the selector there too. The default is the distilled driver before its
+    APG tuning at 2x5: that tuning pushes from close behind the target, which makes the 2x5
+    hierarchy fast and, among 50 or 100 targets, makes its herders collide (docs/results.md,
+    "Scaling by topological sensing": success 98.0% against 20.5% at 5x50 and 98.5% against 9.5%
+    at 10x100, same selector, nothing retrained). At N=2, M=5 nothing changes."""
+
+    topological_driver: str | None = "driving_herd_bc"
+
+
+@dataclasses.dataclass(frozen=True)
 class SetHierarchyParams(HierarchyParams):
     """A size-agnostic (set-based) selector over its driver (issue 11), at any N, M. It decides every
     0.3 s by default, P2P's re-selection period: at N=10, M=100 a decision at every 0.01 s step
@@ -102,13 +115,13 @@ def _policy_path(params, shipped: str):
         raise ConfigError(str(err)) from None
 
 
-def _other_driver(name: str):
+def _other_driver(name: str, key: str = "controller.driver"):
     try:
-        return load_driving_policy(resolve_policy(name, key="controller.driver", prefix="driving_"))
+        return load_driving_policy(resolve_policy(name, key=key, prefix="driving_"))
     except FileNotFoundError as err:
         raise ConfigError(str(err)) from None
     except PolicyFileError as err:
-        raise ConfigError(f"{err}; controller.driver takes a driving policy") from None
+        raise ConfigError(f"{err}; {key} takes a driving policy") from None
 
 
 def learned_driver(kind: str) -> Callable[..., Controller]:
@@ -138,6 +151,8 @@ def learned_hierarchy(shipped: str, kind: str) -> Callable[..., Controller]:
             raise ConfigError(f"controller.checkpoint={str(path)!r} holds a {selector.kind} selection policy, not {kind}")
         if params.driver:
             driver = _other_driver(params.driver)
+        elif scenario.sensed_targets and getattr(params, "topological_driver", None):
+            driver = _other_driver(params.topological_driver, key="controller.topological_driver")
         steps = max(1, round(params.decision_interval / scenario.physics.dt))
         if getattr(selector.net, "size_agnostic", False):  # a set-based selector: any N, M, its own sensing
             sensing_override(selector.net, params)
@@ -178,7 +193,7 @@ for _name, _ctor, _params in (
         ("pierson_schwager", PiersonSchwagerController, PiersonSchwagerParams),
         ("ppo", learned_driver("ppo"), LearnedParams),
         ("dqn", learned_driver("dqn"), LearnedParams),
-        ("mappo", learned_hierarchy("selection_mappo", "mappo"), HierarchyParams),
+        ("mappo", learned_hierarchy("selection_mappo", "mappo"), TopologicalHierarchyParams),
         ("dqn_ps", learned_hierarchy("selection_dqn_ps", "dqn"), HierarchyParams),
         ("mappo_paper", learned_hierarchy("selection_mappo_paper", "mappo"), HierarchyParams),
         ("dqn_ps_paper", learned_hierarchy("selection_dqn_ps_paper", "dqn"), HierarchyParams),

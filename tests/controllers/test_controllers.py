@@ -68,3 +68,31 @@ def test_controller_driver_runs_a_hierarchys_selector_over_another_driver() -> N
     for bad, why in (("selection_mappo", "not a shepherd.driving.v1 file"), ("no_such_driver", "neither a file")):
         with pytest.raises(ConfigError, match=f"^controller.driver=.*{why}"):
             make_controller({"name": "mappo_set", "driver": bad}, scenario)
+
+
+def test_topological_hierarchy_runs_over_its_topological_driver_only_at_scale() -> None:
+    """controller=mappo under topological sensing (level=scaling's sensed_targets) runs over
+    controller.topological_driver (the distilled driving_herd_bc by default); at N=2, M=5, with
+    topological_driver=null, or with controller.driver set, it does not; a bad name is a one-line
+    error naming controller.topological_driver."""
+    import pytest
+
+    from shepherd.config import ConfigError
+    from shepherd.controllers import make_controller
+    from shepherd.policy_io import load_driving_policy, shipped_policy_path
+
+    def weights(name: str) -> dict:
+        return load_driving_policy(shipped_policy_path(name)).state_dict()
+
+    def same(ctrl, name: str) -> bool:
+        want, got = weights(name), ctrl.driver.state_dict()
+        return all(torch.equal(got[k], want[k]) for k in want)
+
+    scale = ScenarioParams(n_herders=5, n_targets=50, sensed_targets=5)
+    assert not same(make_controller("mappo", scale), "driving_herd") and same(make_controller("mappo", scale),
+                                                                              "driving_herd_bc")
+    assert same(make_controller("mappo", ScenarioParams()), "driving_herd")  # 2x5: the stored driver
+    assert same(make_controller({"name": "mappo", "topological_driver": None}, scale), "driving_herd")
+    assert same(make_controller({"name": "mappo", "driver": "driving_herd_scratch"}, scale), "driving_herd_scratch")
+    with pytest.raises(ConfigError, match="^controller.topological_driver=.*neither a file"):
+        make_controller({"name": "mappo", "topological_driver": "no_such_driver"}, scale)
