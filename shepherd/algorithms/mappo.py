@@ -59,6 +59,9 @@ class MAPPOConfig(SelectionOptions, ClipPPOConfig):
     set_target_keys: str = "all"  # "all": targets attend to every sensed target; "mean": to their mean (cheaper)
     set_hidden: list[int] = field(default_factory=lambda: [64])  # per-target score MLP
     set_critic_hidden: list[int] = field(default_factory=lambda: [64])  # critic head after pooling
+    # "herder": a value per herder row; "team": one from herder 1's row for all (N x cheaper; exact
+    # with a shared reward, k_dup = 0; models/set_selection.py, SetCritic)
+    set_critic_pool: str = "herder"
     sensed_targets: int = 0  # each herder senses its k nearest targets; 0 = all
     sensed_herders: int = 0  # ... and its k nearest other herders; 0 = all
     sensing_radius: float = 0.0  # ... and only those within this radius (m); 0 = no limit
@@ -78,7 +81,7 @@ class MAPPO(ClipPPOLearner):
                                                cfg.set_layers, sensing, cfg.set_target_keys,
                                                scenario.goal_radius).to(self.device)
             self.critic_net = SetCritic(cfg.set_critic_hidden, scale, cfg.set_dim, cfg.set_heads,
-                                        scenario.goal_radius).to(self.device)
+                                        scenario.goal_radius, cfg.set_critic_pool).to(self.device)
         else:
             self.actor_net = SelectionActor(n, m, cfg.hidden, scale, cfg.features).to(self.device)
             self.critic_net = CentralCritic(n, m, cfg.critic_hidden, scale, cfg.critic_input,

@@ -25,7 +25,7 @@ from shepherd.controllers import Controller, DrivingController, HierarchicalCont
 from shepherd.envs import ShepherdEnv, get_level
 from shepherd.models.driving import DrivingPolicy
 from shepherd.models.selection import CRITIC_INPUTS
-from shepherd.models.set_selection import TARGET_KEYS
+from shepherd.models.set_selection import TARGET_KEYS, SetCritic
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.policy_io import PolicyFileError, load_driving_policy, resolve_policy
 from shepherd.tasks import RewardParams
@@ -151,6 +151,9 @@ def _check_set_arch(a: Any) -> None:
                           f"allowed a divisor of set_dim")
     if a.set_target_keys not in TARGET_KEYS:
         raise ConfigError(f"algo.set_target_keys={a.set_target_keys!r} is unknown: allowed one of {list(TARGET_KEYS)}")
+    if a.set_critic_pool not in SetCritic.POOLS:
+        raise ConfigError(f"algo.set_critic_pool={a.set_critic_pool!r} is unknown: allowed one of "
+                          f"{list(SetCritic.POOLS)}")
     for key in ("set_hidden", "set_critic_hidden"):
         hidden = list(getattr(a, key))
         if not hidden or not all(isinstance(h, int) and h >= 1 for h in hidden):

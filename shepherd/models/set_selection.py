@@ -296,12 +296,23 @@ class SetCritic(nn.Module):
     Row j holds every herder and target (the global state, when the env senses everything), seen
     from herder j. Its value pools all of them: the self token attends to every token, and the
     masked means of the herder and target tokens are added, then an MLP (``hidden``) gives V.
-    Attention and means are symmetric, so V is invariant to the order of targets and of herders.
+    Attention and means are symmetric, so V is invariant to the order of targets.
+
+    ``pool``: ``"herder"`` computes V_j from every row j (invariant to the order of the other
+    herders); ``"team"`` computes one value from herder 1's row, the same global state, and gives
+    it to every herder, as :class:`~shepherd.models.selection.CentralCritic`'s ``global`` input
+    does: N times less work (at N=5, M=50 the per-row critic is most of an update), exact when the
+    herders share their reward (``algo.reward.k_dup`` = 0), a team baseline when they do not.
     """
 
-    def __init__(self, hidden: Sequence[int], scale: float, dim: int = 64, heads: int = 4, goal_radius: float = 0.0):
+    POOLS = ("herder", "team")
+
+    def __init__(self, hidden: Sequence[int], scale: float, dim: int = 64, heads: int = 4, goal_radius: float = 0.0,
+                 pool: str = "herder"):
         super().__init__()
-        self.scale, self.goal_radius = float(scale), float(goal_radius)
+        if pool not in self.POOLS:
+            raise ValueError(f"set_critic_pool={pool!r} is unknown: allowed one of {list(self.POOLS)}")
+        self.scale, self.goal_radius, self.team = float(scale), float(goal_radius), pool == "team"
         self.encoder = EntityEncoder(dim)
         self.pool = MaskedAttention(dim, heads)
         self.head = mlp(3 * dim, 1, list(hidden))
@@ -309,6 +320,10 @@ class SetCritic(nn.Module):
     def forward(self, obs: Tensor, target_mask: Tensor | None = None, herder_mask: Tensor | None = None) -> Tensor:
         own, others, targets = split_observation(obs)
         t_valid, h_valid = _row_masks(obs, target_mask, herder_mask)
+        n = own.shape[-2]
+        if self.team:  # herder 1's row only: the team's value, given to every herder below
+            own, t_valid, h_valid = own[..., :1, :], t_valid[..., :1, :], h_valid[..., :1, :]  # [..., 1, *]
+            others, targets = others[..., :1, :, :], targets[..., :1, :, :]  # [..., 1, K, 2]
         lead = own.shape[:-1]
         flat = lambda x: x.reshape(lead.numel(), *x.shape[len(lead):])  # noqa: E731  (explicit: N-1 may be 0)
         own_tok, h_tok, t_tok = self.encoder(flat(own), flat(others), flat(targets), self.scale, self.goal_radius)
@@ -316,7 +331,8 @@ class SetCritic(nn.Module):
         ctx = torch.cat([own_tok, h_tok, t_tok], dim=-2)
         pooled = self.pool(own_tok, ctx, torch.cat([torch.ones_like(t_ok[..., :1]), h_ok, t_ok], dim=-1))
         x = torch.cat([pooled.squeeze(-2), masked_mean(h_tok, h_ok), masked_mean(t_tok, t_ok)], dim=-1)
-        return self.head(x).reshape(*lead, 1)
+        value = self.head(x).reshape(*lead, 1)
+        return value.expand(*lead[:-1], n, 1) if self.team else value
 
 
 def make_set_actor(arch: dict[str, Any]) -> SetSelectionActor:

@@ -76,6 +76,7 @@ def test_selection_presets_follow_the_paper(compose) -> None:
     (["level=selection", "algo=mappo", "algo.reward.k_dup=-0.5"], "algo.reward.k_dup=-0.5"),
     (["level=selection", "algo=mappo", "+algo.reward.k_a=1"], "algo.reward.k_a"),  # a driving gain
     (["level=selection", "algo=mappo", "algo.reward.k_t=abc"], "algo.reward.k_t='abc'"),
+    (["level=selection", "algo=mappo_set", "algo.set_critic_pool=env"], "algo.set_critic_pool='env'"),
 ])
 def test_bad_selection_configs_fail_clearly(overrides, key, tmp_path: Path, compose) -> None:
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):

@@ -311,3 +311,24 @@ def test_the_mappo_set_preset_is_the_shipped_policys_training_command(compose) -
     preset = compose("train", ["level=selection", "algo=mappo_set"]).algo
     assert dict(preset) == dict(shipped)
     assert meta["arch"]["network"] == "set" and meta["arch"]["target_keys"] == "mean"
+
+
+def test_team_critic_is_the_per_herder_critics_first_row_for_every_herder() -> None:
+    """set_critic_pool=team: the same weights give herder 1's per-row value to every herder, so it
+    is invariant to the order of the targets and blind to padded targets, like the per-row critic."""
+    per_row = _critic()
+    team = SetCritic([16], SCALE, dim=16, heads=2, pool="team").to(torch.float64).eval()
+    team.load_state_dict(per_row.state_dict())
+    h, t = _state(4, 3, 7)
+    with torch.no_grad():
+        rows, value = per_row(_obs(h, t)), team(_obs(h, t))
+        assert value.shape == rows.shape == (4, 3, 1)
+        torch.testing.assert_close(value, rows[:, :1].expand(4, 3, 1), rtol=0, atol=0)
+        assert not torch.allclose(rows[:, 0], rows[:, 1]), "the rows differ: the test would not see a wrong row"
+        perm = torch.randperm(7, generator=torch.Generator().manual_seed(3))
+        torch.testing.assert_close(team(_obs(h, t[:, perm])), value, rtol=0, atol=1e-10)
+        t_pad = torch.cat([t, h[:, :2] + 0.5], dim=1)
+        mask = torch.arange(9).expand(4, 9) < 7
+        torch.testing.assert_close(team(_obs(h, t_pad), mask), value, rtol=0, atol=1e-10)
+    with pytest.raises(ValueError, match="set_critic_pool='env' is unknown"):
+        SetCritic([16], SCALE, pool="env")
