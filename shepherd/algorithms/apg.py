@@ -84,10 +84,13 @@ class APG(GradientLearner):
                 raise PolicyFileError(f"algo.init_actor={cfg.init_actor!r} holds a {policy.kind} policy: APG tunes a "
                                       f"ppo driver (allowed: driving_ppo, driving_herd, driving_herd_bc, a ppo .pt or null)")
             self.actor_net = policy.net.to(self.device).train()
+            self.actor_net.features.goal_radius = scenario.goal_radius  # a goal-aware driver is tuned at this goal
+            cfg.features = self.actor_net.features.mode
             cfg.hidden = [m.out_features for m in self.actor_net.net.modules() if isinstance(m, torch.nn.Linear)][:-1]
         else:  # from scratch: a fresh actor drawn from torch's (seeded) global RNG, as PPO's
             self.actor_net = GaussianDrivingActor(cfg.hidden, scenario.physics.v_h,
-                                                  DrivingFeatures(cfg.features, scenario.start_radius)).to(self.device)
+                                                  DrivingFeatures(cfg.features, scenario.start_radius,
+                                                                                  scenario.goal_radius)).to(self.device)
         self.optimizer = torch.optim.Adam(self.actor_net.net.parameters(), lr=cfg.lr)
         if cfg.chooser not in CHOOSERS:
             raise ValueError(f"algo.chooser={cfg.chooser!r} is unknown: allowed one of {list(CHOOSERS)}")

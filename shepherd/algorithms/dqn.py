@@ -81,7 +81,8 @@ class DQN(CollectorLearner):
     def _q_net(self) -> tuple[nn.Module, int, nn.Module]:
         """``(Q-network, number of actions, one-hot -> env action)``."""
         cfg = self.cfg
-        q_net = QDrivingNet(cfg.hidden, self.scenario.physics.v_h, DrivingFeatures(cfg.features, self._feature_scale()),
+        q_net = QDrivingNet(cfg.hidden, self.scenario.physics.v_h, DrivingFeatures(cfg.features, self._feature_scale(),
+                                                                                    self.scenario.goal_radius),
                             cfg.bins)
         return q_net, cfg.bins * cfg.bins, _IndexToVelocity(q_net.grid)
 

@@ -138,7 +138,7 @@ class ClipPPOLearner(CollectorLearner):
 class _Critic(nn.Module):
     def __init__(self, hidden, features: DrivingFeatures):
         super().__init__()
-        self.features, self.net = features, mlp(4, 1, hidden)
+        self.features, self.net = features, mlp(features.dim, 1, hidden)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(self.features(obs))
@@ -159,9 +159,11 @@ class PPO(ClipPPOLearner):
                 raise PolicyFileError(f"algo.init_actor={cfg.init_actor!r} holds a {init.kind} policy: PPO fine-tunes "
                                       f"a ppo driver (allowed: driving_ppo, driving_herd, driving_herd_bc or a ppo .pt)")
             cfg.hidden = [m.out_features for m in init.net.modules() if isinstance(m, nn.Linear)][:-1]
-        self.actor_net = GaussianDrivingActor(cfg.hidden, v_h, DrivingFeatures(cfg.features, scale),
+            cfg.features = init.net.features.mode  # and its inputs (a goal-aware driver has two more)
+        rg = scenario.goal_radius  # read only by a goal-aware feature mode
+        self.actor_net = GaussianDrivingActor(cfg.hidden, v_h, DrivingFeatures(cfg.features, scale, rg),
                                               cfg.log_std_init).to(self.device)
-        self.critic_net = _Critic(cfg.hidden, DrivingFeatures(cfg.features, scale)).to(self.device)
+        self.critic_net = _Critic(cfg.hidden, DrivingFeatures(cfg.features, scale, rg)).to(self.device)
         obs, loc, scale_key = (GROUP, "observation"), (GROUP, "loc"), (GROUP, "scale")
         self.actor = ProbabilisticActor(
             TensorDictModule(self.actor_net, in_keys=[obs], out_keys=[loc, scale_key]),

@@ -61,7 +61,7 @@ class DrivingController(ScheduledController):
         else:
             due = self.schedule.due(b, n, herders.device)
             selected = self.schedule.update_lazily(due, lambda: self.p2p.select(herders, targets))
-        return self.policy(herders, chased_or_centroid(targets, selected)), selected
+        return self.policy(herders, chased_or_centroid(targets, selected), self.scenario.goal_radius), selected
 
 
 class HierarchicalController(ScheduledController):
@@ -126,7 +126,7 @@ class HierarchicalController(ScheduledController):
         due = self.schedule.due(b, n, herders.device)
         # with decision_interval > 0 the selector runs only when some environment decides
         selected = self.schedule.update_lazily(due, lambda: self._decide(herders, targets, td, due))
-        return drive_selected(self.driver, herders, targets, selected), selected
+        return drive_selected(self.driver, herders, targets, selected, self.scenario.goal_radius), selected
 
 
 class SetHierarchicalController(HierarchicalController):

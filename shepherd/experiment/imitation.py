@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import torch
@@ -68,20 +69,43 @@ def fit(net: nn.Module, loss_fn, n_samples: int, sample, steps: int, batch: int 
     return optimise(net, step_loss, steps, lr)
 
 
+def driving_goal_scenarios(scenario: ScenarioParams, goal_radii: Sequence[float]) -> list[ScenarioParams]:
+    """``scenario`` at each goal radius of ``goal_radii`` (m), the start radius widened to
+    ``max(rho_0, 2.5 rho_G)``: the ratio of the scaling presets (5x50: 25/10 m, 10x100: 35.4/14.1 m), so
+    the pairs cover the targets a driver meets at that goal."""
+    return [dataclasses.replace(scenario, goal_radius=float(rg), start_radius=max(scenario.start_radius, 2.5 * float(rg)))
+            for rg in goal_radii]
+
+
 def distill_driver(actor: nn.Module, scenario: ScenarioParams, *, samples: int = 2_000_000, steps: int = 3000,
-                   seed: int = 0) -> list[float]:
+                   seed: int = 0, goal_radii: Sequence[float] | None = None, aim_fraction: float = 1.0) -> list[float]:
     """Fit ``actor.mean((H, T))`` (a :class:`GaussianDrivingActor`) to P2P's polar driving, in place.
 
+    With ``goal_radii`` (m; the actor's features must be goal-aware) the pairs are split evenly among
+    :func:`driving_goal_scenarios`, each labelled at its own goal, and the actor reads each pair's radius.
+    ``aim_fraction`` in (0, 1]: the labels are P2P's driving for a goal of ``aim_fraction * rho_G``
+    (pushing targets that deep and parking there) while the actor is told the true ``rho_G``; P2P's
+    own parking at the rim lets 50 targets leak out of a 10 m goal (docs/scaling.md).
     The loss is the mean squared velocity error over both components, in (m/s)^2.
     """
     g = torch.Generator().manual_seed(seed)
+    scenarios = driving_goal_scenarios(scenario, goal_radii) if goal_radii else [scenario]
+    if goal_radii and not actor.features.goal_aware:
+        raise ValueError(f"goal_radii={list(goal_radii)} needs a goal-aware driver: allowed features='relative_goal'")
+    if not 0.0 < aim_fraction <= 1.0:
+        raise ValueError(f"aim_fraction={aim_fraction} is out of range: allowed (0, 1]")
 
     def sample(n):
-        h, t = driving_pairs(n, scenario, g)
-        return torch.cat([h, t], dim=-1), polar_driving_labels(h, t, scenario)
+        obs, labels, radii = [], [], []
+        for k, sc in enumerate(scenarios):
+            h, t = driving_pairs(n // len(scenarios) + (k < n % len(scenarios)), sc, g)
+            obs.append(torch.cat([h, t], dim=-1))
+            labels.append(polar_driving_labels(h, t, dataclasses.replace(sc, goal_radius=aim_fraction * sc.goal_radius)))
+            radii.append(torch.full((h.shape[0],), sc.goal_radius))
+        return torch.cat(obs), torch.cat(labels), torch.cat(radii)
 
-    def loss_fn(net, obs, u):
-        return (net.mean(obs) - u).square().mean()
+    def loss_fn(net, obs, u, rg):
+        return (net.mean(obs, rg if goal_radii else None) - u).square().mean()
 
     return fit(actor, loss_fn, samples, sample, steps, generator=g)
 
@@ -221,17 +245,20 @@ def agreement(logits_fn: nn.Module, obs: Tensor, labels: Tensor) -> float:
         return hits / labels.numel()
 
 
-__all__ = ["optimise", "fit", "polar_driving_labels", "driving_pairs", "distill_driver", "p2p_selection_states",
+__all__ = ["optimise", "fit", "polar_driving_labels", "driving_pairs", "driving_goal_scenarios", "distill_driver", "p2p_selection_states",
            "distill_selector", "SizeStates", "distill_mixed", "warm_start_scenarios", "agreement",
            "warm_start_selector", "make_herd_driver"]
 
 
 def make_herd_driver(out: str, *, steps: int = 3000, seed: int = 0, episodes: int = 1000,
-                     overwrite_shipped: bool = False) -> dict:
+                     overwrite_shipped: bool = False, goal_radii: Sequence[float] | None = None,
+                     samples: int = 2_000_000, aim_fraction: float = 1.0) -> dict:
     """Distill P2P's polar driving into the PPO driver network and write it as a shipped driver.
 
-    The JSON beside the ``.pt`` records the command and the validation of P2P selection over
-    this driver at N = 2, M = 5 (validation physics, seed 0).
+    With ``goal_radii`` (m) the driver is goal-aware (``features="relative_goal"``) and learns P2P's
+    driving at every one of those goals, aiming ``aim_fraction`` of the way out (:func:`distill_driver`).
+    The JSON beside the ``.pt`` records the command and the validation of P2P selection over this
+    driver at N = 2, M = 5 (validation physics, seed 0).
     """
     import sys
     from pathlib import Path
@@ -248,16 +275,19 @@ def make_herd_driver(out: str, *, steps: int = 3000, seed: int = 0, episodes: in
 
     torch.manual_seed(seed)
     scenario = ScenarioParams(n_herders=2, n_targets=5, physics=PhysicsParams())
-    arch = {"hidden": [64] * 5, "features": "relative", "v_h": scenario.physics.v_h,
+    features = "relative_goal" if goal_radii else "relative"
+    arch = {"hidden": [64] * 5, "features": features, "v_h": scenario.physics.v_h,
             "feature_scale": scenario.start_radius, "bins": 5}
-    actor = GaussianDrivingActor(arch["hidden"], arch["v_h"], DrivingFeatures("relative", scenario.start_radius))
-    history = distill_driver(actor, scenario, steps=steps, seed=seed)
+    actor = GaussianDrivingActor(arch["hidden"], arch["v_h"], DrivingFeatures(features, scenario.start_radius))
+    history = distill_driver(actor, scenario, steps=steps, seed=seed, goal_radii=goal_radii, samples=samples,
+                             aim_fraction=aim_fraction)
     policy = DrivingPolicy("ppo", actor.eval())
     path = save_driving_policy(policy, arch, out, overwrite_shipped=overwrite_shipped)
     res = evaluate_controller(DrivingController(scenario, policy, "herd_driver"), scenario, episodes, 0, progress=False)
     meta = {"algo": "ppo", "preset": "distilled from P2P polar driving", "arch": arch,
             "made_by": "python -m shepherd.experiment.imitation " + " ".join(sys.argv[1:]),
             "distill_mse_m2_s2": history[-1], "validation_p2p_selection_n2_m5": metrics_json(res),
+            **({"goal_radii_m": [float(r) for r in goal_radii], "aim_fraction": aim_fraction} if goal_radii else {}),
             **{k: v for k, v in run_info(OmegaConf.create({"seed": seed})).items() if k != "config"}}
     write_json(Path(path).with_suffix(".json"), json_safe(meta), overwrite_shipped=overwrite_shipped)
     return meta
@@ -272,13 +302,23 @@ def parser():
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--episodes", type=int, default=1000)
+    ap.add_argument("--samples", type=int, default=2_000_000, help="synthetic (H, T) pairs drawn once")
+    ap.add_argument("--goal-radii", type=float, nargs="+", default=None, metavar="RHO_G",
+                    help="goal radii (m) to distill at: a goal-aware driver (features=relative_goal)")
+    ap.add_argument("--aim-fraction", type=float, default=1.0,
+                    help="label with P2P's driving for a goal this fraction of rho_G, in (0, 1] (with --goal-radii)")
     return ap
 
 
 def main(argv: list[str] | None = None) -> None:
     args = parser().parse_args(argv)
+    if args.goal_radii and min(args.goal_radii) <= 0:
+        raise SystemExit(f"--goal-radii={args.goal_radii} is out of range: allowed radii > 0 (m)")
+    if not 0.0 < args.aim_fraction <= 1.0 or (args.aim_fraction != 1.0 and not args.goal_radii):
+        raise SystemExit(f"--aim-fraction={args.aim_fraction} is out of range: allowed (0, 1], and only with --goal-radii")
     m = make_herd_driver(args.out, steps=args.steps, seed=args.seed, episodes=args.episodes,
-                         overwrite_shipped=args.overwrite_shipped)
+                         overwrite_shipped=args.overwrite_shipped, goal_radii=args.goal_radii, samples=args.samples,
+                         aim_fraction=args.aim_fraction)
     v = m["validation_p2p_selection_n2_m5"]
     print(f"wrote {args.out}: distill MSE {m['distill_mse_m2_s2']:.3f} (m/s)^2; P2P selection over it: "
           f"{100 * v['success_rate']:.1f}% success, t* median {v['settling_time']['median']:.2f} s")

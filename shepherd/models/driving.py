@@ -4,7 +4,11 @@ All of them read the pair ``(H, T)`` of goal-centred positions (m), which is the
 ``("herders", "observation")`` at N = M = 1 and what the hierarchy feeds a driver for the
 chosen target. The feature map turns it into the paper's inputs:
 - ``relative`` (PPO): ``[T, T - H] / rho_0``;
-- ``absolute`` (DQN): ``[T, H] / scale`` (the paper feeds raw positions: ``scale = 1``).
+- ``absolute`` (DQN): ``[T, H] / scale`` (the paper feeds raw positions: ``scale = 1``);
+- ``relative_goal``: ``[T, T - H, rho_G, |T| - rho_G] / rho_0``, the relative features plus the goal
+  radius, so that one network drives for any goal (P2P's polar driving pushes from behind outside
+  the goal and parks at ``rho_G + margin`` inside it: the same ``(H, T)`` needs a different velocity
+  at rho_G = 5 m and 14 m). The goal radius is the caller's: :class:`DrivingPolicy` takes it per call.
 """
 
 from __future__ import annotations
@@ -16,22 +20,48 @@ from torch import Tensor, nn
 
 from shepherd.models.mlp import mlp
 
-FEATURES = ("relative", "absolute")
+FEATURES = ("relative", "absolute", "relative_goal")
+GOAL_FEATURES = ("relative_goal",)  # the modes that read the goal radius
 
 
 class DrivingFeatures(nn.Module):
-    """``[..., 4] = [H, T]`` -> the 4 input features of the chosen ``mode``."""
+    """``[..., 4] = [H, T]`` -> the ``dim`` input features of the chosen ``mode``.
 
-    def __init__(self, mode: str = "relative", scale: float = 25.0):
+    ``goal_radius`` (m) is what a goal-aware mode reads when a call gives none: the radius of the
+    goal a driver is trained on. Other modes ignore it.
+    """
+
+    def __init__(self, mode: str = "relative", scale: float = 25.0, goal_radius: float | None = None):
         super().__init__()
         if mode not in FEATURES:
             raise ValueError(f"features={mode!r} is unknown: allowed one of {FEATURES}")
         self.mode, self.scale = mode, float(scale)
+        self.goal_radius = None if goal_radius is None else float(goal_radius)
 
-    def forward(self, obs: Tensor) -> Tensor:
+    @property
+    def goal_aware(self) -> bool:
+        return self.mode in GOAL_FEATURES
+
+    @property
+    def dim(self) -> int:
+        return 6 if self.goal_aware else 4
+
+    def forward(self, obs: Tensor, goal_radius: float | Tensor | None = None) -> Tensor:
+        """``goal_radius``: a number, or a tensor of ``obs``'s leading shape (one radius per pair)."""
         h, t = obs[..., :2], obs[..., 2:4]
-        second = t - h if self.mode == "relative" else h
-        return torch.cat([t, second], dim=-1) / self.scale
+        if self.mode == "absolute":
+            return torch.cat([t, h], dim=-1) / self.scale
+        if not self.goal_aware:
+            return torch.cat([t, t - h], dim=-1) / self.scale
+        rg = self.goal_radius if goal_radius is None else goal_radius
+        if rg is None:
+            raise ValueError(f"features={self.mode!r} reads the goal radius, and none was given: pass "
+                             f"goal_radius (m, > 0) to the driver")
+        if isinstance(rg, Tensor):
+            rg_col = rg.to(t).reshape(*t.shape[:-1], 1)
+        else:
+            rg_col = torch.full_like(t[..., :1], float(rg))
+        return torch.cat([t, t - h, rg_col, t.norm(dim=-1, keepdim=True) - rg_col], dim=-1) / self.scale
 
 
 class GaussianDrivingActor(nn.Module):
@@ -40,12 +70,12 @@ class GaussianDrivingActor(nn.Module):
     def __init__(self, hidden: Sequence[int], v_h: float, features: DrivingFeatures, log_std_init: float = 0.0):
         super().__init__()
         self.features = features
-        self.net = mlp(4, 2, hidden)
+        self.net = mlp(features.dim, 2, hidden)
         self.v_h = float(v_h)
         self.log_std = nn.Parameter(torch.full((2,), float(log_std_init)))
 
-    def mean(self, obs: Tensor) -> Tensor:
-        return self.v_h * torch.tanh(self.net(self.features(obs)))
+    def mean(self, obs: Tensor, goal_radius: float | Tensor | None = None) -> Tensor:
+        return self.v_h * torch.tanh(self.net(self.features(obs, goal_radius)))
 
     def forward(self, obs: Tensor) -> tuple[Tensor, Tensor]:
         loc = self.mean(obs)
@@ -66,17 +96,18 @@ class QDrivingNet(nn.Module):
         super().__init__()
         self.features = features
         self.register_buffer("grid", velocity_grid(v_h, bins))
-        self.net = mlp(4, bins * bins, hidden)
+        self.net = mlp(features.dim, bins * bins, hidden)
 
-    def forward(self, obs: Tensor) -> Tensor:
-        return self.net(self.features(obs))
+    def forward(self, obs: Tensor, goal_radius: float | Tensor | None = None) -> Tensor:
+        return self.net(self.features(obs, goal_radius))
 
 
 class DrivingPolicy(nn.Module):
     """Deterministic deployment form of a trained driver: ``(H, T) -> u`` (m/s).
 
     PPO: the Gaussian mean; DQN: the grid velocity of the greedy action. Batched over any
-    leading dims, so one call serves every herder of every environment.
+    leading dims, so one call serves every herder of every environment. ``goal_radius`` (m) is
+    read only by a goal-aware driver (``goal_aware``); callers that know the scenario pass it.
     """
 
     def __init__(self, kind: str, net: nn.Module):
@@ -85,10 +116,14 @@ class DrivingPolicy(nn.Module):
             raise ValueError(f"driving policy kind={kind!r} is unknown: allowed 'ppo' or 'dqn'")
         self.kind, self.net = kind, net
 
-    def forward(self, herder: Tensor, target: Tensor) -> Tensor:
+    @property
+    def goal_aware(self) -> bool:
+        return self.net.features.goal_aware
+
+    def forward(self, herder: Tensor, target: Tensor, goal_radius: float | None = None) -> Tensor:
         obs = torch.cat([herder, target], dim=-1)
         lead = obs.shape[:-1]
         obs = obs.reshape(-1, 4)  # one 2-D matmul per layer (what F.linear does with N-D input, minus its reshapes)
         if self.kind == "ppo":
-            return self.net.mean(obs).reshape(*lead, 2)
-        return self.net.grid[self.net(obs).argmax(dim=-1)].reshape(*lead, 2)
+            return self.net.mean(obs, goal_radius).reshape(*lead, 2)
+        return self.net.grid[self.net(obs, goal_radius).argmax(dim=-1)].reshape(*lead, 2)

@@ -27,14 +27,16 @@ from shepherd.tasks.commitment import Commitment
 from shepherd.tasks.rewards import RewardParams, herder_rewards
 
 
-def drive_selected(driver: DrivingPolicy, herders: Tensor, targets: Tensor, selected: Tensor) -> Tensor:
+def drive_selected(driver: DrivingPolicy, herders: Tensor, targets: Tensor, selected: Tensor,
+                   goal_radius: float | None = None) -> Tensor:
     """Velocities ``[B, N, 2]`` (m/s) for goal-centred herders ``[B, N, 2]`` chasing ``targets[selected]``.
 
     One call of ``driver`` for all herders and environments (the driver is batched over leading dims).
+    ``goal_radius`` (m) is the scenario's, read by a goal-aware driver only.
     """
     b, n, _ = herders.shape
     chosen = targets.gather(1, selected.long().unsqueeze(-1).expand(b, n, 2))
-    return driver(herders, chosen)
+    return driver(herders, chosen, goal_radius)
 
 
 class SelectionTask(HerdingTask):
@@ -93,7 +95,7 @@ class SelectionTask(HerdingTask):
         for _ in range(self.decision_steps):  # time steps of one decision; environments and herders stay batched
             running = ~(terminated | truncated)
             herders, targets = goal_frame(sim)
-            sim.step(drive_selected(self.driver, herders, targets, selected))
+            sim.step(drive_selected(self.driver, herders, targets, selected, self.scenario.goal_radius))
             total += torch.where(running.unsqueeze(-1), herder_rewards(sim, self.reward_params, selected),
                                  torch.zeros_like(total))
             terminated |= running & sim.terminated
