@@ -48,22 +48,27 @@ class HierarchyParams:
 
 @dataclasses.dataclass(frozen=True)
 class TopologicalHierarchyParams(HierarchyParams):
-    """The shipped 2x5 hierarchy (``controller=mappo``). Under topological sensing (``level=scaling``,
-    ``level=scaling_10x100``) it runs over ``topological_driver`` unless ``driver`` is set; None =
-    the driver stored with the selector there too. The default is the distilled driver before its
+    """The shipped 2x5 hierarchy (``controller=mappo``). At the scaling levels (``level=scaling``,
+    ``level=scaling_10x100``: those that set topological sensing, ``level.sensed_targets``) it runs
+    over ``scaling_driver`` unless ``driver`` is set; None = the driver stored with the selector there too. The default is the distilled driver before its
     APG tuning at 2x5: that tuning pushes from close behind the target, which makes the 2x5
     hierarchy fast and, among 50 or 100 targets, makes its herders collide (docs/results.md,
     "Scaling by topological sensing": success 98.0% against 20.5% at 5x50 and 98.5% against 9.5%
     at 10x100, same selector, nothing retrained). At N=2, M=5 nothing changes."""
 
-    topological_driver: str | None = "driving_herd_bc"
+    scaling_driver: str | None = "driving_herd_bc"
 
 
 @dataclasses.dataclass(frozen=True)
 class SetHierarchyParams(HierarchyParams):
     """A size-agnostic (set-based) selector over its driver (issue 11), at any N, M. It decides every
-    0.3 s by default, P2P's re-selection period: at N=10, M=100 a decision at every 0.01 s step
-    would cost 30 times as much attention for choices that rarely change within 0.3 s.
+    0.05 s by default (five 0.01 s steps): at N=10, M=100, 40 episodes, t* median 38.3 s against
+    48.2 s at P2P's 0.3 s and 37.8 s at every step, which costs 1.7 times the wall time of 0.05 s
+    (docs/scaling.md, "A goal-aware driver"; sessions before 17 used 0.3 s).
+
+    At the scaling levels it drives with ``scaling_driver``, the goal-aware distilled driver: the
+    stored ``driving_herd_scratch`` was trained at rho_G = 5 m and pushes targets that are already
+    inside a 10 or 14 m goal (78% success at 10x100 over it, 100% of 40 episodes over this one).
 
     Sensing overrides the policy's own (None: as trained, its policy.json's arch); it is not in the
     weights (models/set_selection.py, Sensing). The default, the 10 nearest targets and 3 nearest
@@ -71,7 +76,9 @@ class SetHierarchyParams(HierarchyParams):
     entity sensed, as the shipped policy trained); at N=2, M=5 it senses everything, so results
     there are those of the policy as trained (byte-identical episodes.csv)."""
 
-    decision_interval: float = 0.3
+    decision_interval: float = 0.05
+    # the driver at the scaling levels, as TopologicalHierarchyParams.scaling_driver; None = the stored one
+    scaling_driver: str | None = "driving_herd_goal"
     sensed_targets: int | None = 10  # the k nearest targets (0: all)
     sensed_herders: int | None = 3  # the k nearest other herders (0: all)
     sensing_radius: float | None = None  # only entities within this many metres (0: no limit)
@@ -151,8 +158,8 @@ def learned_hierarchy(shipped: str, kind: str) -> Callable[..., Controller]:
             raise ConfigError(f"controller.checkpoint={str(path)!r} holds a {selector.kind} selection policy, not {kind}")
         if params.driver:
             driver = _other_driver(params.driver)
-        elif scenario.sensed_targets and getattr(params, "topological_driver", None):
-            driver = _other_driver(params.topological_driver, key="controller.topological_driver")
+        elif scenario.sensed_targets and getattr(params, "scaling_driver", None):
+            driver = _other_driver(params.scaling_driver, key="controller.scaling_driver")
         steps = max(1, round(params.decision_interval / scenario.physics.dt))
         if getattr(selector.net, "size_agnostic", False):  # a set-based selector: any N, M, its own sensing
             sensing_override(selector.net, params)

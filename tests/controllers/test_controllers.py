@@ -70,11 +70,11 @@ def test_controller_driver_runs_a_hierarchys_selector_over_another_driver() -> N
             make_controller({"name": "mappo_set", "driver": bad}, scenario)
 
 
-def test_topological_hierarchy_runs_over_its_topological_driver_only_at_scale() -> None:
+def test_topological_hierarchy_runs_over_its_scaling_driver_only_at_scale() -> None:
     """controller=mappo under topological sensing (level=scaling's sensed_targets) runs over
-    controller.topological_driver (the distilled driving_herd_bc by default); at N=2, M=5, with
-    topological_driver=null, or with controller.driver set, it does not; a bad name is a one-line
-    error naming controller.topological_driver."""
+    controller.scaling_driver (the distilled driving_herd_bc by default); at N=2, M=5, with
+    scaling_driver=null, or with controller.driver set, it does not; a bad name is a one-line
+    error naming controller.scaling_driver."""
     import pytest
 
     from shepherd.config import ConfigError
@@ -92,7 +92,29 @@ def test_topological_hierarchy_runs_over_its_topological_driver_only_at_scale() 
     assert not same(make_controller("mappo", scale), "driving_herd") and same(make_controller("mappo", scale),
                                                                               "driving_herd_bc")
     assert same(make_controller("mappo", ScenarioParams()), "driving_herd")  # 2x5: the stored driver
-    assert same(make_controller({"name": "mappo", "topological_driver": None}, scale), "driving_herd")
+    assert same(make_controller({"name": "mappo", "scaling_driver": None}, scale), "driving_herd")
     assert same(make_controller({"name": "mappo", "driver": "driving_herd_scratch"}, scale), "driving_herd_scratch")
-    with pytest.raises(ConfigError, match="^controller.topological_driver=.*neither a file"):
-        make_controller({"name": "mappo", "topological_driver": "no_such_driver"}, scale)
+    with pytest.raises(ConfigError, match="^controller.scaling_driver=.*neither a file"):
+        make_controller({"name": "mappo", "scaling_driver": "no_such_driver"}, scale)
+
+
+def test_set_hierarchy_drives_with_the_goal_aware_driver_only_at_the_scaling_levels() -> None:
+    """controller=mappo_set at a scaling level (level.sensed_targets set) runs over
+    controller.scaling_driver, driving_herd_goal, told the scenario's goal radius; at N=2, M=5,
+    with scaling_driver=null, or with controller.driver set, it keeps the stored driver or that one."""
+    from shepherd.controllers import make_controller
+    from shepherd.policy_io import load_driving_policy, shipped_policy_path
+
+    def same(ctrl, name: str) -> bool:
+        want, got = load_driving_policy(shipped_policy_path(name)).state_dict(), ctrl.driver.state_dict()
+        return want.keys() == got.keys() and all(torch.equal(got[k], want[k]) for k in want)
+
+    scale = ScenarioParams(n_herders=10, n_targets=100, start_radius=35.36, goal_radius=14.14, sensed_targets=5)
+    ctrl = make_controller("mappo_set", scale)
+    assert same(ctrl, "driving_herd_goal") and ctrl.driver.goal_aware
+    assert same(make_controller("mappo_set", ScenarioParams()), "driving_herd_scratch")  # 2x5: the stored driver
+    assert same(make_controller({"name": "mappo_set", "scaling_driver": None}, scale), "driving_herd_scratch")
+    assert same(make_controller({"name": "mappo_set", "driver": "driving_herd_bc"}, scale), "driving_herd_bc")
+    # the driver reads the scenario's radius: its velocities at the same (H, T) differ between goals
+    h, t = torch.tensor([[0.0, -12.0]]), torch.tensor([[0.0, -11.0]])
+    assert not torch.allclose(ctrl.driver(h, t, 14.14), ctrl.driver(h, t, 5.0))

@@ -309,7 +309,7 @@ def test_the_shipped_set_selector_runs_with_the_same_weights_at_every_size() -> 
     for n, m, r0, rg in ((2, 5, 25.0, 5.0), (5, 50, 25.0, 7.5), (10, 100, 35.36, 14.14)):
         scenario = ScenarioParams(n_herders=n, n_targets=m, start_radius=r0, goal_radius=rg)
         ctrl = make_controller("mappo_set", scenario)
-        assert isinstance(ctrl, SetHierarchicalController) and ctrl.schedule.decision_steps == 30  # 0.3 s
+        assert isinstance(ctrl, SetHierarchicalController) and ctrl.schedule.decision_steps == 5  # 0.05 s
         assert ctrl.selector.net.goal_radius == rg
         td = ctrl(ShepherdEnv(scenario, 2, seed=0).reset())
         sel = td[("herders", "selected")]
