@@ -82,7 +82,8 @@ class APG(GradientLearner):
             policy = load_driving_policy(resolve_policy(cfg.init_actor, key="algo.init_actor", prefix="driving_"))
             if policy.kind != "ppo":
                 raise PolicyFileError(f"algo.init_actor={cfg.init_actor!r} holds a {policy.kind} policy: APG tunes a "
-                                      f"ppo driver (allowed: driving_ppo, driving_herd, driving_herd_bc, a ppo .pt or null)")
+                                      f"ppo driver (allowed: driving_ppo, driving_herd, driving_herd_bc, "
+                                      f"driving_herd_goal, a ppo .pt or null)")
             self.actor_net = policy.net.to(self.device).train()
             self.actor_net.features.goal_radius = scenario.goal_radius  # a goal-aware driver is tuned at this goal
             cfg.features = self.actor_net.features.mode

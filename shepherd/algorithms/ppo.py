@@ -157,7 +157,8 @@ class PPO(ClipPPOLearner):
             init = load_driving_policy(resolve_policy(cfg.init_actor, key="algo.init_actor", prefix="driving_"))
             if init.kind != "ppo":
                 raise PolicyFileError(f"algo.init_actor={cfg.init_actor!r} holds a {init.kind} policy: PPO fine-tunes "
-                                      f"a ppo driver (allowed: driving_ppo, driving_herd, driving_herd_bc or a ppo .pt)")
+                                      f"a ppo driver (allowed: driving_ppo, driving_herd, driving_herd_bc, "
+                                      f"driving_herd_goal or a ppo .pt)")
             cfg.hidden = [m.out_features for m in init.net.modules() if isinstance(m, nn.Linear)][:-1]
             cfg.features = init.net.features.mode  # and its inputs (a goal-aware driver has two more)
         rg = scenario.goal_radius  # read only by a goal-aware feature mode

@@ -49,8 +49,9 @@ class HierarchyParams:
 @dataclasses.dataclass(frozen=True)
 class TopologicalHierarchyParams(HierarchyParams):
     """The shipped 2x5 hierarchy (``controller=mappo``). At the scaling levels (``level=scaling``,
-    ``level=scaling_10x100``: those that set topological sensing, ``level.sensed_targets``) it runs
-    over ``scaling_driver`` unless ``driver`` is set; None = the driver stored with the selector there too. The default is the distilled driver before its
+    ``level=scaling_10x100``: those that set topological sensing, ``level.sensed_targets``) it
+    runs over ``scaling_driver`` unless ``driver`` is set; None = the driver stored with the
+    selector there too. The default is the distilled driver before its
     APG tuning at 2x5: that tuning pushes from close behind the target, which makes the 2x5
     hierarchy fast and, among 50 or 100 targets, makes its herders collide (docs/results.md,
     "Scaling by topological sensing": success 98.0% against 20.5% at 5x50 and 98.5% against 9.5%

@@ -245,8 +245,8 @@ def agreement(logits_fn: nn.Module, obs: Tensor, labels: Tensor) -> float:
         return hits / labels.numel()
 
 
-__all__ = ["optimise", "fit", "polar_driving_labels", "driving_pairs", "driving_goal_scenarios", "distill_driver", "p2p_selection_states",
-           "distill_selector", "SizeStates", "distill_mixed", "warm_start_scenarios", "agreement",
+__all__ = ["optimise", "fit", "polar_driving_labels", "driving_pairs", "driving_goal_scenarios", "distill_driver",
+           "p2p_selection_states", "distill_selector", "SizeStates", "distill_mixed", "warm_start_scenarios", "agreement",
            "warm_start_selector", "make_herd_driver"]
 
 
