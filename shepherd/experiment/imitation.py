@@ -285,7 +285,7 @@ def make_herd_driver(out: str, *, steps: int = 3000, seed: int = 0, episodes: in
     path = save_driving_policy(policy, arch, out, overwrite_shipped=overwrite_shipped)
     res = evaluate_controller(DrivingController(scenario, policy, "herd_driver"), scenario, episodes, 0, progress=False)
     meta = {"algo": "ppo", "preset": "distilled from P2P polar driving", "arch": arch,
-            "made_by": "python -m shepherd.experiment.imitation " + " ".join(sys.argv[1:]),
+            "made_by": ["python -m shepherd.experiment.imitation " + " ".join(sys.argv[1:])],  # a list, as every JSON
             "distill_mse_m2_s2": history[-1], "validation_p2p_selection_n2_m5": metrics_json(res),
             **({"goal_radii_m": [float(r) for r in goal_radii], "aim_fraction": aim_fraction} if goal_radii else {}),
             **{k: v for k, v in run_info(OmegaConf.create({"seed": seed})).items() if k != "config"}}
