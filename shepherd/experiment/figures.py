@@ -141,7 +141,7 @@ def driving_fields(out: Path, policies: list[str], target_radius: float = 10.0, 
         ax = fig.add_subplot(1, len(policies), k + 1)
         policy = load_driving_policy(resolve_policy(name, key="--policies", prefix="driving_"))
         with torch.no_grad():
-            u = policy(herders, target.expand_as(herders))
+            u = policy(herders, target.expand_as(herders), goal_radius)  # read by a goal-aware driver only
         speed = u.norm(dim=-1)
         direction = u / speed.clamp_min(1e-9).unsqueeze(-1)
         q = ax.quiver(herders[:, 0], herders[:, 1], direction[:, 0], direction[:, 1], speed, angles="xy",
