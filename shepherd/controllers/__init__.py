@@ -44,6 +44,9 @@ class HierarchyParams:
     # a driving policy (shipped name or .pt) to run under the selector instead of the one stored
     # with it: the same choices over another driver (which layer limits a result?)
     driver: str | None = None
+    # the driver at the scaling levels only (those that set level.sensed_targets), unless ``driver``
+    # is set; None = the stored one there too
+    scaling_driver: str | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,11 +68,11 @@ class SetHierarchyParams(HierarchyParams):
     """A size-agnostic (set-based) selector over its driver (issue 11), at any N, M. It decides every
     0.05 s by default (five 0.01 s steps): at N=10, M=100, 40 episodes, t* median 38.3 s against
     48.2 s at P2P's 0.3 s and 37.8 s at every step, which costs 1.7 times the wall time of 0.05 s
-    (docs/scaling.md, "A goal-aware driver"; sessions before 17 used 0.3 s).
+    (docs/scaling.md, "Over a goal-aware driver"; sessions before 17 used 0.3 s).
 
     At the scaling levels it drives with ``scaling_driver``, the goal-aware distilled driver: the
     stored ``driving_herd_scratch`` was trained at rho_G = 5 m and pushes targets that are already
-    inside a 10 or 14 m goal (78% success at 10x100 over it, 100% of 40 episodes over this one).
+    inside a 10 or 14 m goal (success at 10x100, 200 episodes: 78.0% over it, 100% over this one).
 
     Sensing overrides the policy's own (None: as trained, its policy.json's arch); it is not in the
     weights (models/set_selection.py, Sensing). The default, the 10 nearest targets and 3 nearest
@@ -78,7 +81,6 @@ class SetHierarchyParams(HierarchyParams):
     there are those of the policy as trained (byte-identical episodes.csv)."""
 
     decision_interval: float = 0.05
-    # the driver at the scaling levels, as TopologicalHierarchyParams.scaling_driver; None = the stored one
     scaling_driver: str | None = "driving_herd_goal"
     sensed_targets: int | None = 10  # the k nearest targets (0: all)
     sensed_herders: int | None = 3  # the k nearest other herders (0: all)
@@ -159,7 +161,7 @@ def learned_hierarchy(shipped: str, kind: str) -> Callable[..., Controller]:
             raise ConfigError(f"controller.checkpoint={str(path)!r} holds a {selector.kind} selection policy, not {kind}")
         if params.driver:
             driver = _other_driver(params.driver)
-        elif scenario.sensed_targets and getattr(params, "scaling_driver", None):
+        elif scenario.sensed_targets and params.scaling_driver:
             driver = _other_driver(params.scaling_driver, key="controller.scaling_driver")
         steps = max(1, round(params.decision_interval / scenario.physics.dt))
         if getattr(selector.net, "size_agnostic", False):  # a set-based selector: any N, M, its own sensing

@@ -120,7 +120,7 @@ class DrivingPolicy(nn.Module):
     def goal_aware(self) -> bool:
         return self.net.features.goal_aware
 
-    def forward(self, herder: Tensor, target: Tensor, goal_radius: float | None = None) -> Tensor:
+    def forward(self, herder: Tensor, target: Tensor, goal_radius: float | Tensor | None = None) -> Tensor:
         obs = torch.cat([herder, target], dim=-1)
         lead = obs.shape[:-1]
         obs = obs.reshape(-1, 4)  # one 2-D matmul per layer (what F.linear does with N-D input, minus its reshapes)

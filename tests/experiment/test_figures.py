@@ -9,7 +9,9 @@ from shepherd.policy_io import shipped_policy_path
 
 
 def test_driving_fields_writes_a_png_from_a_name_and_a_path(tmp_path):
-    path = driving_fields(tmp_path, ["driving_ppo", str(shipped_policy_path("driving_herd"))], points=5)
+    # driving_herd_goal reads the goal radius: the figure passes it (a missing one is a ValueError)
+    path = driving_fields(tmp_path, ["driving_ppo", str(shipped_policy_path("driving_herd")), "driving_herd_goal"],
+                          points=5)
     assert path == tmp_path / "driving_fields.png"
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 10_000
 
