@@ -295,7 +295,14 @@ def driving_from_blob(blob: dict[str, Any], where: str = "driving policy") -> Dr
     else:
         net = QDrivingNet(a["hidden"], a["v_h"], features, a.get("bins", 5))
     _load_weights(net, blob["state_dict"], where)
-    return DrivingPolicy(blob["kind"], net.eval())
+    aim, radii = a.get("aim_fraction"), a.get("goal_radii_m")  # only in goal-aware drivers distilled since session 18
+    _require(aim is None or (_is_positive(aim) and aim <= 1.0), where, f"has arch.aim_fraction={aim!r}",
+             "a number in (0, 1]")
+    _require(radii is None or (isinstance(radii, (list, tuple)) and len(radii) == 2 and all(map(_is_positive, radii))
+                               and radii[0] <= radii[1]), where, f"has arch.goal_radii_m={radii!r}",
+             "[smallest, largest] radius in m, > 0")
+    return DrivingPolicy(blob["kind"], net.eval(), aim_fraction=None if aim is None else float(aim),
+                         goal_radii=None if radii is None else (float(radii[0]), float(radii[1])))
 
 
 def save_driving_policy(policy: DrivingPolicy, arch: dict[str, Any], path: str | Path, *,

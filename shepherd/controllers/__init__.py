@@ -16,6 +16,7 @@ from typing import Any, Callable
 from omegaconf import DictConfig, OmegaConf
 
 from shepherd.config import ConfigError
+from shepherd.controllers.aim import driver_goal_radius
 from shepherd.controllers.base import Controller
 from shepherd.controllers.heuristics import (LamaController, LamaParams, P2PController, P2PParams, chased_or_centroid,
                                              p2p_targets, polar_driving)
@@ -47,6 +48,13 @@ class HierarchyParams:
     # the driver at the scaling levels only (those that set level.sensed_targets), unless ``driver``
     # is set; None = the stored one there too
     scaling_driver: str | None = None
+    # the fraction of rho_G in (0, 1] a goal-aware driver that records its distilled aim
+    # (driving_herd_goal) parks at; None = by the goal's crowding (controllers/aim.py). Other
+    # drivers are told rho_G as it is.
+    driver_aim: float | None = None
+    # no herder moves towards another herder nearer than this many metres (controllers/separation.py);
+    # 0 = off, as the paper
+    herder_separation: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,6 +69,22 @@ class TopologicalHierarchyParams(HierarchyParams):
     at 10x100, same selector, nothing retrained). At N=2, M=5 nothing changes."""
 
     scaling_driver: str | None = "driving_herd_bc"
+
+
+@dataclasses.dataclass(frozen=True)
+class RobustHierarchyParams(HierarchyParams):
+    """The shipped 2x5 selector (``selection_mappo``) over the goal-aware distilled driver, its herders
+    kept 2 m apart (``controller=mappo_robust``): slower than ``controller=mappo`` on nominal physics
+    (t* median 21.2 s against 14.2 s at N=2, M=5, seed 0) and it holds more of the low-damping,
+    high-noise tail of ``env=robust`` (99.8% and 99.6% success at seeds 0 and 1, against
+    ``mappo``'s 99.0% and 99.1%; docs/results.md, "Robustness"). The APG-tuned driver of
+    ``mappo`` pushes from close behind; under two herders at once a fast, weakly damped target
+    slips away and both follow it out (the never-gathered failures); P2P-style driving that parks
+    inside the goal, and separation, which stops the two herders' fight over one push point, keep
+    the herd. Nothing retrained."""
+
+    driver: str | None = "driving_herd_goal"
+    herder_separation: float = 2.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,6 +106,7 @@ class SetHierarchyParams(HierarchyParams):
 
     decision_interval: float = 0.05
     scaling_driver: str | None = "driving_herd_goal"
+    herder_separation: float = 1.0
     sensed_targets: int | None = 10  # the k nearest targets (0: all)
     sensed_herders: int | None = 3  # the k nearest other herders (0: all)
     sensing_radius: float | None = None  # only entities within this many metres (0: no limit)
@@ -149,8 +174,9 @@ def learned_driver(kind: str) -> Callable[..., Controller]:
     return build
 
 
-def learned_hierarchy(shipped: str, kind: str) -> Callable[..., Controller]:
-    """Constructor of a trained hierarchy (selector of ``kind`` over its driver), shipped as ``shipped``."""
+def learned_hierarchy(shipped: str, kind: str, name: str | None = None) -> Callable[..., Controller]:
+    """Constructor of a trained hierarchy (selector of ``kind`` over its driver), shipped as ``shipped``;
+    ``name`` (default: ``shipped`` without ``selection_``) labels its results."""
     def build(scenario: ScenarioParams, params: HierarchyParams) -> Controller:
         path = _policy_path(params, shipped)
         try:
@@ -164,14 +190,18 @@ def learned_hierarchy(shipped: str, kind: str) -> Callable[..., Controller]:
         elif scenario.sensed_targets and params.scaling_driver:
             driver = _other_driver(params.scaling_driver, key="controller.scaling_driver")
         steps = max(1, round(params.decision_interval / scenario.physics.dt))
+        try:
+            told = driver_goal_radius(driver, scenario.n_targets, scenario.goal_radius, params.driver_aim)
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+        common = dict(decision_steps=steps, name=name or shipped.removeprefix("selection_"), driver_goal_radius=told,
+                      separation=float(params.herder_separation))
         if getattr(selector.net, "size_agnostic", False):  # a set-based selector: any N, M, its own sensing
             sensing_override(selector.net, params)
-            return SetHierarchicalController(scenario, selector, driver, decision_steps=steps,
-                                             name=shipped.removeprefix("selection_"))
+            return SetHierarchicalController(scenario, selector, driver, **common)
         try:
-            return HierarchicalController(scenario, selector, driver, decision_steps=steps,
-                                          sensed_targets=scenario.sensed_targets or None,
-                                          name=shipped.removeprefix("selection_"))
+            return HierarchicalController(scenario, selector, driver, sensed_targets=scenario.sensed_targets or None,
+                                          **common)
         except ValueError as err:
             raise ConfigError(f"controller.checkpoint: {err} (use level=selection)") from None
 
@@ -210,6 +240,7 @@ for _name, _ctor, _params in (
         ("mappo_commit", learned_hierarchy("selection_mappo_commit", "mappo"), HierarchyParams),
         ("mappo_scratch", learned_hierarchy("selection_mappo_scratch", "mappo"), HierarchyParams),
         ("mappo_set", learned_hierarchy("selection_mappo_set", "mappo"), SetHierarchyParams),
+        ("mappo_robust", learned_hierarchy("selection_mappo", "mappo", name="mappo_robust"), RobustHierarchyParams),
         ("random_commit", random_commit, RandomCommitParams)):
     register_controller(_name, _ctor, _params)
 

@@ -9,6 +9,7 @@ from tensordict import TensorDictBase
 from torch import Tensor
 
 from shepherd.controllers.base import ScheduledController
+from shepherd.controllers.separation import separate
 from shepherd.controllers.heuristics import P2PController, P2PParams, chased_or_centroid
 from shepherd.models.driving import DrivingPolicy
 from shepherd.models.selection import SelectionPolicy
@@ -78,7 +79,8 @@ class HierarchicalController(ScheduledController):
     """
 
     def __init__(self, scenario: ScenarioParams, selector: SelectionPolicy, driver: DrivingPolicy,
-                 decision_steps: int = 1, name: str = "hierarchy", sensed_targets: int | None = None):
+                 decision_steps: int = 1, name: str = "hierarchy", sensed_targets: int | None = None,
+                 driver_goal_radius: float | None = None, separation: float = 0.0):
         if sensed_targets is not None:
             if selector.n_herders != 2 or selector.n_targets != sensed_targets:
                 raise ValueError(f"topological sensing of the nearest herder and {sensed_targets} targets needs a "
@@ -87,12 +89,18 @@ class HierarchicalController(ScheduledController):
         elif (selector.n_herders, selector.n_targets) != (scenario.n_herders, scenario.n_targets):
             raise ValueError(f"the selection policy was trained for N={selector.n_herders}, M={selector.n_targets}; "
                              f"this scenario has N={scenario.n_herders}, M={scenario.n_targets}")
-        self._hold(scenario, selector, driver, decision_steps, name)
+        self._hold(scenario, selector, driver, decision_steps, name, driver_goal_radius, separation)
 
     def _hold(self, scenario: ScenarioParams, selector: SelectionPolicy, driver: DrivingPolicy, decision_steps: int,
-              name: str) -> None:
+              name: str, driver_goal_radius: float | None, separation: float) -> None:
+        if separation < 0.0:
+            raise ValueError(f"herder_separation={separation} is out of range: allowed >= 0 (m; 0 = off)")
         self.scenario, self.selector, self.driver, self.name = scenario, selector.eval(), driver.eval(), name
         self.schedule = DecisionSchedule(decision_steps)
+        # the goal radius a goal-aware driver is told (m): rho_G, or what moves its aim (controllers/aim.py)
+        self.driver_goal_radius = float(scenario.goal_radius if driver_goal_radius is None else driver_goal_radius)
+        # m; > 0: no herder closes in on another nearer than this (controllers/separation.py)
+        self.separation = float(separation)
         # a selector trained with commitment holds each target until it is inside, as in training
         self.commitment = Commitment(scenario.goal_radius) if selector.commit else None
 
@@ -126,7 +134,8 @@ class HierarchicalController(ScheduledController):
         due = self.schedule.due(b, n, herders.device)
         # with decision_interval > 0 the selector runs only when some environment decides
         selected = self.schedule.update_lazily(due, lambda: self._decide(herders, targets, td, due))
-        return drive_selected(self.driver, herders, targets, selected, self.scenario.goal_radius), selected
+        u = drive_selected(self.driver, herders, targets, selected, self.driver_goal_radius)
+        return separate(herders, u, self.separation, self.scenario.physics.v_h), selected
 
 
 class SetHierarchicalController(HierarchicalController):
@@ -140,10 +149,11 @@ class SetHierarchicalController(HierarchicalController):
     """
 
     def __init__(self, scenario: ScenarioParams, selector: SelectionPolicy, driver: DrivingPolicy,
-                 decision_steps: int = 1, name: str = "hierarchy"):
+                 decision_steps: int = 1, name: str = "hierarchy", driver_goal_radius: float | None = None,
+                 separation: float = 0.0):
         if not getattr(selector.net, "size_agnostic", False):
             raise ValueError("SetHierarchicalController needs a size-agnostic (set-based) selection policy")
-        self._hold(scenario, selector, driver, decision_steps, name)
+        self._hold(scenario, selector, driver, decision_steps, name, driver_goal_radius, separation)
         # its entity features measure distances from this scenario's goal edge, whatever it trained at
         selector.net.goal_radius = float(scenario.goal_radius)
         self._perm: Tensor | None = None

@@ -278,6 +278,8 @@ def make_herd_driver(out: str, *, steps: int = 3000, seed: int = 0, episodes: in
     features = "relative_goal" if goal_radii else "relative"
     arch = {"hidden": [64] * 5, "features": features, "v_h": scenario.physics.v_h,
             "feature_scale": scenario.start_radius, "bins": 5}
+    if goal_radii:  # what controllers/aim.py needs to move the driver's aim with the same weights
+        arch.update(aim_fraction=float(aim_fraction), goal_radii_m=[float(min(goal_radii)), float(max(goal_radii))])
     actor = GaussianDrivingActor(arch["hidden"], arch["v_h"], DrivingFeatures(features, scenario.start_radius))
     history = distill_driver(actor, scenario, steps=steps, seed=seed, goal_radii=goal_radii, samples=samples,
                              aim_fraction=aim_fraction)

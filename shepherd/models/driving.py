@@ -110,11 +110,16 @@ class DrivingPolicy(nn.Module):
     read only by a goal-aware driver (``goal_aware``); callers that know the scenario pass it.
     """
 
-    def __init__(self, kind: str, net: nn.Module):
+    def __init__(self, kind: str, net: nn.Module, aim_fraction: float | None = None,
+                 goal_radii: tuple[float, float] | None = None):
         super().__init__()
         if kind not in ("ppo", "dqn"):
             raise ValueError(f"driving policy kind={kind!r} is unknown: allowed 'ppo' or 'dqn'")
         self.kind, self.net = kind, net
+        # a goal-aware driver distilled from P2P (experiment/imitation.py) records the fraction of
+        # rho_G its labels aimed at and the span of goal radii (m) it learned; None otherwise
+        self.aim_fraction = aim_fraction
+        self.goal_radii = goal_radii
 
     @property
     def goal_aware(self) -> bool:

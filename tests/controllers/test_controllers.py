@@ -11,7 +11,8 @@ from shepherd.physics import PhysicsParams, ScenarioParams
 
 def test_registry_names_every_controller() -> None:
     assert set(CONTROLLERS) == {"p2p", "lama", "pierson_schwager", "ppo", "dqn", "mappo", "dqn_ps", "mappo_paper",
-                                "dqn_ps_paper", "mappo_commit", "mappo_scratch", "mappo_set", "random_commit"}
+                                "dqn_ps_paper", "mappo_commit", "mappo_scratch", "mappo_set", "random_commit",
+                                "mappo_robust"}
 
 
 def test_p2p_holds_its_selection_for_decision_interval() -> None:
@@ -118,3 +119,54 @@ def test_set_hierarchy_drives_with_the_goal_aware_driver_only_at_the_scaling_lev
     # the driver reads the scenario's radius: its velocities at the same (H, T) differ between goals
     h, t = torch.tensor([[0.0, -12.0]]), torch.tensor([[0.0, -11.0]])
     assert not torch.allclose(ctrl.driver(h, t, 14.14), ctrl.driver(h, t, 5.0))
+
+
+def test_robust_preset_is_the_shipped_selector_over_the_goal_driver_with_separation() -> None:
+    """controller=mappo_robust: selection_mappo's weights, driving_herd_goal under them, herders kept
+    2 m apart; controller=mappo keeps its stored APG driver and no separation; a negative distance
+    is refused with the key and the range."""
+    from shepherd.config import ConfigError
+    from shepherd.controllers import make_controller
+    from shepherd.policy_io import load_driving_policy, load_hierarchy, shipped_policy_path
+
+    robust, plain = make_controller("mappo_robust", ScenarioParams()), make_controller("mappo", ScenarioParams())
+    assert robust.name == "mappo_robust" and plain.name == "mappo"
+    assert (robust.separation, plain.separation) == (2.0, 0.0)
+    want = load_hierarchy(shipped_policy_path("selection_mappo"))[0].state_dict()
+    assert all(torch.equal(robust.selector.state_dict()[k], v) for k, v in want.items())
+    goal = load_driving_policy(shipped_policy_path("driving_herd_goal")).state_dict()
+    assert all(torch.equal(robust.driver.state_dict()[k], v) for k, v in goal.items())
+    assert not plain.driver.goal_aware
+    assert make_controller("mappo_set", ScenarioParams()).separation == 1.0
+    try:
+        make_controller({"name": "mappo", "herder_separation": -1.0}, ScenarioParams())
+    except ConfigError as err:
+        assert str(err) == "controller.herder_separation=-1.0 is out of range: allowed >= 0"
+    else:
+        raise AssertionError("a negative herder_separation was accepted")
+
+
+def test_hierarchy_filters_its_drivers_velocities_through_the_separation() -> None:
+    """What the hierarchy writes is the driver's velocity for the chosen targets, less any component
+    towards a herder nearer than controller.herder_separation."""
+    from tensordict import TensorDict
+
+    from shepherd.controllers import make_controller
+    from shepherd.controllers.separation import separate
+    from shepherd.tasks import drive_selected
+    from shepherd.tasks.base import herder_observations, observation_permutation
+
+    sc = ScenarioParams()
+    ctrl = make_controller("mappo_robust", sc)
+    g = torch.Generator().manual_seed(0)
+    targets = torch.randn(64, 5, 2, generator=g) * 10
+    herders = targets[:, :1] + torch.randn(64, 2, 2, generator=g) * 0.8  # both near target 0, often < 2 m apart
+    obs = herder_observations(herders, targets, observation_permutation(2, herders.device))
+    td = TensorDict({("herders", "observation"): obs}, batch_size=[64])
+    u, sel = ctrl.act(herders, targets, torch.zeros(64, 2), td)
+    raw = drive_selected(ctrl.driver, herders, targets, sel, sc.goal_radius)
+    torch.testing.assert_close(u, separate(herders, raw, 2.0, sc.physics.v_h))
+    near = (herders[:, 0] - herders[:, 1]).norm(dim=-1) < 2.0
+    assert near.any() and not torch.allclose(u[near], raw[near])
+    closing = ((u[:, 0] - u[:, 1]) * (herders[:, 0] - herders[:, 1])).sum(-1)  # d|H0 - H1|^2/dt / 2
+    assert (closing[near] >= -1e-4).all()
