@@ -97,6 +97,10 @@ class SetHierarchyParams(HierarchyParams):
     At the scaling levels it drives with ``scaling_driver``, the goal-aware distilled driver: the
     stored ``driving_herd_scratch`` was trained at rho_G = 5 m and pushes targets that are already
     inside a 10 or 14 m goal (success at 10x100, 200 episodes: 78.0% over it, 100% over this one).
+    That driver parks by the goal's crowding (``driver_aim`` unset, controllers/aim.py) and the
+    herders keep 1 m apart (``herder_separation``): since session 18 the mean chi after the first
+    minute is above P2P's at every radius measured, 0.746 against 0.730 at 5x50 rho_G 5 m and
+    0.885 against 0.859 at 10x100 rho_G 7.07 m (docs/scaling.md, "Where the driver parks").
 
     Sensing overrides the policy's own (None: as trained, its policy.json's arch); it is not in the
     weights (models/set_selection.py, Sensing). The default, the 10 nearest targets and 3 nearest
