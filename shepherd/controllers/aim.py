@@ -47,23 +47,23 @@ def driver_goal_radius(driver, n_targets: int, goal_radius: float, aim: float | 
     """
     base = getattr(driver, "aim_fraction", None) if getattr(driver, "goal_aware", False) else None
     radii = getattr(driver, "goal_radii", None)
-    if aim is None:
+    explicit = aim is not None
+    if explicit:
+        if not 0.0 < aim <= 1.0:
+            raise ValueError(f"{key}={aim} is out of range: allowed (0, 1], the fraction of rho_G the driver aims at")
         if base is None:
-            return float(goal_radius)
+            raise ValueError(f"{key}={aim} needs a goal-aware driver distilled with an aim (driving_herd_goal); "
+                             f"this one records none: leave {key} unset")
+    elif base is None:
+        return float(goal_radius)
+    else:
         aim = crowded_aim(n_targets, goal_radius, base)
-        if aim == base:  # exactly the radius as given: runs where the rule is idle are unchanged
-            return float(goal_radius)
-        r = goal_radius * aim / base
-        return min(max(r, radii[0]), radii[1]) if radii else r
-    if not 0.0 < aim <= 1.0:
-        raise ValueError(f"{key}={aim} is out of range: allowed (0, 1], the fraction of rho_G the driver aims at")
-    if base is None:
-        raise ValueError(f"{key}={aim} needs a goal-aware driver distilled with an aim (driving_herd_goal); "
-                         f"this one records none: leave {key} unset")
-    if aim == base:
+    if aim == base:  # exactly the radius as given: runs where the aim does not move are unchanged
         return float(goal_radius)
     r = goal_radius * aim / base
     if radii and not radii[0] <= r <= radii[1]:
+        if not explicit:  # the rule stays within the radii the driver learned
+            return min(max(r, radii[0]), radii[1])
         lo, hi = radii[0] * base / goal_radius, min(1.0, radii[1] * base / goal_radius)
         raise ValueError(f"{key}={aim} would tell the driver a goal of {r:.2f} m, outside the {radii[0]:g}-"
                          f"{radii[1]:g} m it was distilled at: allowed {lo:.3f} to {hi:.3f} at rho_G = {goal_radius:g} m")
