@@ -74,6 +74,9 @@ class SelectionOptions:
     # hold a chosen target until it is inside the goal (tasks/commitment.py); the policy file
     # records it and the deployed hierarchy commits the same way
     commit: bool = False
+    # no herder moves towards another nearer than this (m; 0 = off): the filter of
+    # controller.herder_separation (tasks/separation.py), here in training and validation
+    herder_separation: float = 0.0
     warm_start_episodes: int = 256
     warm_start_steps: int = 3000
     # more sizes for the warm start, each [N, M, rho_0 (m), rho_G (m)]: P2P's states at those sizes

@@ -52,7 +52,7 @@ class HierarchyParams:
     # (driving_herd_goal) parks at; None = by the goal's crowding (controllers/aim.py). Other
     # drivers are told rho_G as it is.
     driver_aim: float | None = None
-    # no herder moves towards another herder nearer than this many metres (controllers/separation.py);
+    # no herder moves towards another herder nearer than this many metres (tasks/separation.py);
     # 0 = off, as the paper
     herder_separation: float = 0.0
 

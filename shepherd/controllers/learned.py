@@ -9,7 +9,7 @@ from tensordict import TensorDictBase
 from torch import Tensor
 
 from shepherd.controllers.base import ScheduledController
-from shepherd.controllers.separation import separate
+from shepherd.tasks.separation import separate
 from shepherd.controllers.heuristics import P2PController, P2PParams, chased_or_centroid
 from shepherd.models.driving import DrivingPolicy
 from shepherd.models.selection import SelectionPolicy
@@ -99,7 +99,7 @@ class HierarchicalController(ScheduledController):
         self.schedule = DecisionSchedule(decision_steps)
         # the goal radius a goal-aware driver is told (m): rho_G, or what moves its aim (controllers/aim.py)
         self.driver_goal_radius = float(scenario.goal_radius if driver_goal_radius is None else driver_goal_radius)
-        # m; > 0: no herder closes in on another nearer than this (controllers/separation.py)
+        # m; > 0: no herder closes in on another nearer than this (tasks/separation.py)
         self.separation = float(separation)
         # a selector trained with commitment holds each target until it is inside, as in training
         self.commitment = Commitment(scenario.goal_radius) if selector.commit else None

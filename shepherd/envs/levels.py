@@ -53,7 +53,7 @@ def _herd_driving(scenario: ScenarioParams, reward: RewardParams, options: dict[
 
 def _selection(scenario: ScenarioParams, reward: RewardParams, options: dict[str, Any]) -> Task:
     return SelectionTask(scenario, options["driver"], int(options.get("decision_steps", 1)), reward,
-                         commit=bool(options.get("commit", False)))
+                         commit=bool(options.get("commit", False)), separation=float(options.get("separation", 0.0)))
 
 
 def _evaluate_only(scenario: ScenarioParams, reward: RewardParams, options: dict[str, Any]) -> Task:

@@ -66,6 +66,9 @@ def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
         if a.decision_steps < 1:
             raise ConfigError(f"algo.decision_steps={a.decision_steps} is out of range: allowed an integer >= 1 "
                               f"(physics steps per decision)")
+        if not (math.isfinite(a.herder_separation) and a.herder_separation >= 0):
+            raise ConfigError(f"algo.herder_separation={a.herder_separation} is out of range: allowed a finite "
+                              f"number >= 0 (m; 0 = off)")
         if a.warm_start not in (None, "p2p"):
             raise ConfigError(f"algo.warm_start={a.warm_start!r} is unknown: allowed 'p2p' or null")
         _check_warm_start_sizes(a)
@@ -230,7 +233,8 @@ def build_training(cfg: DictConfig) -> TrainingSetup:
         options: dict[str, Any] = {}
         if level.family == "selection":
             driver, driver_path = resolve_driver(a.driver)
-            options = {"driver": driver, "decision_steps": a.decision_steps, "commit": a.commit}
+            options = {"driver": driver, "decision_steps": a.decision_steps, "commit": a.commit,
+                       "separation": float(a.herder_separation)}
             reward = _reward_params("selection", a.reward)
         else:
             reward = _reward_params("driving", a.reward)
@@ -248,5 +252,6 @@ def validation_controller(setup: TrainingSetup) -> Controller:
     """The learner's deterministic policy as the controller ``evaluate.py`` would run."""
     policy, name = setup.learner.deployment_policy(), setup.algo_cfg.name
     if setup.family == "selection":
-        return HierarchicalController(setup.val_scenario, policy, setup.driver, decision_steps=1, name=name)
+        return HierarchicalController(setup.val_scenario, policy, setup.driver, decision_steps=1, name=name,
+                                      separation=float(getattr(setup.algo_cfg, "herder_separation", 0.0)))
     return DrivingController(setup.val_scenario, policy, name=name, chooser=getattr(setup.algo_cfg, "chooser", "p2p"))

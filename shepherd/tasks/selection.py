@@ -25,6 +25,7 @@ from shepherd.physics.simulator import ScenarioParams, ShepherdSim
 from shepherd.tasks.base import HerdingTask, goal_frame
 from shepherd.tasks.commitment import Commitment
 from shepherd.tasks.rewards import RewardParams, herder_rewards
+from shepherd.tasks.separation import separate
 
 
 def drive_selected(driver: DrivingPolicy, herders: Tensor, targets: Tensor, selected: Tensor,
@@ -46,7 +47,7 @@ class SelectionTask(HerdingTask):
     action_kind = "target"
 
     def __init__(self, scenario: ScenarioParams, driver: DrivingPolicy, decision_steps: int = 1,
-                 reward: RewardParams | None = None, commit: bool = False):
+                 reward: RewardParams | None = None, commit: bool = False, separation: float = 0.0):
         if decision_steps < 1:
             raise ValueError(f"decision_steps={decision_steps} is out of range: allowed an integer >= 1 "
                              f"(physics steps per decision)")
@@ -59,6 +60,10 @@ class SelectionTask(HerdingTask):
             p.requires_grad_(False)
         self.decision_steps = int(decision_steps)
         self.commitment = Commitment(scenario.goal_radius) if commit else None
+        if separation < 0.0:
+            raise ValueError(f"separation={separation} is out of range: allowed >= 0 (m; 0 = off)")
+        # m; > 0: the herders keep apart as the deployed hierarchy's controller.herder_separation does
+        self.separation = float(separation)
 
     def extra_keys(self) -> dict[str, tuple[tuple[int, ...], torch.dtype]]:
         return {"action_mask": ((self.scenario.n_targets,), torch.bool)} if self.commitment is not None else {}
@@ -95,7 +100,8 @@ class SelectionTask(HerdingTask):
         for _ in range(self.decision_steps):  # time steps of one decision; environments and herders stay batched
             running = ~(terminated | truncated)
             herders, targets = goal_frame(sim)
-            sim.step(drive_selected(self.driver, herders, targets, selected, self.scenario.goal_radius))
+            u = drive_selected(self.driver, herders, targets, selected, self.scenario.goal_radius)
+            sim.step(separate(herders, u, self.separation, self.scenario.physics.v_h))
             total += torch.where(running.unsqueeze(-1), herder_rewards(sim, self.reward_params, selected),
                                  torch.zeros_like(total))
             terminated |= running & sim.terminated

@@ -152,7 +152,7 @@ def test_hierarchy_filters_its_drivers_velocities_through_the_separation() -> No
     from tensordict import TensorDict
 
     from shepherd.controllers import make_controller
-    from shepherd.controllers.separation import separate
+    from shepherd.tasks.separation import separate
     from shepherd.tasks import drive_selected
     from shepherd.tasks.base import herder_observations, observation_permutation
 

@@ -1,4 +1,4 @@
-"""The herder-herder separation filter (controllers/separation.py): what it removes, what it keeps,
+"""The herder-herder separation filter (tasks/separation.py): what it removes, what it keeps,
 and that two herders driven at each other never come within the short-range cut-off."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import math
 
 import torch
 
-from shepherd.controllers.separation import separate
+from shepherd.tasks.separation import separate
 
 V_H = 12.0
 

@@ -174,6 +174,8 @@ CASES: dict[str, Case] = {
     "train-gamma": T("algo.gamma=1.5", needles=("algo.gamma", "1.5")),
     "train-algo-wrong-level": T("level=selection", needles=("algo.name", "ppo", "mappo")),
     "train-decision-steps-zero": T("algo.decision_steps=0", selection=True, needles=("algo.decision_steps", "0")),
+    "train-herder-separation-negative": T("algo.herder_separation=-1", selection=True,
+                                          needles=("algo.herder_separation", "-1", ">= 0")),
     "train-warm-start-unknown": T("algo.warm_start=bc", selection=True, needles=("algo.warm_start", "bc", "p2p")),
     "train-validation-episodes": T("validation.episodes=0", needles=("validation.episodes", "0")),
     "train-validation-final-episodes": T("validation.final_episodes=0", needles=("validation.final_episodes", "0")),

@@ -115,3 +115,38 @@ def test_duplicate_penalty_is_k_dup_per_running_step_and_per_duplicate(shipped_d
     with pytest.raises(ValueError, match="k_dup > 0 needs the herders' choices"):
         from shepherd.tasks.rewards import herder_rewards
         herder_rewards(sim, RewardParams(objective="selection", k_dup=0.1), None)
+
+
+def test_selection_task_steps_through_the_herder_separation(shipped_driver) -> None:
+    """``separation`` (algo.herder_separation) filters the driver's velocities exactly as the deployed
+    hierarchy does: the same state stepped by hand through ``separate`` gives the same positions, and
+    two herders 1 m apart chasing one target end up farther apart than without the filter."""
+    from shepherd.physics import ShepherdSim
+    from shepherd.tasks import drive_selected
+    from shepherd.tasks.base import goal_frame
+    from shepherd.tasks.separation import separate
+
+    scenario = ScenarioParams(n_herders=2, n_targets=5)
+    herders = torch.tensor([[[8.0, 0.0], [8.0, 1.0]]])
+    targets = torch.tensor([[[12.0, 0.5], [0.0, 9.0], [-9.0, 0.0], [0.0, -9.0], [3.0, 3.0]]])
+    choice = torch.tensor([[0, 0]])  # both on the target behind them: each heads for the other's push point
+
+    def fresh() -> ShepherdSim:
+        sim = ShepherdSim(scenario, 1, seed=3)
+        sim.reset(herders=herders.clone(), targets=targets.clone())
+        return sim
+
+    apart = {}
+    for distance in (0.0, 2.0):
+        sim = fresh()
+        SelectionTask(scenario, shipped_driver(), decision_steps=4, separation=distance).step(sim, choice)
+        by_hand = fresh()
+        for _ in range(4):
+            h, t = goal_frame(by_hand)
+            by_hand.step(separate(h, drive_selected(shipped_driver(), h, t, choice, scenario.goal_radius), distance,
+                                  scenario.physics.v_h))
+        torch.testing.assert_close(sim.herders, by_hand.herders, rtol=0, atol=0)
+        apart[distance] = float((sim.herders[0, 0] - sim.herders[0, 1]).norm())
+    assert apart[2.0] > apart[0.0]
+    with pytest.raises(ValueError, match="separation=-1"):
+        SelectionTask(scenario, shipped_driver(), separation=-1.0)
