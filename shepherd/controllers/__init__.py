@@ -116,6 +116,21 @@ class SetHierarchyParams(HierarchyParams):
     sensing_radius: float | None = None  # only entities within this many metres (0: no limit)
 
 
+@dataclasses.dataclass(frozen=True)
+class SetRobustHierarchyParams(SetHierarchyParams):
+    """The size-agnostic selector (``selection_mappo_set``) over the goal-aware distilled driver at every
+    size, its herders kept 2 m apart (``controller=mappo_set_robust``): the most robust hierarchy
+    measured in ``env=robust``. Over seeds 0 to 3 (4000 perturbed episodes) it fails 8 times
+    (99.80%), against ``mappo_robust``'s 18 and P2P's 36, with t* and d_f medians below P2P's at
+    every seed (p < 1e-20); seed 0 alone is 99.7% (docs/results.md, "Robustness"). On nominal
+    physics at N=2, M=5 it is slower than ``mappo_set`` (t* median 20 s against 13 s): a preset,
+    not the default. At the scaling levels it is ``mappo_set`` with 2 m instead of 1 m. Nothing
+    retrained."""
+
+    driver: str | None = "driving_herd_goal"
+    herder_separation: float = 2.0
+
+
 SENSING_KEYS = {"sensed_targets": "targets", "sensed_herders": "herders", "sensing_radius": "radius"}
 
 
@@ -245,6 +260,8 @@ for _name, _ctor, _params in (
         ("mappo_scratch", learned_hierarchy("selection_mappo_scratch", "mappo"), HierarchyParams),
         ("mappo_set", learned_hierarchy("selection_mappo_set", "mappo"), SetHierarchyParams),
         ("mappo_robust", learned_hierarchy("selection_mappo", "mappo", name="mappo_robust"), RobustHierarchyParams),
+        ("mappo_set_robust", learned_hierarchy("selection_mappo_set", "mappo", name="mappo_set_robust"),
+         SetRobustHierarchyParams),
         ("random_commit", random_commit, RandomCommitParams)):
     register_controller(_name, _ctor, _params)
 

@@ -12,7 +12,7 @@ from shepherd.physics import PhysicsParams, ScenarioParams
 def test_registry_names_every_controller() -> None:
     assert set(CONTROLLERS) == {"p2p", "lama", "pierson_schwager", "ppo", "dqn", "mappo", "dqn_ps", "mappo_paper",
                                 "dqn_ps_paper", "mappo_commit", "mappo_scratch", "mappo_set", "random_commit",
-                                "mappo_robust"}
+                                "mappo_robust", "mappo_set_robust"}
 
 
 def test_p2p_holds_its_selection_for_decision_interval() -> None:
@@ -138,6 +138,14 @@ def test_robust_preset_is_the_shipped_selector_over_the_goal_driver_with_separat
     assert all(torch.equal(robust.driver.state_dict()[k], v) for k, v in goal.items())
     assert not plain.driver.goal_aware
     assert make_controller("mappo_set", ScenarioParams()).separation == 1.0
+    set_robust, set_plain = make_controller("mappo_set_robust", ScenarioParams()), make_controller("mappo_set",
+                                                                                                 ScenarioParams())
+    assert (set_robust.name, set_robust.separation) == ("mappo_set_robust", 2.0)
+    assert set_robust.schedule.decision_steps == set_plain.schedule.decision_steps == 5  # 0.05 s at dt = 0.01
+    want = load_hierarchy(shipped_policy_path("selection_mappo_set"))[0].state_dict()
+    assert all(torch.equal(set_robust.selector.state_dict()[k], v) for k, v in want.items())
+    assert all(torch.equal(set_robust.driver.state_dict()[k], v) for k, v in goal.items())
+    assert not set_plain.driver.goal_aware  # mappo_set's stored driver at N=2, M=5
     try:
         make_controller({"name": "mappo", "herder_separation": -1.0}, ScenarioParams())
     except ConfigError as err:
