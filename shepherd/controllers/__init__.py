@@ -120,11 +120,11 @@ class SetHierarchyParams(HierarchyParams):
 class SetRobustHierarchyParams(SetHierarchyParams):
     """The size-agnostic selector (``selection_mappo_set``) over the goal-aware distilled driver at every
     size, its herders kept 2 m apart (``controller=mappo_set_robust``): the most robust hierarchy
-    measured in ``env=robust``. Over seeds 0 to 3 (4000 perturbed episodes) it fails 8 times
-    (99.80%), against ``mappo_robust``'s 18 and P2P's 36, with t* and d_f medians below P2P's at
-    every seed (p < 1e-20); seed 0 alone is 99.7% (docs/results.md, "Robustness"). On nominal
-    physics at N=2, M=5 it is slower than ``mappo_set`` (t* median 20 s against 13 s): a preset,
-    not the default. At the scaling levels it is ``mappo_set`` with 2 m instead of 1 m. Nothing
+    measured in ``env=robust``. Over seeds 0 to 5 (6000 perturbed episodes) it fails 15 times
+    (99.75%; 99.6% to 99.9% per seed, 99.7% at seed 0), against P2P's 49, with t* and d_f medians
+    below P2P's at every seed (p < 1e-20; docs/results.md, "Robustness"). On nominal physics at
+    N=2, M=5 it is slower than ``mappo_set`` (t* median 18.4 s against 12.7 s): a preset, not the
+    default. At the scaling levels it is ``mappo_set`` with 2 m instead of 1 m. Nothing
     retrained."""
 
     driver: str | None = "driving_herd_goal"
