@@ -9,7 +9,6 @@ from tensordict import TensorDictBase
 from torch import Tensor
 
 from shepherd.controllers.base import ScheduledController
-from shepherd.tasks.separation import separate
 from shepherd.controllers.heuristics import P2PController, P2PParams, chased_or_centroid
 from shepherd.models.driving import DrivingPolicy
 from shepherd.models.selection import SelectionPolicy
@@ -17,6 +16,7 @@ from shepherd.physics.simulator import ScenarioParams
 from shepherd.tasks import DecisionSchedule, drive_selected
 from shepherd.tasks.commitment import CHOOSERS, Commitment, RandomCommitChooser
 from shepherd.tasks.base import herder_observations, observation_permutation
+from shepherd.tasks.separation import check_separation, separate
 
 
 def _follow(module: torch.nn.Module, device: torch.device) -> None:
@@ -93,14 +93,12 @@ class HierarchicalController(ScheduledController):
 
     def _hold(self, scenario: ScenarioParams, selector: SelectionPolicy, driver: DrivingPolicy, decision_steps: int,
               name: str, driver_goal_radius: float | None, separation: float) -> None:
-        if separation < 0.0:
-            raise ValueError(f"herder_separation={separation} is out of range: allowed >= 0 (m; 0 = off)")
         self.scenario, self.selector, self.driver, self.name = scenario, selector.eval(), driver.eval(), name
         self.schedule = DecisionSchedule(decision_steps)
         # the goal radius a goal-aware driver is told (m): rho_G, or what moves its aim (controllers/aim.py)
         self.driver_goal_radius = float(scenario.goal_radius if driver_goal_radius is None else driver_goal_radius)
         # m; > 0: no herder closes in on another nearer than this (tasks/separation.py)
-        self.separation = float(separation)
+        self.separation = check_separation(separation, "herder_separation")
         # a selector trained with commitment holds each target until it is inside, as in training
         self.commitment = Commitment(scenario.goal_radius) if selector.commit else None
 

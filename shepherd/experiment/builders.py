@@ -30,6 +30,7 @@ from shepherd.physics.simulator import ScenarioParams
 from shepherd.policy_io import PolicyFileError, load_driving_policy, resolve_policy
 from shepherd.tasks import RewardParams
 from shepherd.tasks.commitment import CHOOSERS
+from shepherd.tasks.separation import check_separation
 
 SELECTION_REWARD_KEYS = ("k_t", "k_u", "k_dup")  # the gains of the selection reward (tasks/rewards.py)
 EPISODE_RETURN = (GROUP, "episode_reward")  # RewardSum's running return, per herder
@@ -66,9 +67,10 @@ def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
         if a.decision_steps < 1:
             raise ConfigError(f"algo.decision_steps={a.decision_steps} is out of range: allowed an integer >= 1 "
                               f"(physics steps per decision)")
-        if not (math.isfinite(a.herder_separation) and a.herder_separation >= 0):
-            raise ConfigError(f"algo.herder_separation={a.herder_separation} is out of range: allowed a finite "
-                              f"number >= 0 (m; 0 = off)")
+        try:
+            check_separation(a.herder_separation, "algo.herder_separation")
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
         if a.warm_start not in (None, "p2p"):
             raise ConfigError(f"algo.warm_start={a.warm_start!r} is unknown: allowed 'p2p' or null")
         _check_warm_start_sizes(a)
@@ -253,5 +255,5 @@ def validation_controller(setup: TrainingSetup) -> Controller:
     policy, name = setup.learner.deployment_policy(), setup.algo_cfg.name
     if setup.family == "selection":
         return HierarchicalController(setup.val_scenario, policy, setup.driver, decision_steps=1, name=name,
-                                      separation=float(getattr(setup.algo_cfg, "herder_separation", 0.0)))
+                                      separation=setup.algo_cfg.herder_separation)
     return DrivingController(setup.val_scenario, policy, name=name, chooser=getattr(setup.algo_cfg, "chooser", "p2p"))

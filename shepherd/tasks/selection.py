@@ -25,7 +25,7 @@ from shepherd.physics.simulator import ScenarioParams, ShepherdSim
 from shepherd.tasks.base import HerdingTask, goal_frame
 from shepherd.tasks.commitment import Commitment
 from shepherd.tasks.rewards import RewardParams, herder_rewards
-from shepherd.tasks.separation import separate
+from shepherd.tasks.separation import check_separation, separate
 
 
 def drive_selected(driver: DrivingPolicy, herders: Tensor, targets: Tensor, selected: Tensor,
@@ -60,10 +60,8 @@ class SelectionTask(HerdingTask):
             p.requires_grad_(False)
         self.decision_steps = int(decision_steps)
         self.commitment = Commitment(scenario.goal_radius) if commit else None
-        if separation < 0.0:
-            raise ValueError(f"separation={separation} is out of range: allowed >= 0 (m; 0 = off)")
         # m; > 0: the herders keep apart as the deployed hierarchy's controller.herder_separation does
-        self.separation = float(separation)
+        self.separation = check_separation(separation)
 
     def extra_keys(self) -> dict[str, tuple[tuple[int, ...], torch.dtype]]:
         return {"action_mask": ((self.scenario.n_targets,), torch.bool)} if self.commitment is not None else {}

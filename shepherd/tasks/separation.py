@@ -11,8 +11,19 @@ apply it, so a pair closer than ``distance`` never closes in (up to one explicit
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import Tensor
+
+
+def check_separation(distance: float, key: str = "separation") -> float:
+    """``distance`` (m) as a float if it is a valid separation (finite, >= 0; 0 = off), else a
+    ``ValueError`` naming ``key``: the one check the task, the controllers and the config share."""
+    distance = float(distance)
+    if not (math.isfinite(distance) and distance >= 0.0):
+        raise ValueError(f"{key}={distance:g} is out of range: allowed a finite number >= 0 (m; 0 = off)")
+    return distance
 
 
 def separate(herders: Tensor, u: Tensor, distance: float, v_max: float) -> Tensor:

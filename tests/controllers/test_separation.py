@@ -81,3 +81,14 @@ def test_two_herders_driven_at_each_other_never_meet() -> None:
         herders = herders + dt * ((torch.zeros(1, 2, 2) - herders) * 100).clamp(-V_H, V_H)
         closest = min(closest, float((herders[0, 0] - herders[0, 1]).norm()))
     assert closest < 0.1
+
+
+def test_check_separation_refuses_negative_and_non_finite_distances_by_key() -> None:
+    import pytest
+
+    from shepherd.tasks.separation import check_separation
+
+    assert check_separation(0) == 0.0 and check_separation(2) == 2.0
+    for bad in (-1.0, math.inf, math.nan):
+        with pytest.raises(ValueError, match=r"^algo.herder_separation=.* allowed a finite number >= 0"):
+            check_separation(bad, "algo.herder_separation")
