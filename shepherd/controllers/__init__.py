@@ -21,6 +21,7 @@ from shepherd.controllers.base import Controller
 from shepherd.controllers.heuristics import (LamaController, LamaParams, P2PController, P2PParams, chased_or_centroid,
                                              p2p_targets, polar_driving)
 from shepherd.controllers.learned import DrivingController, HierarchicalController, SetHierarchicalController
+from shepherd.controllers.lookahead import check_lookahead
 from shepherd.controllers.pierson_schwager import PiersonSchwagerController, PiersonSchwagerParams
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.policy_io import PolicyFileError, load_driving_policy, load_hierarchy, resolve_policy
@@ -55,6 +56,9 @@ class HierarchyParams:
     # no herder moves towards another herder nearer than this many metres (tasks/separation.py);
     # 0 = off, as the paper
     herder_separation: float = 0.0
+    # seconds, in [0, 2]: once the herd has been gathered the selector sees every target shifted by
+    # this much of its velocity (controllers/lookahead.py); 0 = off, as the paper
+    lookahead: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,16 +123,17 @@ class SetHierarchyParams(HierarchyParams):
 @dataclasses.dataclass(frozen=True)
 class SetRobustHierarchyParams(SetHierarchyParams):
     """The size-agnostic selector (``selection_mappo_set``) over the goal-aware distilled driver at every
-    size, its herders kept 2 m apart (``controller=mappo_set_robust``): the most robust hierarchy
-    measured in ``env=robust``. Over seeds 0 to 5 (6000 perturbed episodes) it fails 15 times
-    (99.75%; 99.6% to 99.9% per seed, 99.7% at seed 0), against P2P's 49, with t* and d_f medians
-    below P2P's at every seed (p < 1e-20; docs/results.md, "Robustness"). On nominal physics at
-    N=2, M=5 it is slower than ``mappo_set`` (t* median 18.4 s against 12.7 s): a preset, not the
-    default. At the scaling levels it is ``mappo_set`` with 2 m instead of 1 m. Nothing
-    retrained."""
+    size, its herders kept 2 m apart, its selector looking 0.25 s ahead once the herd is gathered
+    (``controller=mappo_set_robust``): the most robust hierarchy measured in ``env=robust``. The
+    lookahead (controllers/lookahead.py) lets the selector turn to a target that is leaving the
+    goal before it has left, which is what fails in the low-damping tail: without it this preset
+    failed 15 of 6000 perturbed episodes (seeds 0 to 5), with it far fewer, with t* and d_f medians
+    below P2P's at every seed (docs/results.md, "Robustness"). On nominal physics at N=2, M=5 it
+    is slower than ``mappo_set``: a preset, not the default. Nothing retrained."""
 
     driver: str | None = "driving_herd_goal"
     herder_separation: float = 2.0
+    lookahead: float = 0.25
 
 
 SENSING_KEYS = {"sensed_targets": "targets", "sensed_herders": "herders", "sensing_radius": "radius"}
@@ -213,9 +218,18 @@ def learned_hierarchy(shipped: str, kind: str, name: str | None = None) -> Calla
             told = driver_goal_radius(driver, scenario.n_targets, scenario.goal_radius, params.driver_aim)
         except ValueError as err:
             raise ConfigError(str(err)) from None
+        try:
+            lookahead = check_lookahead(params.lookahead, "controller.lookahead")
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+        set_based = getattr(selector.net, "size_agnostic", False)
+        if lookahead and scenario.sensed_targets and not set_based:
+            raise ConfigError(f"controller.lookahead={lookahead} needs a selector that reads the targets itself; under "
+                              f"topological sensing (level.sensed_targets) this one reads the env's view: use "
+                              f"controller=mappo_set, or controller.lookahead=0")
         common = dict(decision_steps=steps, name=name or shipped.removeprefix("selection_"), driver_goal_radius=told,
-                      separation=float(params.herder_separation))
-        if getattr(selector.net, "size_agnostic", False):  # a set-based selector: any N, M, its own sensing
+                      separation=float(params.herder_separation), lookahead=lookahead)
+        if set_based:  # a set-based selector: any N, M, its own sensing
             sensing_override(selector.net, params)
             return SetHierarchicalController(scenario, selector, driver, **common)
         try:

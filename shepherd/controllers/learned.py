@@ -10,6 +10,7 @@ from torch import Tensor
 
 from shepherd.controllers.base import ScheduledController
 from shepherd.controllers.heuristics import P2PController, P2PParams, chased_or_centroid
+from shepherd.controllers.lookahead import Lookahead, check_lookahead
 from shepherd.models.driving import DrivingPolicy
 from shepherd.models.selection import SelectionPolicy
 from shepherd.physics.simulator import ScenarioParams
@@ -76,11 +77,18 @@ class HierarchicalController(ScheduledController):
 
     Under topological sensing (``sensed_targets`` = the selector's M, ``level=scaling``) the env's
     ``("herders", "target_index")`` maps the choice among the sensed targets to the global target.
+
+    ``lookahead`` (s) > 0: once the herd has been gathered, the selector sees every target shifted
+    by that many seconds of its velocity (:mod:`shepherd.controllers.lookahead`); it then reads
+    observations built from those positions instead of the env's. Not with topological sensing.
     """
 
     def __init__(self, scenario: ScenarioParams, selector: SelectionPolicy, driver: DrivingPolicy,
                  decision_steps: int = 1, name: str = "hierarchy", sensed_targets: int | None = None,
-                 driver_goal_radius: float | None = None, separation: float = 0.0):
+                 driver_goal_radius: float | None = None, separation: float = 0.0, lookahead: float = 0.0):
+        if sensed_targets is not None and lookahead:
+            raise ValueError(f"lookahead={lookahead} shifts the targets the selector reads, and under topological "
+                             f"sensing it reads the env's view of them: use a set-based selector (controller=mappo_set)")
         if sensed_targets is not None:
             if selector.n_herders != 2 or selector.n_targets != sensed_targets:
                 raise ValueError(f"topological sensing of the nearest herder and {sensed_targets} targets needs a "
@@ -89,10 +97,10 @@ class HierarchicalController(ScheduledController):
         elif (selector.n_herders, selector.n_targets) != (scenario.n_herders, scenario.n_targets):
             raise ValueError(f"the selection policy was trained for N={selector.n_herders}, M={selector.n_targets}; "
                              f"this scenario has N={scenario.n_herders}, M={scenario.n_targets}")
-        self._hold(scenario, selector, driver, decision_steps, name, driver_goal_radius, separation)
+        self._hold(scenario, selector, driver, decision_steps, name, driver_goal_radius, separation, lookahead)
 
     def _hold(self, scenario: ScenarioParams, selector: SelectionPolicy, driver: DrivingPolicy, decision_steps: int,
-              name: str, driver_goal_radius: float | None, separation: float) -> None:
+              name: str, driver_goal_radius: float | None, separation: float, lookahead: float) -> None:
         self.scenario, self.selector, self.driver, self.name = scenario, selector.eval(), driver.eval(), name
         self.schedule = DecisionSchedule(decision_steps)
         # the goal radius a goal-aware driver is told (m): rho_G, or what moves its aim (controllers/aim.py)
@@ -101,23 +109,42 @@ class HierarchicalController(ScheduledController):
         self.separation = check_separation(separation, "herder_separation")
         # a selector trained with commitment holds each target until it is inside, as in training
         self.commitment = Commitment(scenario.goal_radius) if selector.commit else None
+        # s; > 0: once gathered, the selector sees the targets shifted by this much of their velocity
+        seconds = check_lookahead(lookahead, "lookahead")
+        self.lookahead = Lookahead(seconds, scenario.physics.dt, scenario.goal_radius) if seconds else None
+        self._perm: Tensor | None = None
 
     def reset(self, mask: Tensor | None = None) -> None:
         super().reset(mask)
-        if self.commitment is not None:
-            self.commitment.reset(mask)
+        for state in (self.commitment, self.lookahead):
+            if state is not None:
+                state.reset(mask)
 
     def keep(self, index: Tensor) -> None:
         super().keep(index)
-        if self.commitment is not None:
-            self.commitment.keep(index)
+        for state in (self.commitment, self.lookahead):
+            if state is not None:
+                state.keep(index)
 
-    def _decide(self, herders: Tensor, targets: Tensor, td: TensorDictBase, due: Tensor | None = None) -> Tensor:
-        choice = self.choose(herders, targets, td)
+    def _decide(self, herders: Tensor, targets: Tensor, td: TensorDictBase, due: Tensor | None = None,
+                seen: Tensor | None = None) -> Tensor:
+        """Choices from the targets as the selector ``seen`` them (default: where they are); a
+        commitment holds on to targets by where they are."""
+        choice = self.choose(herders, targets if seen is None else seen, td)
         return choice if self.commitment is None else self.commitment.choose(choice, targets, due)
 
+    def _observations(self, herders: Tensor, targets: Tensor) -> Tensor:
+        """Every herder's ``[H_j, H_others, T_1..T_M]`` (the selection env's layout) from goal-centred positions."""
+        n = herders.shape[-2]
+        if self._perm is None or self._perm.shape[0] != n or self._perm.device != herders.device:
+            self._perm = observation_permutation(n, herders.device)
+        return herder_observations(herders, targets, self._perm)
+
     def choose(self, herders: Tensor, targets: Tensor, td: TensorDictBase) -> Tensor:
-        """Every herder's target, global indices ``[B, N]``, from the env's observation."""
+        """Every herder's target, global indices ``[B, N]``, from the env's observation (with a
+        lookahead: from one built of ``targets``, which are then the shifted ones)."""
+        if self.lookahead is not None:
+            return self.selector(self._observations(herders, targets))
         choice = self.selector(td.get(("herders", "observation")))
         sensed = td.get(("herders", "target_index"), None)
         if sensed is not None:  # topological sensing: slot among the sensed targets -> global index
@@ -130,8 +157,10 @@ class HierarchicalController(ScheduledController):
         _follow(self.selector, herders.device)
         _follow(self.driver, herders.device)
         due = self.schedule.due(b, n, herders.device)
+        # every step, so that the velocity is one step's (the selector may not run at this one)
+        seen = None if self.lookahead is None else self.lookahead(targets)
         # with decision_interval > 0 the selector runs only when some environment decides
-        selected = self.schedule.update_lazily(due, lambda: self._decide(herders, targets, td, due))
+        selected = self.schedule.update_lazily(due, lambda: self._decide(herders, targets, td, due, seen))
         u = drive_selected(self.driver, herders, targets, selected, self.driver_goal_radius)
         return separate(herders, u, self.separation, self.scenario.physics.v_h), selected
 
@@ -148,17 +177,13 @@ class SetHierarchicalController(HierarchicalController):
 
     def __init__(self, scenario: ScenarioParams, selector: SelectionPolicy, driver: DrivingPolicy,
                  decision_steps: int = 1, name: str = "hierarchy", driver_goal_radius: float | None = None,
-                 separation: float = 0.0):
+                 separation: float = 0.0, lookahead: float = 0.0):
         if not getattr(selector.net, "size_agnostic", False):
             raise ValueError("SetHierarchicalController needs a size-agnostic (set-based) selection policy")
-        self._hold(scenario, selector, driver, decision_steps, name, driver_goal_radius, separation)
+        self._hold(scenario, selector, driver, decision_steps, name, driver_goal_radius, separation, lookahead)
         # its entity features measure distances from this scenario's goal edge, whatever it trained at
         selector.net.goal_radius = float(scenario.goal_radius)
-        self._perm: Tensor | None = None
 
     def choose(self, herders: Tensor, targets: Tensor, td: TensorDictBase) -> Tensor:
         """Every herder's target, global indices ``[B, N]``, from the full observations it builds."""
-        n = herders.shape[-2]
-        if self._perm is None or self._perm.shape[0] != n or self._perm.device != herders.device:
-            self._perm = observation_permutation(n, herders.device)
-        return self.selector(herder_observations(herders, targets, self._perm))
+        return self.selector(self._observations(herders, targets))

@@ -130,6 +130,8 @@ CASES: dict[str, Case] = {
     "eval-episodes-negative": E("episodes=-5", needles=("episodes", "-5")),
     "eval-batch-size-zero": E("batch_size=0", needles=("batch_size", "0")),
     "eval-workers-zero": E("workers=0", needles=("workers", "0")),
+    "eval-lookahead-too-long": E("level=selection", "controller=mappo_set_robust", "controller.lookahead=5",
+                                 needles=("controller.lookahead", "5", "0 to 2")),
     "eval-run-dir-under-a-file": E("hydra.run.dir={text}/run", needles=("hydra.run.dir", "text.pt", "is a file"),
                                    subprocess=True),
     "eval-seed-negative": E("seed=-1", needles=("seed", "-1", "[0, 4294967295]")),
