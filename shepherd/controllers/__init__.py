@@ -126,10 +126,12 @@ class SetRobustHierarchyParams(SetHierarchyParams):
     size, its herders kept 2 m apart, its selector looking 0.25 s ahead once the herd is gathered
     (``controller=mappo_set_robust``): the most robust hierarchy measured in ``env=robust``. The
     lookahead (controllers/lookahead.py) lets the selector turn to a target that is leaving the
-    goal before it has left, which is what fails in the low-damping tail: without it this preset
-    failed 15 of 6000 perturbed episodes (seeds 0 to 5), with it far fewer, with t* and d_f medians
-    below P2P's at every seed (docs/results.md, "Robustness"). On nominal physics at N=2, M=5 it
-    is slower than ``mappo_set``: a preset, not the default. Nothing retrained."""
+    goal before it has left, which is what fails in the low-damping tail. Over seeds 0 to 5 (6000
+    perturbed episodes) it fails 6 times (99.90%; 99.8% to 100% per seed, 99.9% at seed 0;
+    without the lookahead 15), against P2P's 49, with t* and d_f medians below P2P's at every
+    seed (p < 1e-20; docs/results.md, "Robustness"). On nominal physics at N=2, M=5 it is slower
+    than ``mappo_set`` (t* median 18.5 s against 12.7 s): a preset, not the default. Nothing
+    retrained."""
 
     driver: str | None = "driving_herd_goal"
     herder_separation: float = 2.0
