@@ -262,8 +262,17 @@ def register_controller(name: str, ctor: Callable[..., Controller], params_cls: 
     ConfigStore.instance().store(group="controller", name=name, node=controller_schema(name, params_cls))
 
 
+def p2p(scenario: ScenarioParams, params: P2PParams) -> Controller:
+    """P2P (Auletta et al. 2022); a ``lookahead`` out of range is a one-line error naming the key."""
+    try:
+        check_lookahead(params.lookahead, "controller.lookahead")
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    return P2PController(scenario, params)
+
+
 for _name, _ctor, _params in (
-        ("p2p", P2PController, P2PParams),
+        ("p2p", p2p, P2PParams),
         ("lama", LamaController, LamaParams),
         ("pierson_schwager", PiersonSchwagerController, PiersonSchwagerParams),
         ("ppo", learned_driver("ppo"), LearnedParams),

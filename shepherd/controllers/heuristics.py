@@ -14,6 +14,7 @@ from tensordict import TensorDictBase
 from torch import Tensor
 
 from shepherd.controllers.base import Controller, ScheduledController, polar, saturate, unit
+from shepherd.controllers.lookahead import Lookahead, check_lookahead
 from shepherd.physics.angles import atan2, wrap_angle
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.tasks.decisions import DecisionSchedule
@@ -35,6 +36,10 @@ class P2PParams:
     k_radial: float = 8.0  # radial tracking gain (1/s)
     k_angular: float = 8.0  # angular tracking gain (1/s): tangential speed k_angular * r * dtheta
     align_angle: float = 0.5  # angle to the aim point below which the herder may cut inside (rad)
+    # s, in [0, 2]: once the herd has been gathered, select on every target shifted by this much of
+    # its velocity, as controller.lookahead does for the learned selectors (controllers/lookahead.py);
+    # the herder still drives the target where it is. 0 = Auletta et al.
+    lookahead: float = 0.0
 
 
 def polar_drive(herders: Tensor, aim: Tensor, v_max: float, min_transit_radius: float, k_r: float, k_t: float,
@@ -68,6 +73,18 @@ class P2PController(ScheduledController):
         self.scenario = scenario
         self.params = params if params is not None else P2PParams()
         self.schedule = DecisionSchedule(round(self.params.decision_interval / scenario.physics.dt))
+        seconds = check_lookahead(self.params.lookahead, "lookahead")
+        self.lookahead = Lookahead(seconds, scenario.physics.dt, scenario.goal_radius) if seconds else None
+
+    def reset(self, mask: Tensor | None = None) -> None:
+        super().reset(mask)
+        if self.lookahead is not None:
+            self.lookahead.reset(mask)
+
+    def keep(self, index: Tensor) -> None:
+        super().keep(index)
+        if self.lookahead is not None:
+            self.lookahead.keep(index)
 
     def select(self, herders: Tensor, targets: Tensor) -> Tensor:
         """Farthest target in each herder's sector, ``-1`` for an empty sector; ``[B, N]``."""
@@ -85,7 +102,8 @@ class P2PController(ScheduledController):
     def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
         b, n, _ = herders.shape
         due = self.schedule.due(b, n, herders.device)
-        selected = self.schedule.update_lazily(due, lambda: self.select(herders, targets))
+        seen = targets if self.lookahead is None else self.lookahead(targets)  # every step: one step's velocity
+        selected = self.schedule.update_lazily(due, lambda: self.select(herders, seen))
         chased = chased_or_centroid(targets, selected)
         return polar_driving(herders, chased, self.scenario, self.params), selected
 

@@ -112,3 +112,30 @@ def test_mlp_hierarchy_with_a_lookahead_reads_the_observation_it_builds() -> Non
     _, want = plain.act(herders, targets, torch.zeros(128, 2), td)
     _, got = ahead.act(herders, targets, torch.zeros(128, 2), TensorDict({}, batch_size=[128]))
     assert torch.equal(got, want)
+
+
+def test_p2p_with_a_lookahead_picks_from_the_shifted_targets_and_drives_the_real_ones() -> None:
+    """controller=p2p controller.lookahead=0.25: P2P's sector rule on the shifted targets, its polar
+    driving on the targets where they are; 0 (the default) is Auletta et al.; out of range is one
+    line naming the key."""
+    from shepherd.config import ConfigError
+    from shepherd.controllers import make_controller
+    from shepherd.controllers.heuristics import chased_or_centroid, polar_driving
+
+    sc = ScenarioParams()
+    assert make_controller("p2p", sc).lookahead is None
+    ctrl = make_controller({"name": "p2p", "lookahead": TAU, "decision_interval": 0.01}, sc)  # decides every step
+    g = torch.Generator().manual_seed(5)
+    t0 = torch.randn(256, 5, 2, generator=g) * 1.5
+    t0 = t0 * (4.0 / t0.norm(dim=-1, keepdim=True).clamp_min(4.0))  # gathered
+    herders = torch.randn(256, 2, 2, generator=g) * 8
+    ctrl.reset()
+    ctrl.act(herders, t0, torch.zeros(256, 2), None)
+    velocity = torch.randn(256, 5, 2, generator=g) * 3
+    t1 = t0 + velocity * sc.physics.dt
+    u, sel = ctrl.act(herders, t1, torch.zeros(256, 2), None)
+    assert torch.equal(sel, ctrl.select(herders, t1 + TAU * velocity))
+    assert not torch.equal(sel, ctrl.select(herders, t1))  # the shift changes some choices
+    torch.testing.assert_close(u, polar_driving(herders, chased_or_centroid(t1, sel), sc, ctrl.params))
+    with pytest.raises(ConfigError, match=r"^controller\.lookahead=2\.5 is out of range: allowed 0 to 2"):
+        make_controller({"name": "p2p", "lookahead": 2.5}, sc)
