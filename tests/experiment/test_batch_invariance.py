@@ -20,7 +20,7 @@ from shepherd.physics.simulator import ScenarioParams
 SCENARIO = ScenarioParams(horizon=16.0, containment_time=3.0)
 
 
-@pytest.mark.parametrize("name", ["p2p", "mappo"])
+@pytest.mark.parametrize("name", ["p2p", "mappo", "mappo_set_robust"])  # the last: the lookahead's per-env state
 def test_per_episode_metrics_do_not_depend_on_the_batch_size_or_the_workers(name):
     """Batches of 20, 12 and 5 episodes, in this process or in 2 or 3 forked workers, give every
     episode the same metrics, and the same saved trajectories."""
