@@ -45,15 +45,30 @@ class Controller:
 
 
 class ScheduledController(Controller):
-    """A controller whose target choices are held between decisions by :attr:`schedule`."""
+    """A controller whose target choices are held between decisions by :attr:`schedule`.
+
+    Any further per-environment state (a commitment, a lookahead, a random chooser) is listed by
+    :meth:`per_env_states`; :meth:`reset` and :meth:`keep` reach each of them as they reach the
+    schedule, so that no subclass forgets one when the evaluator drops finished episodes."""
 
     schedule: DecisionSchedule
 
+    def per_env_states(self) -> tuple:
+        """The controller's per-environment states besides the schedule (None entries are skipped);
+        each has ``reset(mask)`` and ``keep(index)``."""
+        return ()
+
     def reset(self, mask: Tensor | None = None) -> None:
         self.schedule.reset(mask)
+        for state in self.per_env_states():
+            if state is not None:
+                state.reset(mask)
 
     def keep(self, index: Tensor) -> None:
         self.schedule.keep(index)
+        for state in self.per_env_states():
+            if state is not None:
+                state.keep(index)
 
 
 def polar(x: Tensor) -> tuple[Tensor, Tensor]:

@@ -14,7 +14,7 @@ from tensordict import TensorDictBase
 from torch import Tensor
 
 from shepherd.controllers.base import Controller, ScheduledController, polar, saturate, unit
-from shepherd.controllers.lookahead import Lookahead, check_lookahead
+from shepherd.controllers.lookahead import Lookahead
 from shepherd.physics.angles import atan2, wrap_angle
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.tasks.decisions import DecisionSchedule
@@ -73,18 +73,12 @@ class P2PController(ScheduledController):
         self.scenario = scenario
         self.params = params if params is not None else P2PParams()
         self.schedule = DecisionSchedule(round(self.params.decision_interval / scenario.physics.dt))
-        seconds = check_lookahead(self.params.lookahead, "lookahead")
-        self.lookahead = Lookahead(seconds, scenario.physics.dt, scenario.goal_radius) if seconds else None
+        # Lookahead refuses a value out of range (a ValueError naming the key)
+        lookahead = self.params.lookahead
+        self.lookahead = Lookahead(lookahead, scenario.physics.dt, scenario.goal_radius) if lookahead else None
 
-    def reset(self, mask: Tensor | None = None) -> None:
-        super().reset(mask)
-        if self.lookahead is not None:
-            self.lookahead.reset(mask)
-
-    def keep(self, index: Tensor) -> None:
-        super().keep(index)
-        if self.lookahead is not None:
-            self.lookahead.keep(index)
+    def per_env_states(self) -> tuple:
+        return (self.lookahead,)
 
     def select(self, herders: Tensor, targets: Tensor) -> Tensor:
         """Farthest target in each herder's sector, ``-1`` for an empty sector; ``[B, N]``."""

@@ -10,7 +10,7 @@ from torch import Tensor
 
 from shepherd.controllers.base import ScheduledController
 from shepherd.controllers.heuristics import P2PController, P2PParams, chased_or_centroid
-from shepherd.controllers.lookahead import Lookahead, check_lookahead
+from shepherd.controllers.lookahead import Lookahead
 from shepherd.models.driving import DrivingPolicy
 from shepherd.models.selection import SelectionPolicy
 from shepherd.physics.simulator import ScenarioParams
@@ -42,15 +42,8 @@ class DrivingController(ScheduledController):
         self.schedule = self.p2p.schedule if chooser == "p2p" else DecisionSchedule(1)
         self.random = RandomCommitChooser(scenario.goal_radius, self.seed) if chooser == "random" else None
 
-    def reset(self, mask: Tensor | None = None) -> None:
-        super().reset(mask)
-        if self.random is not None:
-            self.random.reset(mask)
-
-    def keep(self, index: Tensor) -> None:
-        super().keep(index)
-        if self.random is not None:
-            self.random.keep(index)
+    def per_env_states(self) -> tuple:
+        return (self.random,)
 
     @torch.no_grad()
     def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
@@ -110,21 +103,12 @@ class HierarchicalController(ScheduledController):
         # a selector trained with commitment holds each target until it is inside, as in training
         self.commitment = Commitment(scenario.goal_radius) if selector.commit else None
         # s; > 0: once gathered, the selector sees the targets shifted by this much of their velocity
-        seconds = check_lookahead(lookahead, "lookahead")
-        self.lookahead = Lookahead(seconds, scenario.physics.dt, scenario.goal_radius) if seconds else None
+        # Lookahead refuses a value out of range (a ValueError naming the key)
+        self.lookahead = Lookahead(lookahead, scenario.physics.dt, scenario.goal_radius) if lookahead else None
         self._perm: Tensor | None = None
 
-    def reset(self, mask: Tensor | None = None) -> None:
-        super().reset(mask)
-        for state in (self.commitment, self.lookahead):
-            if state is not None:
-                state.reset(mask)
-
-    def keep(self, index: Tensor) -> None:
-        super().keep(index)
-        for state in (self.commitment, self.lookahead):
-            if state is not None:
-                state.keep(index)
+    def per_env_states(self) -> tuple:
+        return (self.commitment, self.lookahead)
 
     def _decide(self, herders: Tensor, targets: Tensor, td: TensorDictBase, due: Tensor | None = None,
                 seen: Tensor | None = None) -> Tensor:

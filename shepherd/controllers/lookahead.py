@@ -51,7 +51,7 @@ class Lookahead:
 
     def __init__(self, seconds: float, dt: float, goal_radius: float):
         self.seconds = check_lookahead(seconds, "lookahead")
-        if not seconds > 0.0:
+        if self.seconds == 0.0:
             raise ValueError("Lookahead needs seconds > 0; leave it out for 0")
         self.dt, self.goal_radius = float(dt), float(goal_radius)
         self._last: Tensor | None = None  # [B, M, 2] (m)
