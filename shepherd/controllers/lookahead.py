@@ -15,9 +15,8 @@ serves every perturbed episode.
 
 The shift starts once the herd has first been gathered (every target inside the goal disk at
 once; it stays on for the rest of the episode). While the herders push targets in, the
-shift shows a pushed target nearer the goal than it is, and the selector leaves it early:
-with the shift from the start, the gathering path ``d_g`` of ``controller=mappo_set_robust``
-grew from 106.5 to 126.7 m (median, ``env=robust`` seed 0; docs/results.md, "Robustness").
+shift shows a pushed target nearer the goal than it is, and the selector leaves it early,
+which lengthens the gathering path (docs/results.md, "Robustness", how the design was chosen).
 """
 
 from __future__ import annotations
