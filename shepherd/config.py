@@ -19,7 +19,7 @@ from typing import Any, Optional
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from shepherd.physics.dynamics import PERTURBABLE, Cohesion, PhysicsParams
+from shepherd.physics.dynamics import CONTACT_LAWS, PERTURBABLE, Cohesion, PhysicsParams
 from shepherd.physics.perturbation import Perturbation
 from shepherd.physics.goal import GOAL_TRAJECTORIES, LinearGoal, SigmoidGoal, StaticGoal, TrackingGoal
 from shepherd.physics.simulator import ScenarioParams
@@ -191,7 +191,11 @@ def validate_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConf
     _check(p.zeta * p.dt < 2, f"{e}.physics.zeta", p.zeta, f"< 2/dt = {2 / p.dt:g} (Euler stability)")
     _check(p.r_c >= 0, f"{e}.physics.r_c", p.r_c, ">= 0 (m)")
     _check(p.v_h > 0, f"{e}.physics.v_h", p.v_h, "> 0 (m/s)")
-    _check(p.force_cap > 0, f"{e}.physics.force_cap", p.force_cap, "> 0 (use .inf to disable the cap)")
+    _check(p.force_cap > 0, f"{e}.physics.force_cap", p.force_cap, "> 0 (m/s^2; use .inf to disable the cap)")
+    contact = _opt(p, "contact", "force_cap")
+    _check(contact in CONTACT_LAWS, f"{e}.physics.contact", contact, f"one of {list(CONTACT_LAWS)}")
+    kernel_cap = _opt(p, "kernel_cap", 1000.0)
+    _check(kernel_cap > 0, f"{e}.physics.kernel_cap", kernel_cap, "> 0 (1/m^3; use .inf to disable the cap)")
     _check(0 < p.min_distance < 1, f"{e}.physics.min_distance", p.min_distance, "in (0, 1) (m)")
     _check(env.start_radius > 0, f"{e}.start_radius", env.start_radius, "> 0 (m)")
     _check(0 < g.radius < env.start_radius, f"{e}.goal.radius", g.radius,
@@ -319,7 +323,8 @@ def build_scenario(level: LevelConfig | DictConfig, env: EnvConfig | DictConfig,
     c = _opt(env, "targets", None)
     cohesive = c is not None and c.model == "cohesive"
     cohesion = Cohesion(float(c.attraction), float(c.repulsion), float(c.offset)) if cohesive else None
-    physics = PhysicsParams(**{k: float(v) for k, v in _plain(env.physics).items()}, cohesion=cohesion)
+    physics = PhysicsParams(**{k: v if k == "contact" else float(v) for k, v in _plain(env.physics).items()},
+                            cohesion=cohesion)
     q = _opt(env, "perturbation", None)
     perturbation = (Perturbation(float(q.scale), float(q.floor), tuple(q.params)) if q is not None
                     else Perturbation())

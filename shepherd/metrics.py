@@ -20,8 +20,8 @@ Definitions (chi* = 0.99):
   first sample. ``Psi_g = Psi(t_g)``, ``Psi_f = Psi(t_end)``.
 - ``jumps``: the number of (herder, step) pairs of the episode in which a herder moved farther
   than its control alone can take it, ``sqrt(2) v_H dt`` (each control component is bounded by
-  ``v_H``): a push by the short-range repulsion, which the force cap lets reach
-  ``force_cap * dt`` (10 m at cap 1000, dt 0.01) when two agents come within ``r_c``.
+  ``v_H``): a push by the short-range repulsion when two agents come within ``r_c``, which the
+  contact law bounds (``force_cap * dt`` = 10 m at cap 1000, dt 0.01, under ``contact=force_cap``).
 """
 
 from __future__ import annotations

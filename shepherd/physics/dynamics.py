@@ -36,13 +36,31 @@ class Cohesion:
     offset: float = 1.0  # softening length R of the attraction, k_a / (R + d)^2 (m)
 
 
+CONTACT_LAWS = ("force_cap", "kernel_cap")  # env.physics.contact: how the 1/r^2 terms are bounded at contact
+
+
 @dataclass(frozen=True)
 class PhysicsParams:
     """Constants of the model. Defaults are the paper's validation values (Table A1).
 
-    ``force_cap`` bounds the magnitude of every pairwise interaction term (same units as the
-    term), as the authors' simulator does at 1000; ``inf`` disables it. ``min_distance`` floors
-    distances before dividing, so that the 1/r^3 terms stay finite when two agents coincide.
+    The paper's eqs. (3) and (4) grow as 1/r^2 and are unusable at contact without a bound; it
+    states none. ``contact`` names the bound (docs/model.md, "Contact laws"), with ``r = |X_i - X_j|``
+    and ``d = X_i - X_j``:
+
+    - ``force_cap``: each pairwise term keeps the printed shape and its magnitude is capped at
+      ``force_cap`` (m/s^2): ``min(beta / r^2, force_cap) d / r`` and
+      ``min(alpha / r^2, force_cap) d / r`` within ``r_c``. Every agent feels eq. (4) from every
+      other. With the defaults the short-range term is a constant 1000 m/s^2 inside ``r_c = 0.1 m``
+      (alpha / r^2 >= 4000 there), and the long-range one is capped below 0.2 m.
+    - ``kernel_cap``: the law of the authors' public simulator. The kernel multiplying ``d`` is
+      capped at ``kernel_cap`` (1/m^3): ``beta min(1/r^3, kernel_cap) d`` (peaks at 4000 m/s^2 at
+      0.1 m, then falls linearly to 0), and within ``r_c`` the short-range term is shifted to
+      vanish at ``r_c``, ``alpha min(1/r^3 - 1/r_c^3, kernel_cap) d`` (at most about 3175 m/s^2,
+      at 0.079 m). Targets feel it from every agent; herders feel it from other herders only.
+
+    ``force_cap = inf`` under ``force_cap`` is the paper's equations with no bound.
+    ``min_distance`` floors distances before dividing, so that the 1/r^3 terms stay finite when
+    two agents coincide.
     """
 
     sigma: float = 3.0  # target noise strength (m/s^{3/2})
@@ -52,7 +70,9 @@ class PhysicsParams:
     r_c: float = 0.1  # short-range repulsion cut-off radius (m)
     v_h: float = 12.0  # bound on each component of the herder control (m/s)
     dt: float = 0.01  # integration step (s)
-    force_cap: float = 1000.0  # cap on every pairwise term's magnitude (its units)
+    force_cap: float = 1000.0  # contact=force_cap: cap on every pairwise term's magnitude (m/s^2; inf: none)
+    contact: str = "force_cap"  # the contact law, one of CONTACT_LAWS
+    kernel_cap: float = 1000.0  # contact=kernel_cap: cap on the 1/r^3 kernel (1/m^3; inf: none)
     min_distance: float = 1e-6  # distance floor before dividing (m)
     cohesion: Cohesion | None = None  # None: the paper's Langevin targets; else Vaughan et al.'s flock term added
 
@@ -90,24 +110,47 @@ def _inverse_square_push(diff: Tensor, strength: float, cap: float, min_distance
     return diff * (magnitude / dist).unsqueeze(-1), dist
 
 
+def _capped_kernel(diff: Tensor, strength: float | Tensor, p: PhysicsParams, shift: bool) -> tuple[Tensor, Tensor]:
+    """``contact=kernel_cap``: ``strength * min(1/r^3 - [shift] 1/r_c^3, kernel_cap) * diff``.
+
+    Returns the force ``[..., 2]`` and the distance ``[...]``; coincident agents get zero force.
+    """
+    dist = diff.norm(dim=-1).clamp_min(p.min_distance)
+    kernel = dist.pow(-3)
+    if shift:
+        kernel = kernel - p.r_c ** -3
+    return diff * (strength * kernel.clamp_max(p.kernel_cap)).unsqueeze(-1), dist
+
+
 def herder_target_repulsion(targets: Tensor, herders: Tensor, p: PhysicsParams) -> Tensor:
-    """Eq. (3): ``beta * sum_j (T_i - H_j) / |T_i - H_j|^3``, pushing each target away from each herder.
+    """Eq. (3): ``beta * sum_j (T_i - H_j) / |T_i - H_j|^3``, pushing each target away from each herder,
+    bounded at contact by ``p.contact`` (:class:`PhysicsParams`).
 
     The printed equation carries a stray minus sign; the text says the force is repulsive.
     Returns ``[B, M, 2]`` (m/s^2). Reference form; :func:`interaction_forces` is the fused one.
     """
     diff = targets.unsqueeze(-2) - herders.unsqueeze(-3)  # [B, M, N, 2]
-    force, _ = _inverse_square_push(diff, p.beta, p.force_cap, p.min_distance)
+    if p.contact == "kernel_cap":
+        force, _ = _capped_kernel(diff, p.beta, p, shift=False)
+    else:
+        force, _ = _inverse_square_push(diff, p.beta, p.force_cap, p.min_distance)
     return force.sum(dim=-2)
 
 
 def short_range_repulsion(agents: Tensor, p: PhysicsParams) -> Tensor:
-    """Eq. (4) among all agents: ``alpha * sum_{j: |X_i - X_j| <= r_c} (X_i - X_j)/|X_i - X_j|^3``.
+    """Eq. (4) among all agents: ``alpha * sum_{j: |X_i - X_j| <= r_c} (X_i - X_j)/|X_i - X_j|^3``,
+    bounded at contact by ``p.contact`` (under ``kernel_cap``, shifted to vanish at ``r_c``).
 
-    ``agents`` is ``[B, K, 2]`` (targets and herders stacked); returns ``[B, K, 2]``. Reference form.
+    ``agents`` is ``[B, K, 2]``; returns ``[B, K, 2]``: every agent feels every other. Who feels
+    whom under ``kernel_cap`` (herders only herders) is :func:`interaction_forces`'. Reference form.
     """
     diff = agents.unsqueeze(-2) - agents.unsqueeze(-3)  # [B, K, K, 2]; the diagonal is 0 -> 0 force
-    force, dist = _inverse_square_push(diff, p.alpha, p.force_cap, p.min_distance)
+    if p.contact == "kernel_cap":
+        if not p.r_c > 0:
+            return torch.zeros_like(agents)
+        force, dist = _capped_kernel(diff, p.alpha, p, shift=True)
+    else:
+        force, dist = _inverse_square_push(diff, p.alpha, p.force_cap, p.min_distance)
     return (force * (dist <= p.r_c).unsqueeze(-1)).sum(dim=-2)
 
 
@@ -137,15 +180,19 @@ def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta:
     """Eqs. (3) and (4) in one pass over all pairs: ``(force on targets [B, M, 2], on herders [B, N, 2])``.
 
     With ``p.cohesion`` the same pass adds the flock term among targets (:func:`target_cohesion`).
-    Every pair's terms are capped separately at ``force_cap``. Herders feel only the short-range
-    term. ``beta`` ``[B]`` (optional) replaces ``p.beta`` per environment. (Summing as ``X_i sum_j c_ij - sum_j c_ij X_j`` with a matmul would be cheaper but loses
-    the exact zero for coincident agents to float cancellation, so the differences are kept.)
+    Every pair's terms are bounded separately by ``p.contact`` (:class:`PhysicsParams`). Herders
+    feel only the short-range term: from every agent under ``force_cap``, from other herders under
+    ``kernel_cap``. ``beta`` ``[B]`` (optional) replaces ``p.beta`` per environment. (Summing as
+    ``X_i sum_j c_ij - sum_j c_ij X_j`` with a matmul would be cheaper but loses the exact zero for
+    coincident agents to float cancellation, so the differences are kept.)
     With ``M >= SPLIT_MIN_TARGETS`` and no cohesion, :func:`_split_interaction_forces` computes the
     same pairwise terms; only the order of the sums, so the last bits, differ.
     """
     m = targets.shape[-2]
     if m >= SPLIT_MIN_TARGETS and p.cohesion is None:
         return _split_interaction_forces(targets, herders, p, beta)
+    if p.contact == "kernel_cap":
+        return _kernel_cap_interaction_forces(targets, herders, p, beta)
     x = torch.cat([targets, herders], dim=-2)  # [B, K, 2]
     diff = x.unsqueeze(-2) - x.unsqueeze(-3)  # [B, K, K, 2]
     r2 = diff.square().sum(dim=-1).clamp_min(p.min_distance**2)
@@ -169,10 +216,46 @@ def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta:
     return force[..., :m, :], force[..., m:, :]
 
 
+def _kernel_cap_interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta: Tensor | None
+                                   ) -> tuple[Tensor, Tensor]:
+    """:func:`interaction_forces` under ``contact=kernel_cap`` (:class:`PhysicsParams`), one pass over
+    all pairs: targets feel eq. (3) from herders and the shifted eq. (4) from every agent, herders
+    the shifted eq. (4) from other herders only. The flock term, if any, is as under ``force_cap``."""
+    m = targets.shape[-2]
+    x = torch.cat([targets, herders], dim=-2)  # [B, K, 2]
+    diff = x.unsqueeze(-2) - x.unsqueeze(-3)  # [B, K, K, 2]
+    r2 = diff.square().sum(dim=-1).clamp_min(p.min_distance**2)
+    inv_r = r2.rsqrt()
+    inv_r3 = inv_r * inv_r * inv_r
+    rows = torch.arange(x.shape[-2], device=x.device) < m  # True: a target
+    long_mask = (rows.unsqueeze(-1) & ~rows.unsqueeze(-2)).to(x.dtype)  # target rows, herder columns
+    c = (p.beta if beta is None else _per_env(beta)) * inv_r3.clamp_max(p.kernel_cap) * long_mask
+    if p.alpha > 0.0 and p.r_c > 0.0:
+        felt = rows.unsqueeze(-1) | ~rows.unsqueeze(-2)  # targets feel everyone; herders feel herders
+        near = ((r2 <= p.r_c**2) & felt).to(x.dtype)
+        c = c + p.alpha * (inv_r3 - p.r_c ** -3).clamp_max(p.kernel_cap) * near
+    if p.cohesion is not None:
+        coh = p.cohesion
+        same = (rows.unsqueeze(-1) & rows.unsqueeze(-2)).to(x.dtype)
+        inv_r2 = inv_r * inv_r
+        push = (coh.repulsion * inv_r2).clamp_max(p.force_cap)
+        pull = (coh.attraction / (coh.offset + r2.sqrt()).square()).clamp_max(p.force_cap)
+        c = c + (push - pull) * same * inv_r
+    force = (diff * c.unsqueeze(-1)).sum(dim=-2)  # zero on the diagonal because diff is zero there
+    return force[..., :m, :], force[..., m:, :]
+
+
 def _short_range_terms(d: Tensor, p: PhysicsParams) -> Tensor:
-    """``alpha d / |d|^3`` capped, for pairs ``d [..., 2]`` within r_c, else 0: eq. (4)'s term, with
-    the same operations as the fused pass of :func:`interaction_forces`."""
+    """Eq. (4)'s term for pairs ``d [..., 2]`` within r_c, else 0, bounded by ``p.contact``: capped
+    ``alpha d / |d|^3`` with the same operations as the fused pass of :func:`interaction_forces`,
+    or the shifted, kernel-capped term of ``kernel_cap``."""
     r2 = d.square().sum(dim=-1).clamp_min(p.min_distance**2)
+    if p.contact == "kernel_cap":
+        if not p.r_c > 0.0:
+            return torch.zeros_like(d)
+        inv_r = r2.rsqrt()
+        kernel = (inv_r * inv_r * inv_r - p.r_c ** -3).clamp_max(p.kernel_cap)
+        return d * (p.alpha * kernel * (r2 <= p.r_c**2).to(d.dtype)).unsqueeze(-1)
     inv_r2 = r2.reciprocal()
     c = (p.alpha * inv_r2).clamp_max(p.force_cap) * (r2 <= p.r_c**2).to(d.dtype) * inv_r2.sqrt()
     return d * c.unsqueeze(-1)
@@ -210,6 +293,8 @@ def _split_interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams
     and target-target pairs within r_c only (eq. 4, :func:`_near_target_repulsion`)."""
     d = targets.unsqueeze(-2) - herders.unsqueeze(-3)  # [B, M, N, 2]: T_i - H_j
     r2 = d.square().sum(dim=-1).clamp_min(p.min_distance**2)
+    if p.contact == "kernel_cap":
+        return _split_kernel_cap_forces(targets, herders, d, r2, p, beta)
     inv_r2 = r2.reciprocal()
     long = ((p.beta if beta is None else _per_env(beta)) * inv_r2).clamp_max(p.force_cap)
     inv_r = inv_r2.sqrt()
@@ -220,6 +305,21 @@ def _split_interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams
     force_h = -(d * (short * inv_r).unsqueeze(-1)).sum(dim=-3)
     force_h = force_h + _short_range_terms(herders.unsqueeze(-2) - herders.unsqueeze(-3), p).sum(dim=-2)
     return force_t + _near_target_repulsion(targets, p), force_h
+
+
+def _split_kernel_cap_forces(targets: Tensor, herders: Tensor, d: Tensor, r2: Tensor, p: PhysicsParams,
+                             beta: Tensor | None) -> tuple[Tensor, Tensor]:
+    """:func:`_split_interaction_forces` under ``contact=kernel_cap``: herder-target pairs
+    (``d = T_i - H_j``, ``r2`` their squared distances) push targets only; herders feel herders."""
+    inv_r = r2.rsqrt()
+    inv_r3 = inv_r * inv_r * inv_r
+    c = (p.beta if beta is None else _per_env(beta)) * inv_r3.clamp_max(p.kernel_cap)
+    if not (p.alpha > 0.0 and p.r_c > 0.0):
+        return (d * c.unsqueeze(-1)).sum(dim=-2), torch.zeros_like(herders)
+    c = c + p.alpha * (inv_r3 - p.r_c ** -3).clamp_max(p.kernel_cap) * (r2 <= p.r_c**2).to(d.dtype)
+    force_t = (d * c.unsqueeze(-1)).sum(dim=-2) + _near_target_repulsion(targets, p)
+    force_h = _short_range_terms(herders.unsqueeze(-2) - herders.unsqueeze(-3), p).sum(dim=-2)
+    return force_t, force_h
 
 
 def clip_control(u: Tensor, v_h: float) -> Tensor:

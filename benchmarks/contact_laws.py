@@ -1,0 +1,155 @@
+"""The contact-law experiment: the default hierarchy and P2P under each bound on the 1/r^2 terms.
+
+Runs ``evaluate.py "compare=[mappo,p2p]" diagnostics=true`` once per setting of
+:data:`SETTINGS` (the contact laws of ``env.physics.contact`` and the paper's equations with no
+bound), on the same seeded episodes, and writes ``results/contact_laws.json``: per setting and
+controller the success rate with its 95% Clopper-Pearson interval, the medians of t* and d_f with
+95% bootstrap intervals, the Mann-Whitney p of the hierarchy against P2P, and the jumps per
+episode. ``--render`` rewrites the table between the markers in docs/model.md from that JSON (a
+test checks that the two agree).
+
+    python benchmarks/contact_laws.py                    # 1000 episodes, seed 11: about 6 minutes on 2 cores
+    python benchmarks/contact_laws.py --render           # docs/model.md from results/contact_laws.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+REPO = Path(__file__).resolve().parents[1]
+RESULT = REPO / "results" / "contact_laws.json"
+DOC = REPO / "docs" / "model.md"
+BEGIN, END = "<!-- contact_laws:begin (python benchmarks/contact_laws.py --render) -->", "<!-- contact_laws:end -->"
+
+# name -> (what it is, evaluate.py overrides)
+SETTINGS: dict[str, tuple[str, list[str]]] = {
+    "force_cap": ("`contact=force_cap` (the default): each force's magnitude capped at 1000 m/s^2", []),
+    "kernel_cap": ("`contact=kernel_cap`: the authors' simulator's law", ["env.physics.contact=kernel_cap"]),
+    "no_cap": ("no bound: `env.physics.force_cap=inf`", ["env.physics.force_cap=inf"]),
+}
+CONTROLLERS = ("mappo", "p2p")
+METRICS = {"settling_time": "t*", "path_length_final": "d_f"}
+
+
+def _clopper_pearson(successes: int, n: int) -> list[float]:
+    ci = stats.binomtest(successes, n).proportion_ci(confidence_level=0.95, method="exact")
+    return [float(ci.low), float(ci.high)]
+
+
+def _median_ci(values: np.ndarray, seed: int) -> list[float]:
+    if len(values) < 2:
+        return [math.nan, math.nan]
+    res = stats.bootstrap((values,), np.median, confidence_level=0.95, n_resamples=2000, method="percentile",
+                          random_state=np.random.default_rng(seed))
+    return [float(res.confidence_interval.low), float(res.confidence_interval.high)]
+
+
+def _episodes(run: Path, name: str) -> list[dict]:
+    with open(run / name / "episodes.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _summarise(run: Path, name: str, seed: int) -> dict:
+    rows = _episodes(run, name)
+    ok = [r for r in rows if r["success"] in ("1", "True", "true")]
+    summary = json.loads((run / "comparison.json").read_text())["summaries"][name]
+    out = {"episodes": len(rows), "success_rate": len(ok) / len(rows),
+           "success_ci95": _clopper_pearson(len(ok), len(rows)),
+           "jumps_per_episode": summary["jumps"]["per_episode_mean"]}
+    for key in METRICS:
+        values = np.array([float(r[key]) for r in rows if r[key] != ""])  # as evaluate.py: where defined
+        out[key] = {"median": float(np.median(values)) if len(values) else math.nan,
+                    "median_ci95": _median_ci(values, seed)}
+    return out
+
+
+def run(episodes: int, seed: int, out: Path) -> dict:
+    git = lambda *a: subprocess.run(["git", *a], cwd=REPO, capture_output=True, text=True)  # noqa: E731
+    commit = git("rev-parse", "HEAD").stdout.strip()
+    dirty = bool(git("status", "--porcelain", "--", "shepherd", "conf", "evaluate.py").stdout.strip())
+    result = {"command": f"python benchmarks/contact_laws.py --episodes {episodes} --seed {seed}",
+              "commit": commit, "uncommitted_changes": dirty, "seed": seed, "episodes": episodes,
+              "machine": {"cpu": platform.processor() or platform.machine(), "python": platform.python_version()},
+              "settings": {}}
+    for i, (name, (label, overrides)) in enumerate(SETTINGS.items(), 1):
+        run_dir = out / name
+        argv = [sys.executable, "evaluate.py", f"compare=[{','.join(CONTROLLERS)}]", f"episodes={episodes}",
+                f"seed={seed}", "diagnostics=true", "video=false", "plots=false", "progress=false",
+                f"hydra.run.dir={run_dir}", *overrides]
+        start = time.perf_counter()
+        subprocess.run(argv, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
+        comparison = json.loads((run_dir / "comparison.json").read_text())
+        p = comparison["mann_whitney_p"][f"{CONTROLLERS[0]}_vs_{CONTROLLERS[1]}"]
+        result["settings"][name] = {
+            "label": label, "overrides": overrides,
+            "controllers": {c: _summarise(run_dir, c, seed) for c in CONTROLLERS},
+            "mann_whitney_p": {k: p[k] for k in METRICS}}
+        print(f"[{i}/{len(SETTINGS)}] {name}: {time.perf_counter() - start:.0f} s", flush=True)
+    return result
+
+
+def _fmt_ci(lo: float, hi: float, digits: int) -> str:
+    return f"[{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def render_table(result: dict) -> str:
+    """The Markdown table of ``result`` (the JSON this script writes)."""
+    lines = [f"`{result['command']}` ({result['episodes']} episodes, seed {result['seed']}; medians over "
+             "the episodes where each is defined, 95% intervals: Clopper-Pearson for success, bootstrap for medians; "
+             "p: two-sided Mann-Whitney U, hierarchy against P2P)", "",
+             "| contact law | controller | success | t* median (s) | d_f median (m) | jumps per episode | p (t*, d_f) |",
+             "|---|---|---|---|---|---|---|"]
+    for s in result["settings"].values():
+        for j, (name, c) in enumerate(s["controllers"].items()):
+            t, d = c["settling_time"], c["path_length_final"]
+            p = f"{s['mann_whitney_p']['settling_time']:.1e}, {s['mann_whitney_p']['path_length_final']:.1e}"
+            lines.append(
+                f"| {s['label'] if j == 0 else ''} | {name} | {100 * c['success_rate']:.1f}% "
+                f"{_fmt_ci(*(100 * x for x in c['success_ci95']), 1)} | {t['median']:.2f} {_fmt_ci(*t['median_ci95'], 2)} "
+                f"| {d['median']:.1f} {_fmt_ci(*d['median_ci95'], 1)} | {c['jumps_per_episode']:.2f} | {p if j == 0 else ''} |")
+    return "\n".join(lines)
+
+
+def render_doc(doc_text: str, result: dict) -> str:
+    """``doc_text`` with the block between :data:`BEGIN` and :data:`END` replaced by the table."""
+    head, rest = doc_text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    return f"{head}{BEGIN}\n{render_table(result)}\n{END}{tail}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=1000)
+    ap.add_argument("--seed", type=int, default=11)
+    ap.add_argument("--out", type=Path, default=REPO / "outputs" / "contact_laws")
+    ap.add_argument("--json", type=Path, default=RESULT)
+    ap.add_argument("--render", action="store_true", help="only rewrite docs/model.md's table from --json")
+    args = ap.parse_args(argv)
+    if args.episodes < 1:
+        ap.error(f"--episodes={args.episodes} is out of range: allowed an integer >= 1")
+    if not args.render:
+        result = run(args.episodes, args.seed, args.out)
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result, indent=1) + "\n")
+        print(f"wrote {args.json}")
+    if not args.json.exists():
+        ap.error(f"--json={args.json} does not exist: run the experiment first (without --render)")
+    result = json.loads(args.json.read_text())
+    DOC.write_text(render_doc(DOC.read_text(), result))
+    print(render_table(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
