@@ -5,10 +5,11 @@ Runs ``evaluate.py "compare=[mappo,p2p]" diagnostics=true`` once per setting of
 bound), on the same seeded episodes, and writes ``results/contact_laws.json``: per setting and
 controller the success rate with its 95% Clopper-Pearson interval, the medians of t* and d_f with
 95% bootstrap intervals, the Mann-Whitney p of the hierarchy against P2P, and the jumps per
-episode. ``--render`` rewrites the table between the markers in docs/model.md from that JSON (a
+episode. Then :data:`PAPER_CHECKS`: the paper's published success rates and gathering times
+(robustness, cohesive targets) under each law. ``--render`` rewrites the table between the markers in docs/model.md from that JSON (a
 test checks that the two agree).
 
-    python benchmarks/contact_laws.py                    # 1000 episodes, seed 11: about 6 minutes on 2 cores
+    python benchmarks/contact_laws.py                    # 1000 episodes, seed 11: about 15 minutes on 2 cores
     python benchmarks/contact_laws.py --render           # docs/model.md from results/contact_laws.json
 """
 
@@ -40,6 +41,18 @@ SETTINGS: dict[str, tuple[str, list[str]]] = {
 }
 CONTROLLERS = ("mappo", "p2p")
 METRICS = {"settling_time": "t*", "path_length_final": "d_f"}
+LAWS = ("force_cap", "kernel_cap")
+
+# The paper's published numbers that a contact law could move, checked under each law:
+# name -> (what it is, evaluate.py overrides, controllers, {controller: {"success": rate, "t_g_mean": s}})
+PAPER_CHECKS: dict[str, tuple[str, list[str], tuple[str, ...], dict[str, dict[str, float]]]] = {
+    "robust": ("`env=robust` (sigma, zeta, beta drawn per episode, ±20%)", ["env=robust"], ("mappo", "p2p"),
+               {"mappo": {"success": 0.998}, "p2p": {"success": 0.987}}),
+    "cohesive": ("`env.targets.model=cohesive` (Vaughan et al.'s flock term)", ["env.targets.model=cohesive"],
+                 ("mappo", "pierson_schwager"),
+                 {"mappo": {"success": 0.998, "t_g_mean": 11.85}, "pierson_schwager": {"success": 0.968,
+                                                                                     "t_g_mean": 28.01}}),
+}
 
 
 def _clopper_pearson(successes: int, n: int) -> list[float]:
@@ -74,6 +87,20 @@ def _summarise(run: Path, name: str, seed: int) -> dict:
     return out
 
 
+def _evaluate(controllers: tuple[str, ...], overrides: list[str], episodes: int, seed: int, run_dir: Path) -> dict:
+    """One ``evaluate.py`` run; returns its comparison.json."""
+    argv = [sys.executable, "evaluate.py", f"compare=[{','.join(controllers)}]", f"episodes={episodes}",
+            f"seed={seed}", "diagnostics=true", "video=false", "plots=false", "progress=false",
+            f"hydra.run.dir={run_dir}", *overrides]
+    subprocess.run(argv, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
+    return json.loads((run_dir / "comparison.json").read_text())
+
+
+def _verdict(ci: list[float], paper: float) -> str:
+    """Where the paper's success rate lies against our 95% interval."""
+    return "within" if ci[0] <= paper <= ci[1] else ("better" if ci[0] > paper else "below")
+
+
 def run(episodes: int, seed: int, out: Path) -> dict:
     git = lambda *a: subprocess.run(["git", *a], cwd=REPO, capture_output=True, text=True)  # noqa: E731
     commit = git("rev-parse", "HEAD").stdout.strip()
@@ -82,20 +109,33 @@ def run(episodes: int, seed: int, out: Path) -> dict:
               "commit": commit, "uncommitted_changes": dirty, "seed": seed, "episodes": episodes,
               "machine": {"cpu": platform.processor() or platform.machine(), "python": platform.python_version()},
               "settings": {}}
-    for i, (name, (label, overrides)) in enumerate(SETTINGS.items(), 1):
-        run_dir = out / name
-        argv = [sys.executable, "evaluate.py", f"compare=[{','.join(CONTROLLERS)}]", f"episodes={episodes}",
-                f"seed={seed}", "diagnostics=true", "video=false", "plots=false", "progress=false",
-                f"hydra.run.dir={run_dir}", *overrides]
-        start = time.perf_counter()
-        subprocess.run(argv, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
-        comparison = json.loads((run_dir / "comparison.json").read_text())
+    total = len(SETTINGS) + len(PAPER_CHECKS) * len(LAWS)
+    step = 0
+    for name, (label, overrides) in SETTINGS.items():
+        start, step = time.perf_counter(), step + 1
+        comparison = _evaluate(CONTROLLERS, overrides, episodes, seed, out / name)
         p = comparison["mann_whitney_p"][f"{CONTROLLERS[0]}_vs_{CONTROLLERS[1]}"]
         result["settings"][name] = {
             "label": label, "overrides": overrides,
-            "controllers": {c: _summarise(run_dir, c, seed) for c in CONTROLLERS},
+            "controllers": {c: _summarise(out / name, c, seed) for c in CONTROLLERS},
             "mann_whitney_p": {k: p[k] for k in METRICS}}
-        print(f"[{i}/{len(SETTINGS)}] {name}: {time.perf_counter() - start:.0f} s", flush=True)
+        print(f"[{step}/{total}] {name}: {time.perf_counter() - start:.0f} s", flush=True)
+    result["paper_checks"] = {}
+    for name, (label, overrides, controllers, paper) in PAPER_CHECKS.items():
+        rows = {}
+        for law in LAWS:
+            start, step = time.perf_counter(), step + 1
+            run_dir = out / f"{name}_{law}"
+            comparison = _evaluate(controllers, [*overrides, f"env.physics.contact={law}"], episodes, seed, run_dir)
+            rows[law] = {}
+            for c in controllers:
+                ours = _summarise(run_dir, c, seed)
+                ours["t_g_mean"] = comparison["summaries"][c]["gathering_time"]["mean"]
+                ours["paper"] = paper[c]
+                ours["verdict"] = _verdict(ours["success_ci95"], paper[c]["success"])
+                rows[law][c] = ours
+            print(f"[{step}/{total}] {name}, contact={law}: {time.perf_counter() - start:.0f} s", flush=True)
+        result["paper_checks"][name] = {"label": label, "overrides": overrides, "laws": rows}
     return result
 
 
@@ -118,6 +158,21 @@ def render_table(result: dict) -> str:
                 f"| {s['label'] if j == 0 else ''} | {name} | {100 * c['success_rate']:.1f}% "
                 f"{_fmt_ci(*(100 * x for x in c['success_ci95']), 1)} | {t['median']:.2f} {_fmt_ci(*t['median_ci95'], 2)} "
                 f"| {d['median']:.1f} {_fmt_ci(*d['median_ci95'], 1)} | {c['jumps_per_episode']:.2f} | {p if j == 0 else ''} |")
+    checks = result.get("paper_checks", {})
+    if checks:
+        lines += ["", "Against the paper's published numbers, under each law (same episodes; the verdict says where "
+                  "the paper's success rate lies against our 95% interval; t_g: mean over gathered episodes):", "",
+                  "| experiment | contact law | controller | success | paper | verdict | mean t_g (s) | paper |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for check in checks.values():
+            for i, (law, row) in enumerate(check["laws"].items()):
+                for j, (name, c) in enumerate(row.items()):
+                    paper_tg = c["paper"].get("t_g_mean")
+                    lines.append(
+                        f"| {check['label'] if i == j == 0 else ''} | {f'`{law}`' if j == 0 else ''} | {name} "
+                        f"| {100 * c['success_rate']:.1f}% {_fmt_ci(*(100 * x for x in c['success_ci95']), 1)} "
+                        f"| {100 * c['paper']['success']:.1f}% | {c['verdict']} | {c['t_g_mean']:.2f} "
+                        f"| {'' if paper_tg is None else f'{paper_tg:.2f}'} |")
     return "\n".join(lines)
 
 
