@@ -22,7 +22,9 @@ key the file came from (``controller.checkpoint``, ``algo.driver``, ``resume``..
 what is allowed: a file that is not a torch file, one that carries code (refused by
 ``weights_only=True``), a format this version does not read, missing fields, an unknown
 ``kind``, an ``arch`` that does not fit the weights, non-finite weights. A failed write raises
-:class:`WriteError` and leaves the previous file, if any, as it was.
+:class:`WriteError` and leaves the previous file, if any, as it was; a write under
+``shepherd/pretrained`` without ``overwrite_shipped=True`` raises :class:`ShippedWriteError`
+before anything is written.
 """
 
 from __future__ import annotations
@@ -66,6 +68,11 @@ class WriteError(OSError):
     the file that was there before, if any, is untouched and no temp file is left."""
 
 
+class ShippedWriteError(PermissionError):
+    """A write of a ``.pt`` or ``.json`` under ``shepherd/pretrained`` without ``overwrite_shipped=True``:
+    refused before anything is written (:func:`refuse_shipped`)."""
+
+
 class PolicyPath(type(Path())):
     """A path returned by :func:`resolve_policy` that remembers the config key it was given as, so
     that a loader called on it later (by a controller, an algorithm) names that key in its errors
@@ -91,9 +98,7 @@ def write_atomic(path: str | Path, write: Callable[[io.BufferedWriter], None], *
     """Write ``path`` through ``write(file)`` into a temp file in the same directory, then rename,
     so that a crash mid-write never leaves a truncated file where the last good one was."""
     path = Path(path)
-    if not overwrite_shipped and _is_shipped(path):
-        raise PermissionError(f"{path} is a shipped policy file in shepherd/pretrained: write elsewhere, "
-                              f"or pass overwrite_shipped=True (--overwrite-shipped) to replace it on purpose")
+    refuse_shipped(path, overwrite_shipped)
     tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -169,12 +174,27 @@ def load_torch(path: str | Path, key: str | None = None) -> Any:
                               f"allowed a whole .pt file written by train.py or torch.save") from None
 
 
-def _is_shipped(path: Path) -> bool:
+def refuse_shipped(path: str | Path, overwrite_shipped: bool = False) -> None:
+    """Raise :class:`ShippedWriteError` if ``path`` (however spelled) is a ``.pt`` or ``.json`` under
+    ``shepherd/pretrained`` and ``overwrite_shipped`` is false. :func:`write_atomic` calls it before
+    every write; a command calls it first so that it refuses before doing any work."""
+    if not overwrite_shipped and _is_shipped(Path(path)):
+        raise ShippedWriteError(f"{str(path)!r} is under shepherd/pretrained, which holds the shipped policies: "
+                                f"allowed a path outside it, or overwrite_shipped=True (--overwrite-shipped) "
+                                f"to replace a shipped file on purpose")
+
+
+def in_pretrained(path: str | Path) -> bool:
+    """Whether ``path`` (however spelled) is ``shepherd/pretrained`` or anything under it."""
     try:
-        path.resolve().relative_to(PRETRAINED)
+        Path(path).resolve().relative_to(PRETRAINED)
     except ValueError:
         return False
-    return path.suffix in (".pt", ".json")
+    return True
+
+
+def _is_shipped(path: Path) -> bool:
+    return in_pretrained(path) and path.suffix in (".pt", ".json")
 
 
 # ---------------------------------------------------------------------------- names and paths
@@ -400,8 +420,9 @@ def load_hierarchy(path: str | Path, key: str | None = None) -> tuple[SelectionP
     return selection_from_blob(read_blob(path, SELECTION_FORMAT, key), f"{key}={str(path)!r}")
 
 
-__all__ = ["PRETRAINED", "DRIVING_FORMAT", "SELECTION_FORMAT", "FORMATS", "PolicyFileError", "WriteError", "PolicyPath",
-           "write_atomic", "save_torch", "write_json", "write_text", "load_torch", "shipped_policy_path",
-           "shipped_names", "resolve_policy", "check_policy_blob", "driving_arch", "driving_blob", "driving_from_blob",
-           "selection_arch", "save_driving_policy", "read_blob", "load_driving_policy", "save_hierarchy",
-           "selection_from_blob", "load_hierarchy"]
+__all__ = ["PRETRAINED", "DRIVING_FORMAT", "SELECTION_FORMAT", "FORMATS", "PolicyFileError", "WriteError",
+           "ShippedWriteError", "PolicyPath", "in_pretrained", "refuse_shipped", "write_atomic", "save_torch",
+           "write_json", "write_text", "load_torch", "shipped_policy_path", "shipped_names", "resolve_policy",
+           "check_policy_blob", "driving_arch", "driving_blob", "driving_from_blob", "selection_arch",
+           "save_driving_policy", "read_blob", "load_driving_policy", "save_hierarchy", "selection_from_blob",
+           "load_hierarchy"]

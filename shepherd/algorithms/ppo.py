@@ -58,9 +58,14 @@ class ClipPPOLearner(CollectorLearner):
     """
 
     def _wire(self, cfg: ClipPPOConfig) -> None:
+        # The advantage is [minibatch, herders, 1]. Its statistics are taken over the minibatch and
+        # the herders together (the team, as the shared actor of MAPPO is trained on every herder's
+        # samples): only the trailing value dimension, of size 1, is excluded, which states the
+        # reduction explicitly and leaves the numbers as a reduction over every dimension gives.
         self.loss = ClipPPOLoss(self.actor, self.critic, clip_epsilon=cfg.clip_epsilon,
                                 entropy_coeff=cfg.entropy_coeff, critic_coeff=cfg.critic_coeff,
-                                normalize_advantage=cfg.normalize_advantage, loss_critic_type="l2")
+                                normalize_advantage=cfg.normalize_advantage,
+                                normalize_advantage_exclude_dims=(-1,), loss_critic_type="l2")
         keys = dict(reward=(GROUP, "reward"), value=(GROUP, "state_value"),
                     done=(GROUP, "done"), terminated=(GROUP, "terminated"))
         self.loss.set_keys(sample_log_prob=(GROUP, "action_log_prob"), action=(GROUP, "action"), **keys)

@@ -7,7 +7,9 @@ that re-creates a shipped policy from its run directory.
 end of training), validates it on the run's own validation protocol (``validation.seed``,
 ``--episodes``, default ``validation.final_episodes``) and writes ``PATH`` and ``PATH.json``;
 ``--which best`` copies the run's ``policy.pt`` (the best validated policy) with its JSON.
-Writing under ``shepherd/pretrained`` needs ``--overwrite-shipped``.
+Writing under ``shepherd/pretrained`` needs ``--overwrite-shipped``. A ``RUN_DIR`` that is not a
+training run, a bad ``--episodes`` or a refused ``--out`` is one line on stderr and exit status 2,
+before anything is computed or written (docs/errors.md).
 """
 
 from __future__ import annotations
@@ -19,10 +21,12 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from shepherd.config import ConfigError
 from shepherd.experiment.builders import TrainingSetup, build_training, heuristic_in_loop, validation_controller
+from shepherd.experiment.hydra_setup import OneLineParser, one_line_errors, unwritable_reason
 from shepherd.experiment.run_info import json_safe, run_info
-from shepherd.policy_io import (driving_from_blob, load_torch, save_driving_policy, save_hierarchy, save_torch,
-                                write_json)
+from shepherd.policy_io import (driving_from_blob, load_torch, refuse_shipped, save_driving_policy, save_hierarchy,
+                                save_torch, write_json)
 
 
 def export_policy(setup: TrainingSetup, cfg: DictConfig, path: Path, counters: dict[str, Any],
@@ -54,16 +58,15 @@ def export_run(run_dir: Path, out: Path, which: str = "final", episodes: int | N
     from shepherd.config import build_goal
 
     run_dir = Path(run_dir)
+    check_export(run_dir, Path(out), which, episodes, overwrite_shipped)
     training_command = json.loads((run_dir / "run_info.json").read_text()).get("command")
     if which == "best":
-        blob = load_torch(run_dir / "policy.pt")
+        blob = load_torch(run_dir / "policy.pt", key="RUN_DIR")
         save_torch(blob, out, overwrite_shipped=overwrite_shipped)
         meta = json.loads((run_dir / "policy.json").read_text())
         meta.update(export_command=run_info(OmegaConf.create({}))["command"], training_command=training_command)
         write_json(Path(out).with_suffix(".json"), meta, overwrite_shipped=overwrite_shipped)
         return meta
-    if which != "final":
-        raise ValueError(f"--which={which!r} is unknown: allowed 'final' or 'best'")
     cfg = checkpoint.resume_config(str(run_dir), OmegaConf.create({}))
     state = checkpoint.load(run_dir / checkpoint.NAME)
     setup = build_training(cfg)
@@ -76,9 +79,29 @@ def export_run(run_dir: Path, out: Path, which: str = "final", episodes: int | N
     return json.loads(Path(out).with_suffix(".json").read_text())
 
 
+def check_export(run_dir: Path, out: Path, which: str, episodes: int | None, overwrite_shipped: bool) -> None:
+    """Raise :class:`ConfigError` (or the guard's ``ShippedWriteError``) for arguments that
+    :func:`export_run` cannot use, before it computes or writes anything."""
+    refuse_shipped(out, overwrite_shipped)
+    refuse_shipped(out.with_suffix(".json"), overwrite_shipped)
+    reason = unwritable_reason(out.parent)
+    if reason is not None:
+        raise ConfigError(f"--out={str(out)!r} cannot be written ({reason}): allowed a path in a writable directory")
+    if which not in ("final", "best"):
+        raise ConfigError(f"--which={which!r} is unknown: allowed 'final' or 'best'")
+    if episodes is not None and (isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1):
+        raise ConfigError(f"--episodes={episodes!r} is out of range: allowed an integer >= 1")
+    need = "policy.pt" if which == "best" else "checkpoint.pt"
+    missing = [name for name in ("run_info.json", need) if not (run_dir / name).is_file()]
+    if missing:
+        raise ConfigError(f"RUN_DIR={str(run_dir)!r} holds no {' or '.join(missing)}: allowed the directory of a "
+                          f"train.py run (its hydra.run.dir)")
+
+
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description="Re-create a policy file from a train.py run directory.")
-    ap.add_argument("run_dir", type=Path)
+    ap = OneLineParser(prog="python -m shepherd.experiment.export",
+                       description="Re-create a policy file from a train.py run directory.")
+    ap.add_argument("run_dir", type=Path, metavar="RUN_DIR")
     ap.add_argument("--out", type=Path, required=True, help="the .pt to write (its .json goes beside it)")
     ap.add_argument("--which", choices=("final", "best"), default="final")
     ap.add_argument("--episodes", type=int, default=None, help="validation episodes (final only)")
@@ -88,7 +111,8 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> None:
     args = parser().parse_args(argv)
-    meta = export_run(args.run_dir, args.out, args.which, args.episodes, args.overwrite_shipped)
+    with one_line_errors(f"--out={str(args.out)!r}"):
+        meta = export_run(args.run_dir, args.out, args.which, args.episodes, args.overwrite_shipped)
     val = meta.get("validation") or {}
     print(f"wrote {args.out}: {meta['algo']} ({meta['preset']}), {meta['frames']:,} frames; validation "
           f"{100 * val.get('success_rate', float('nan')):.1f}% of {val.get('episodes')} episodes")

@@ -24,6 +24,9 @@ where a driver pushes from and how it approaches from the goal side.
 runs in one figure, from the ``chi_t.npz`` each writes (issue 11's figure of three controllers):
 
     python -m shepherd.experiment.figures chi RUN_A RUN_B/p2p --labels set-based P2P --name chi_5x50.png
+
+A run directory without its files, a bad number or an ``--out`` that cannot be written is one line
+on stderr and exit status 2 (docs/errors.md).
 """
 
 from __future__ import annotations
@@ -37,10 +40,13 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from shepherd.config import ConfigError, validate_seed
 from shepherd.controllers import make_controller
 from shepherd.experiment.evaluation import evaluate_controller
+from shepherd.experiment.hydra_setup import OneLineParser, one_line_errors, unwritable_reason
 from shepherd.experiment.plots import learning_curves
 from shepherd.physics import ScenarioParams
+from shepherd.policy_io import resolve_policy
 
 COLORS = {"ppo": "tab:blue", "dqn": "tab:orange"}
 
@@ -169,19 +175,39 @@ def chi_figure(dirs: list[Path], path: Path, labels: list[str] | None = None, ti
 
     labels = labels or [Path(d).name for d in dirs]
     if len(labels) != len(dirs):
-        raise SystemExit(f"--labels: {len(labels)} given for {len(dirs)} directories: allowed one per directory")
+        raise ConfigError(f"--labels: {len(labels)} given for {len(dirs)} directories: allowed one per directory")
     series = []
     for d, name in zip(dirs, labels):
         f = Path(d) / "chi_t.npz"
         if not f.exists():
-            raise SystemExit(f"{f} does not exist: allowed the output directory of an evaluate.py level=scaling run "
-                             f"(or one controller's subdirectory of a compare run)")
+            raise ConfigError(f"{f} does not exist: allowed the output directory of an evaluate.py level=scaling run "
+                              f"(or one controller's subdirectory of a compare run)")
         series.append((name, np.load(f)["chi"]))
     return chi_plot(series, path, title)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def check_arguments(args: argparse.Namespace) -> None:
+    """Raise :class:`ConfigError` for arguments :func:`main` cannot use, before anything is drawn."""
+    reason = unwritable_reason(args.out)
+    if reason is not None:
+        raise ConfigError(f"--out={str(args.out)!r} cannot be created ({reason}): allowed a writable directory")
+    for run in getattr(args, "runs", []):
+        if not (Path(run) / "progress.csv").is_file():
+            raise ConfigError(f"--runs: {str(run)!r} holds no progress.csv: allowed train.py run directories")
+    if getattr(args, "labels", None) and getattr(args, "runs", None) and len(args.labels) != len(args.runs):
+        raise ConfigError(f"--labels: {len(args.labels)} given for {len(args.runs)} runs: allowed one per run")
+    if hasattr(args, "episode_seed"):
+        validate_seed(args.episode_seed, "--episode-seed")
+    for name in getattr(args, "policies", []):
+        try:
+            resolve_policy(name, key="--policies", prefix="driving_")
+        except FileNotFoundError as err:  # neither a file nor a shipped name
+            raise ConfigError(str(err)) from None
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = OneLineParser(prog="python -m shepherd.experiment.figures", description=__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="what", required=True)
     d = sub.add_parser("driving", help="learning curves and an example episode of the PPO and DQN drivers")
     d.add_argument("--runs", nargs="*", default=[], help="training run directories (PPO then DQN)")
@@ -204,8 +230,14 @@ def main() -> None:
     c.add_argument("--title", default="")
     c.add_argument("--out", type=Path, default=Path("docs/figures"))
     c.add_argument("--name", default="chi_t.png", help="file name under --out")
-    args = ap.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = ap.parse_args(argv)
+    with one_line_errors(f"--out={str(args.out)!r}"):
+        check_arguments(args)
+        args.out.mkdir(parents=True, exist_ok=True)
+        _draw(args)
+
+
+def _draw(args: argparse.Namespace) -> None:
     if args.what == "chi":
         print(chi_figure(args.dirs, args.out / args.name, args.labels, args.title))
         return

@@ -12,7 +12,9 @@ fine-tunes them (docs/selection.md says what each warm start bought):
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -295,10 +297,11 @@ def make_herd_driver(out: str, *, steps: int = 3000, seed: int = 0, episodes: in
     return meta
 
 
-def parser():
-    import argparse
+def parser() -> argparse.ArgumentParser:
+    from shepherd.experiment.hydra_setup import OneLineParser
 
-    ap = argparse.ArgumentParser(description="Distill P2P's polar driving into a driver network (warm start).")
+    ap = OneLineParser(prog="python -m shepherd.experiment.imitation",
+                       description="Distill P2P's polar driving into a driver network (warm start).")
     ap.add_argument("--out", required=True, help="the .pt to write, e.g. outputs/driving_herd_bc.pt")
     ap.add_argument("--overwrite-shipped", action="store_true", help="allow writing under shepherd/pretrained")
     ap.add_argument("--steps", type=int, default=3000)
@@ -312,15 +315,42 @@ def parser():
     return ap
 
 
-def main(argv: list[str] | None = None) -> None:
-    args = parser().parse_args(argv)
-    if args.goal_radii and min(args.goal_radii) <= 0:
-        raise SystemExit(f"--goal-radii={args.goal_radii} is out of range: allowed radii > 0 (m)")
+def check_arguments(args: argparse.Namespace) -> None:
+    """Raise ``ConfigError`` (or the guard's ``ShippedWriteError``) for arguments :func:`main` cannot
+    use, before anything is trained or written."""
+    from pathlib import Path
+
+    from shepherd.config import SEED_MAX, ConfigError
+    from shepherd.experiment.hydra_setup import unwritable_reason
+    from shepherd.policy_io import refuse_shipped
+
+    out = Path(args.out)
+    refuse_shipped(out, args.overwrite_shipped)
+    refuse_shipped(out.with_suffix(".json"), args.overwrite_shipped)
+    reason = unwritable_reason(out.parent)
+    if reason is not None:
+        raise ConfigError(f"--out={args.out!r} cannot be written ({reason}): allowed a path in a writable directory")
+    for name in ("steps", "episodes", "samples"):
+        if getattr(args, name) < 1:
+            raise ConfigError(f"--{name}={getattr(args, name)!r} is out of range: allowed an integer >= 1")
+    if not 0 <= args.seed <= SEED_MAX:
+        raise ConfigError(f"--seed={args.seed!r} is out of range: allowed an integer in [0, {SEED_MAX}]")
+    if args.goal_radii and not all(math.isfinite(r) and r > 0 for r in args.goal_radii):
+        raise ConfigError(f"--goal-radii={args.goal_radii} is out of range: allowed finite radii > 0 (m)")
     if not 0.0 < args.aim_fraction <= 1.0 or (args.aim_fraction != 1.0 and not args.goal_radii):
-        raise SystemExit(f"--aim-fraction={args.aim_fraction} is out of range: allowed (0, 1], and only with --goal-radii")
-    m = make_herd_driver(args.out, steps=args.steps, seed=args.seed, episodes=args.episodes,
-                         overwrite_shipped=args.overwrite_shipped, goal_radii=args.goal_radii, samples=args.samples,
-                         aim_fraction=args.aim_fraction)
+        raise ConfigError(f"--aim-fraction={args.aim_fraction} is out of range: allowed (0, 1], "
+                          f"and only with --goal-radii")
+
+
+def main(argv: list[str] | None = None) -> None:
+    from shepherd.experiment.hydra_setup import one_line_errors
+
+    args = parser().parse_args(argv)
+    with one_line_errors(f"--out={args.out!r}"):
+        check_arguments(args)
+        m = make_herd_driver(args.out, steps=args.steps, seed=args.seed, episodes=args.episodes,
+                             overwrite_shipped=args.overwrite_shipped, goal_radii=args.goal_radii,
+                             samples=args.samples, aim_fraction=args.aim_fraction)
     v = m["validation_p2p_selection_n2_m5"]
     print(f"wrote {args.out}: distill MSE {m['distill_mse_m2_s2']:.3f} (m/s)^2; P2P selection over it: "
           f"{100 * v['success_rate']:.1f}% success, t* median {v['settling_time']['median']:.2f} s")

@@ -1,11 +1,12 @@
 """Two-sided Mann-Whitney U tests between controllers, per metric, as in the paper's figures.
 
 ``python -m shepherd.experiment.statistics A B`` runs them on two evaluations made apart (their
-``episodes.csv``), for example a controller and P2P each evaluated with ``baseline=null``."""
+``episodes.csv``), for example a controller and P2P each evaluated with ``baseline=null``. A
+missing or unreadable ``A`` or ``B``, or two evaluations of different episodes, is one line on
+stderr and exit status 2."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from pathlib import Path
@@ -79,15 +80,23 @@ def compare_runs(a: Path, b: Path) -> tuple[list[EvaluationResult], dict[str, fl
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description="Mann-Whitney U tests between two evaluations' episodes.csv "
-                                             "(same seed and episodes, e.g. each run with baseline=null).")
-    ap.add_argument("a", type=Path, help="evaluation directory or episodes.csv (column A)")
-    ap.add_argument("b", type=Path, help="the other (column B)")
+    from shepherd.experiment.hydra_setup import OneLineParser, fail
+
+    ap = OneLineParser(prog="python -m shepherd.experiment.statistics",
+                       description="Mann-Whitney U tests between two evaluations' episodes.csv "
+                                   "(same seed and episodes, e.g. each run with baseline=null).")
+    ap.add_argument("a", type=Path, metavar="A", help="evaluation directory or episodes.csv (column A)")
+    ap.add_argument("b", type=Path, metavar="B", help="the other (column B)")
     args = ap.parse_args(argv)
+    for key, path in (("A", args.a), ("B", args.b)):
+        if not path.exists() or (path.is_dir() and not (path / "episodes.csv").is_file()):
+            what = "does not exist" if not path.exists() else "holds no episodes.csv"
+            fail(f"config error: {key}={str(path)!r} {what}: allowed an evaluate.py output directory "
+                 f"or its episodes.csv")
     try:
         results, p = compare_runs(args.a, args.b)
     except (FileNotFoundError, ValueError) as err:
-        raise SystemExit(f"error: {err}") from None
+        fail(f"config error: {err}")
     print(f"{results[0].name}: {args.a}\n{results[1].name}: {args.b}\n{format_table(results, p)}")
 
 

@@ -101,8 +101,14 @@ class Trainer:
         if self.pending_torch_rng is not None:
             torch.set_rng_state(self.pending_torch_rng)
         self.pending_env_state = self.pending_torch_rng = None
+        # tqdm's own rate and remaining time would count warm start, validation and checkpoints as
+        # training: the postfix carries the rate and ETA over training time instead
         pbar = tqdm(total=a.total_frames, initial=c["frames"], unit="frame", unit_scale=True,
-                    disable=not cfg.progress, desc=f"{cfg.level.name}/{a.name}", mininterval=1.0)
+                    disable=not cfg.progress, desc=f"{cfg.level.name}/{a.name}", mininterval=1.0,
+                    bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]")
+        latest: dict[str, float] = {}  # the last training episodes' return and success, once any has ended
+        frames_start, train_s = c["frames"], 0.0
+        pbar.set_postfix(progress_postfix(latest, a.total_frames - c["frames"], 0, 0.0), refresh=False)
         stop_reason = "total_frames"
         if (cfg.validation.get("at_start") or self.warm_started) and c["frames"] == 0:
             self.maybe_validate(pbar, force=True)  # the starting policy first
@@ -114,6 +120,7 @@ class Trainer:
                 c["frames"] += it.frames
                 c["iterations"] += 1
                 c["episodes"] += int(it.episodes.get("episodes_ended", 0))
+                train_s += time.perf_counter() - t_last
                 c["wall_time_s"] += time.perf_counter() - t_last
                 logger.log({"frames": c["frames"], "iteration": c["iterations"],
                             "wall_time_s": round(c["wall_time_s"], 3),
@@ -121,8 +128,9 @@ class Trainer:
                             "collect_s": round(it.collect_s, 4), "update_s": round(it.update_s, 4),
                             **it.episodes, **it.stats})
                 pbar.update(it.frames)
-                pbar.set_postfix(ret=f"{it.episodes.get('episode_return', float('nan')):.0f}",
-                                 succ=f"{it.episodes.get('train_success', float('nan')):.2f}", refresh=False)
+                latest.update({k: it.episodes[k] for k in ("episode_return", "train_success") if k in it.episodes})
+                pbar.set_postfix(progress_postfix(latest, a.total_frames - c["frames"], c["frames"] - frames_start,
+                                                  train_s), refresh=False)
                 met = self.maybe_validate(pbar)
                 if held.pending or time.perf_counter() - t_checkpoint >= cfg.checkpoint_every_s:
                     checkpoint.save(self, self.run_dir / checkpoint.NAME)
@@ -157,6 +165,20 @@ class Trainer:
         logger.close()
         log.info("%s", summary)
         return summary
+
+
+def progress_postfix(latest: dict[str, float], frames_left: int, frames_trained: int,
+                     train_s: float) -> dict[str, str]:
+    """The progress bar's postfix: the return and success of the last training episodes to end
+    (``latest``: ``episode_return``, ``train_success``), the training rate and the time left at that
+    rate, over ``frames_trained`` frames in ``train_s`` seconds of training alone. A dash stands for a
+    value that does not exist yet (no episode has ended, no frame has been trained)."""
+    ret, succ = latest.get("episode_return"), latest.get("train_success")
+    rate = frames_trained / train_s if frames_trained > 0 and train_s > 0 else None
+    return {"ret": "-" if ret is None else f"{ret:.0f}",
+            "succ": "-" if succ is None else f"{succ:.2f}",
+            "train": "-" if rate is None else f"{tqdm.format_sizeof(rate)}frame/s",
+            "eta": "-" if rate is None else tqdm.format_interval(max(frames_left, 0) / rate)}
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:

@@ -26,7 +26,7 @@ import statistics
 import sys
 from datetime import datetime
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 import torch
@@ -34,25 +34,14 @@ from omegaconf import OmegaConf
 from tqdm.auto import tqdm
 
 from shepherd.config import ConfigError
+from shepherd.experiment.hydra_setup import OneLineParser, one_line_errors
 from shepherd.experiment.run_info import json_safe, run_info
-from shepherd.policy_io import PolicyFileError, WriteError, write_atomic, write_json, write_text
+from shepherd.policy_io import resolve_policy, write_atomic, write_json, write_text
 from shepherd.robotarium.setup import (BARRIER_NAMES, PRESETS, TransferParams, check_layout, start_layout, validate,
                                        with_overrides)
 from shepherd.robotarium.simulator import load_rps
 
 PAPER = {"settling_time_s": 62.3, "simultaneous_selection_steps": 0}
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """argparse whose errors are one line and exit status 2, like every bad input of the project."""
-
-    def error(self, message: str) -> NoReturn:
-        fail(f"argument error: {message}")
-
-
-def fail(message: str) -> NoReturn:
-    print(" ".join(message.split("\n")), file=sys.stderr)
-    sys.exit(2)
 
 
 def parser() -> OneLineParser:
@@ -156,6 +145,11 @@ def run(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
         raise ConfigError(f"--first-seed={args.first_seed!r} is out of range: allowed an integer >= 0")
     if args.threads < 1:
         raise ConfigError(f"--threads={args.threads!r} is out of range: allowed an integer >= 1")
+    if p.checkpoint is not None:  # named by its option here; the controller checks its format
+        try:
+            resolve_policy(p.checkpoint, key="--checkpoint")
+        except FileNotFoundError as err:  # neither a file nor a shipped name
+            raise ConfigError(str(err)) from None
     load_rps()  # a missing simulator, a bad controller or layout fail before anything is written
     torch.set_num_threads(args.threads)
     PolicyFrameController(p)
@@ -207,12 +201,8 @@ def run(args: argparse.Namespace, argv: list[str]) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser().parse_args(argv)
-    try:
+    with one_line_errors(f"--out={str(args.out)!r}"):
         run(args, argv)
-    except (ConfigError, PolicyFileError) as err:
-        fail(f"config error: {err}")
-    except WriteError as err:
-        fail(f"output error: --out={str(args.out)!r}: {err}: allowed a writable directory with free space")
 
 
 if __name__ == "__main__":
