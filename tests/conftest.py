@@ -10,8 +10,14 @@ Helpers are fixtures, so test modules never import each other:
 - ``run_script(*argv)``: a repository script or ``-m module`` in a subprocess, from the repo root;
 - ``read_json`` (strict: NaN/Infinity rejected) and ``read_csv`` (rows as dicts);
 - ``shipped_driver(name)``: a shipped driving policy, loaded once per session;
-- ``shipped_probe``: a path inside shepherd/pretrained that a guarded write must refuse (removed
-  afterwards, should a broken guard write it), and ``pretrained_listing()`` of that directory.
+- ``shipped_copy``: a copy of shepherd/pretrained that the write guard protects for the test
+  (``policy_io.PRETRAINED`` points at it), so a broken guard overwrites the copy, never a shipped
+  file; ``shipped_probe``: a new path inside that copy that a guarded write must refuse, and
+  ``pretrained_listing()`` of the protected directory.
+
+Tiers: ``@pytest.mark.slow`` marks subprocess runs, sweeps, cluster launchers, crash tests,
+training runs and long rollouts. ``python -m pytest tests`` leaves them out (pyproject's addopts);
+``python -m pytest tests -m "slow or not slow"`` runs everything.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ from __future__ import annotations
 import csv
 import json
 import os
-import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -179,12 +185,18 @@ def pretrained_listing() -> Callable[[], dict[str, int]]:
 
 
 @pytest.fixture
-def shipped_probe(request):
-    """A ``.pt`` path inside shepherd/pretrained that no test may write; it and its ``.json`` are
-    removed afterwards should a write go through anyway."""
-    from shepherd.policy_io import PRETRAINED
+def shipped_copy(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """``<tmp>/shepherd/pretrained``: a copy of the shipped policies that the write guard protects
+    for this test instead of the real directory (``policy_io.PRETRAINED`` points at it)."""
+    from shepherd import policy_io
 
-    probe = PRETRAINED / f"test_probe_{re.sub(r'[^A-Za-z0-9_]', '_', request.node.name)}.pt"
-    yield probe
-    probe.unlink(missing_ok=True)
-    probe.with_suffix(".json").unlink(missing_ok=True)
+    copy = tmp_path_factory.mktemp("guarded") / "shepherd" / "pretrained"
+    shutil.copytree(policy_io.PRETRAINED, copy)
+    monkeypatch.setattr(policy_io, "PRETRAINED", copy)
+    return copy
+
+
+@pytest.fixture
+def shipped_probe(shipped_copy: Path) -> Path:
+    """A new ``.pt`` path inside the protected copy of shepherd/pretrained that a guarded write must refuse."""
+    return shipped_copy / "test_probe.pt"

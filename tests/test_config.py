@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from hydra.errors import ConfigCompositionException, MissingConfigException
 from omegaconf import OmegaConf
 
 from shepherd.config import ConfigError, build_goal, build_scenario, validate_scenario
@@ -192,15 +193,18 @@ def test_unknown_controller_name_raises_config_error(compose, scenario):
 
 
 def test_unknown_controller_group_fails_at_compose(compose):
-    with pytest.raises(Exception, match="controller/foo"):
+    with pytest.raises(MissingConfigException, match="controller/foo") as info:
         compose("controller=foo")
+    assert "Available options in 'controller'" in str(info.value) and "\tp2p" in str(info.value), str(info.value)
 
 
 @pytest.mark.parametrize("controller, param", [("p2p", "gain"), ("lama", "foo"), ("p2p", "foo")])
 def test_unknown_controller_parameter_raises_config_error(controller, param, compose, scenario):
     # without "+", Hydra rejects the key against the controller's schema when it composes
-    with pytest.raises(Exception, match=rf"controller\.{param}"):
+    with pytest.raises(ConfigCompositionException, match=rf"controller\.{param}") as info:
         compose(f"controller={controller}", f"controller.{param}=1.0")
+    schema = {"p2p": "P2PParamsConfig", "lama": "LamaParamsConfig"}[controller]
+    assert f"Key '{param}' not in '{schema}'" in str(info.value.__cause__), info.value.__cause__
     # an appended key ("+") composes; the controller's parameter check names it
     cfg = compose(f"controller={controller}", f"+controller.{param}=1.0")
     with pytest.raises(ConfigError) as info:
@@ -221,12 +225,18 @@ def test_negative_controller_parameter_raises_config_error(controller, param, co
     assert f"controller.{param}" in msg and ">= 0" in msg, msg
 
 
-# override -> what the error names
-JOB_ERRORS = {"env.physics.dt=-1": "env.physics.dt", "level.n_targets=0": "level.n_targets",
-              "level.chi_star=2": "level.chi_star", "+controller.foo=1": "controller.foo",
-              "controller.name=foo": "controller.name", "baseline=foo": "baseline", "+baseline.foo=1": "baseline.foo",
-              "baseline.k_radial=-1": "baseline.k_radial", "episodes=0": "episodes", "batch_size=0": "batch_size",
-              "compare=[p2p,foo]": "foo", "compare=[p2p,p2p]": "compare"}
+# override -> (the key the error names, what it says is allowed)
+JOB_ERRORS = {"env.physics.dt=-1": ("env.physics.dt", "a finite value > 0 (s)"),
+              "level.n_targets=0": ("level.n_targets", "an integer >= 1"),
+              "level.chi_star=2": ("level.chi_star", "in (0, 1]"),
+              "+controller.foo=1": ("controller.foo", "allowed ['checkpoint', 'decision_interval'"),
+              "controller.name=foo": ("controller.name", "allowed one of ['dqn'"),
+              "baseline=foo": ("baseline", "allowed one of ['dqn'"),
+              "+baseline.foo=1": ("baseline.foo", "'decision_interval', 'k_angular', 'k_radial'"),
+              "baseline.k_radial=-1": ("baseline.k_radial", "allowed >= 0"),
+              "episodes=0": ("episodes", "an integer >= 1"), "batch_size=0": ("batch_size", "an integer >= 1 or null"),
+              "compare=[p2p,foo]": ("compare='foo'", "'lama', 'mappo'"),
+              "compare=[p2p,p2p]": ("compare", "allowed distinct controller names")}
 
 
 @pytest.mark.parametrize("override", sorted(JOB_ERRORS))
@@ -234,7 +244,7 @@ def test_job_fails_at_start_before_writing_anything(tmp_path, override, compose)
     """``evaluate.py``'s job validates everything before it creates the run directory."""
     from shepherd.experiment.evaluate_job import run
 
-    key = JOB_ERRORS[override]
+    key, allowed = JOB_ERRORS[override]
     base = ["progress=false", "video=false", "plots=false", "level.horizon=0.05"]
     if not override.startswith("episodes="):
         base.append("episodes=2")
@@ -242,21 +252,31 @@ def test_job_fails_at_start_before_writing_anything(tmp_path, override, compose)
     out = tmp_path / "run"
     with pytest.raises(ConfigError) as info:
         run(cfg, out)
-    assert key in str(info.value), str(info.value)
+    assert key in str(info.value) and allowed in str(info.value), str(info.value)
     assert not out.exists()
 
 
 # --------------------------------------------------------------------------- type errors
 
 
-@pytest.mark.parametrize("override", ["env.physics.dt=abc", "level.n_herders=two", "level.n_targets=1.5",
-                                      "episodes=many", "video=maybe", "level.nonexistent=1", "controller.foo=1",
-                                      "baseline.foo=1", "baseline.decision_interval=soon"])
+# override -> what OmegaConf's error says is allowed (the schema's type, or the schema that lacks the key)
+TYPE_ERRORS = {"env.physics.dt=abc": "could not be converted to Float",
+               "level.n_herders=two": "could not be converted to Integer",
+               "level.n_targets=1.5": "could not be converted to Integer",
+               "episodes=many": "could not be converted to Integer", "video=maybe": "is not a valid bool",
+               "level.nonexistent=1": "not in 'LevelConfig'",
+               "controller.foo=1": "not in 'TopologicalHierarchyParamsConfig'",
+               "baseline.foo=1": "not in 'P2PParamsConfig'",
+               "baseline.decision_interval=soon": "could not be converted to Float"}
+
+
+@pytest.mark.parametrize("override", sorted(TYPE_ERRORS))
 def test_type_errors_fail_at_compose(override, compose):
-    with pytest.raises(Exception) as info:
+    with pytest.raises(ConfigCompositionException) as info:
         compose(override)
-    # Hydra wraps OmegaConf's validation error; either way it names the offending override
-    assert override.split("=")[0] in str(info.value) or override in str(info.value), str(info.value)
+    # Hydra wraps OmegaConf's validation error: it names the offending key, the cause what is allowed
+    assert override.split("=")[0] in str(info.value), str(info.value)
+    assert TYPE_ERRORS[override] in str(info.value.__cause__), str(info.value.__cause__)
 
 
 def test_config_error_is_a_value_error():
@@ -266,6 +286,7 @@ def test_config_error_is_a_value_error():
 # --------------------------------------------------------------------------- command line
 
 
+@pytest.mark.slow  # evaluate.py in a subprocess (tests/experiment/test_bad_inputs.py runs such cases in-process)
 def test_cli_config_error_is_one_line_without_traceback(tmp_path, run_script):
     run_dir = tmp_path / "run"
     proc = run_script("evaluate.py", "env.physics.dt=-1", "episodes=2", "progress=false", "video=false",

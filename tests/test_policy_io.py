@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 import torch
 
-from shepherd.policy_io import (DRIVING_FORMAT, PRETRAINED, PolicyFileError, driving_blob, driving_from_blob,
-                                load_driving_policy, load_torch, read_blob, resolve_policy, save_driving_policy,
-                                save_torch, shipped_names, shipped_policy_path, write_json)
+from shepherd.policy_io import (DRIVING_FORMAT, PRETRAINED, PolicyFileError, ShippedWriteError, driving_blob,
+                                driving_from_blob, load_driving_policy, load_torch, read_blob, resolve_policy,
+                                save_driving_policy, save_torch, shipped_names, shipped_policy_path, write_json)
 
 
 def test_shipped_names_and_resolution(tmp_path: Path) -> None:
@@ -42,18 +42,22 @@ def test_driving_policy_round_trip_and_format_check(tmp_path: Path, shipped_driv
 
 
 @pytest.mark.parametrize("relative", [False, True])
-def test_nothing_is_written_under_pretrained_unless_asked(relative: bool, repo_root: Path, shipped_probe,
+def test_nothing_is_written_under_pretrained_unless_asked(relative: bool, shipped_probe: Path,
                                                           pretrained_listing, monkeypatch: pytest.MonkeyPatch) -> None:
     probe = shipped_probe
     if relative:  # the guard looks at the resolved path, not at how it is spelled
-        monkeypatch.chdir(repo_root / "shepherd")
+        package = shipped_probe.parent.parent  # the copy's shepherd/
+        (package / "models").mkdir()
+        monkeypatch.chdir(package)
         probe = Path("models/../pretrained") / probe.name
     before = pretrained_listing()
-    with pytest.raises(PermissionError, match="overwrite_shipped"):
+    with pytest.raises(ShippedWriteError, match=r"under shepherd/pretrained.*allowed a path outside it.*"
+                                                 r"overwrite_shipped"):
         save_torch({"a": torch.ones(1)}, probe)
-    with pytest.raises(PermissionError, match="overwrite_shipped"):
+    with pytest.raises(ShippedWriteError, match=r"under shepherd/pretrained.*allowed a path outside it"):
         write_json(probe.with_suffix(".json"), {"a": 1})
     assert pretrained_listing() == before
+    assert not shipped_probe.exists() and not shipped_probe.with_suffix(".json").exists()
 
 
 def test_write_json_refuses_nan_and_keeps_the_old_file(tmp_path: Path, read_json) -> None:

@@ -1,7 +1,8 @@
-"""Bad inputs to ``train.py`` and ``evaluate.py`` (issue 12): each is one line on stderr that names
-the key, the value and what is allowed, with exit status 2 and no traceback; Hydra's own messages
-for unknown groups and keys (exit status 1) are the only other answer. Nothing may be left
-half-written: a write the OS refuses leaves the previous file and no temp file.
+"""Bad inputs to ``train.py``, ``evaluate.py`` and every ``python -m`` entry point: each is one line
+on stderr that names the key or argument, the value and what is allowed, with exit status 2 and
+no traceback; Hydra's own messages for unknown groups and keys (exit status 1) are the only other
+answer. Nothing may be left half-written: a write the OS refuses leaves the previous file and no
+temp file, and a write into shepherd/pretrained is refused before anything is written.
 
 Most cases run the real command line in this process (``runpy`` of the script, so Hydra's parsing
 and error reporting, ``run_job`` and the job all run as they do from a shell); the four inputs of
@@ -79,13 +80,15 @@ CASES: dict[str, Case] = {
                                   needles=("controller.checkpoint", "selection_mappo.pt", "shepherd.driving.v1"),
                                   subprocess=True),
     # ---- Hydra's own messages (exit status 1): unknown groups, keys, types
-    "hydra-unknown-level": Case("evaluate.py", ("level=nope",), ("level", "nope"), code=1),
-    "hydra-unknown-controller": Case("evaluate.py", ("controller=nope",), ("controller", "nope"), code=1),
-    "hydra-unknown-key": Case("evaluate.py", ("foo=1",), ("foo",), code=1),
-    "hydra-unknown-controller-key": Case("evaluate.py", ("controller=p2p", "controller.nope=1"), ("controller.nope",),
-                                         code=1),
-    "hydra-seed-not-int": Case("evaluate.py", ("seed=abc",), ("seed", "abc"), code=1),
-    "hydra-unknown-algo": Case("train.py", ("algo=nope",), ("algo", "nope"), code=1),
+    "hydra-unknown-level": Case("evaluate.py", ("level=nope",), ("level", "nope", "Available options in 'level'"),
+                                code=1),
+    "hydra-unknown-controller": Case("evaluate.py", ("controller=nope",),
+                                     ("controller", "nope", "Available options in 'controller'"), code=1),
+    "hydra-unknown-key": Case("evaluate.py", ("foo=1",), ("foo", "not in 'EvaluateConfig'"), code=1),
+    "hydra-unknown-controller-key": Case("evaluate.py", ("controller=p2p", "controller.nope=1"),
+                                         ("controller.nope", "not in 'P2PParamsConfig'"), code=1),
+    "hydra-seed-not-int": Case("evaluate.py", ("seed=abc",), ("seed", "abc", "converted to Integer"), code=1),
+    "hydra-unknown-algo": Case("train.py", ("algo=nope",), ("algo", "nope", "Available options in 'algo'"), code=1),
     # ---- policy files given to evaluate.py
     "eval-checkpoint-truncated": E("controller=ppo", "controller.checkpoint={truncated}",
                                    needles=("controller.checkpoint", "truncated.pt")),
@@ -125,34 +128,36 @@ CASES: dict[str, Case] = {
     "eval-hierarchy-kind": E("level=selection", "controller=mappo", "controller.checkpoint={selection_kind}",
                              needles=("controller.checkpoint", "selection_kind.pt", "kind='ppo'")),
     # ---- evaluate.py's own keys and the scenario
-    "eval-device-unknown": E("device=tpu", needles=("device", "tpu")),
+    "eval-device-unknown": E("device=tpu", needles=("device", "tpu", "allowed one of ['cpu'")),
     "eval-episodes-zero": E("episodes=0", needles=("episodes", "0", ">= 1")),
-    "eval-episodes-negative": E("episodes=-5", needles=("episodes", "-5")),
-    "eval-batch-size-zero": E("batch_size=0", needles=("batch_size", "0")),
-    "eval-workers-zero": E("workers=0", needles=("workers", "0")),
+    "eval-episodes-negative": E("episodes=-5", needles=("episodes", "-5", "an integer >= 1")),
+    "eval-batch-size-zero": E("batch_size=0", needles=("batch_size", "0", "an integer >= 1 or null")),
+    "eval-workers-zero": E("workers=0", needles=("workers", "0", "an integer >= 1 or null")),
     "eval-lookahead-too-long": E("level=selection", "controller=mappo_set_robust", "controller.lookahead=5",
                                  needles=("controller.lookahead", "5", "0 to 2")),
     "eval-run-dir-under-a-file": E("hydra.run.dir={text}/run", needles=("hydra.run.dir", "text.pt", "is a file"),
                                    subprocess=True),
     "eval-seed-negative": E("seed=-1", needles=("seed", "-1", "[0, 4294967295]")),
-    "eval-seed-huge": E("seed=99999999999999999999", needles=("seed", "99999999999999999999")),
-    "eval-herders-zero": E("level.n_herders=0", needles=("level.n_herders", "0")),
-    "eval-targets-zero": E("level.n_targets=0", needles=("level.n_targets", "0")),
-    "eval-horizon-zero": E("level.horizon=0", needles=("level.horizon", "0")),
-    "eval-dt-zero": E("env.physics.dt=0", needles=("env.physics.dt", "0")),
-    "eval-dt-negative": E("env.physics.dt=-0.01", needles=("env.physics.dt", "-0.01")),
-    "eval-goal-radius-zero": E("env.goal.radius=0", needles=("env.goal.radius", "0")),
+    "eval-seed-huge": E("seed=99999999999999999999", needles=("seed", "99999999999999999999", "[0, 4294967295]")),
+    "eval-herders-zero": E("level.n_herders=0", needles=("level.n_herders", "0", "an integer >= 1")),
+    "eval-targets-zero": E("level.n_targets=0", needles=("level.n_targets", "0", "an integer >= 1")),
+    "eval-horizon-zero": E("level.horizon=0", needles=("level.horizon", "0", "allowed > 0 (s)")),
+    "eval-dt-zero": E("env.physics.dt=0", needles=("env.physics.dt", "0", "a finite value > 0 (s)")),
+    "eval-dt-negative": E("env.physics.dt=-0.01", needles=("env.physics.dt", "-0.01", "a finite value > 0 (s)")),
+    "eval-goal-radius-zero": E("env.goal.radius=0",
+                               needles=("env.goal.radius", "0", "in (0, env.start_radius = 25.0)")),
     "eval-goal-radius-past-start": E("env.goal.radius=30", needles=("env.goal.radius", "30", "env.start_radius")),
-    "eval-start-radius-negative": E("env.start_radius=-1", needles=("env.start_radius", "-1")),
-    "eval-chi-star": E("level.chi_star=1.5", needles=("level.chi_star", "1.5")),
-    "eval-zeta-unstable": E("env.physics.zeta=1000", needles=("env.physics.zeta", "1000", "Euler")),
-    "eval-sensed-negative": E("level.sensed_targets=-1", needles=("level.sensed_targets", "-1")),
+    "eval-start-radius-negative": E("env.start_radius=-1", needles=("env.start_radius", "-1", "allowed > 0 (m)")),
+    "eval-chi-star": E("level.chi_star=1.5", needles=("level.chi_star", "1.5", "in (0, 1]")),
+    "eval-zeta-unstable": E("env.physics.zeta=1000", needles=("env.physics.zeta", "1000", "Euler", "< 2/dt = 200")),
+    "eval-sensed-negative": E("level.sensed_targets=-1", needles=("level.sensed_targets", "-1", "an integer >= 0")),
     "eval-trajectory-unknown": E("env.goal.trajectory=spiral", needles=("env.goal.trajectory", "spiral", "static")),
-    "eval-perturbation-floor": E("env.perturbation.floor=1.5", needles=("env.perturbation.floor", "1.5")),
+    "eval-perturbation-floor": E("env.perturbation.floor=1.5", needles=("env.perturbation.floor", "1.5", "in (0, 1)")),
     "eval-level-name-unknown": E("level.name=nope", needles=("level.name", "nope", "driving")),
     "eval-compare-unknown": E("compare=[p2p,nope]", needles=("compare", "nope", "lama")),
-    "eval-compare-twice": E("compare=[p2p,p2p]", needles=("compare", "p2p")),
-    "eval-controller-name-unknown": E("controller=ppo", "controller.name=foo", needles=("controller.name", "foo", "p2p")),
+    "eval-compare-twice": E("compare=[p2p,p2p]", needles=("compare", "p2p", "distinct controller names")),
+    "eval-controller-name-unknown": E("controller=ppo", "controller.name=foo",
+                                      needles=("controller.name", "foo", "p2p")),
     "eval-decision-interval": E("level=selection", "controller=mappo", "controller.decision_interval=-1",
                                 needles=("controller.decision_interval", "-1", ">= 0")),
     # ---- train.py
@@ -164,33 +169,45 @@ CASES: dict[str, Case] = {
     "train-resume-change-algo": T("resume={ppo_run}", "algo=dqn", needles=("algo", "dqn", "algo='ppo'")),
     "train-run-dir-under-a-file": T("hydra.run.dir={text}/run", needles=("hydra.run.dir", "text.pt", "is a file")),
     "train-init-actor-dqn": T("algo.init_actor=driving_dqn", needles=("algo.init_actor", "driving_dqn", "dqn policy")),
+    "train-run-dir-in-pretrained": T("hydra.run.dir={shipped}/run",
+                                     needles=("hydra.run.dir", "/run", "under shepherd/pretrained")),
+    "eval-run-dir-in-pretrained": E("hydra.run.dir={shipped}",
+                                    needles=("hydra.run.dir", "pretrained", "under shepherd/pretrained")),
     "train-dir-holds-a-run": T("hydra.run.dir={ppo_run}", needles=("hydra.run.dir", "ppo_run"), allowed="resume="),
     "train-driver-is-selection": T("algo.driver=selection_mappo", selection=True,
                                    needles=("algo.driver", "selection_mappo.pt", "shepherd.driving.v1")),
     "train-driver-text": T("algo.driver={text}", selection=True, needles=("algo.driver", "text.pt")),
     "train-init-actor-selection": T("algo.init_actor=selection_mappo",
                                     needles=("algo.init_actor", "selection_mappo.pt", "shepherd.driving.v1")),
-    "train-num-envs-zero": T("algo.num_envs=0", needles=("algo.num_envs", "0")),
-    "train-total-frames-zero": T("algo.total_frames=0", needles=("algo.total_frames", "0")),
-    "train-lr-negative": T("algo.lr=-1", needles=("algo.lr", "-1")),
-    "train-gamma": T("algo.gamma=1.5", needles=("algo.gamma", "1.5")),
+    "train-num-envs-zero": T("algo.num_envs=0", needles=("algo.num_envs", "0", "an integer >= 1")),
+    "train-total-frames-zero": T("algo.total_frames=0", needles=("algo.total_frames", "0", "an integer >= 1")),
+    "train-lr-negative": T("algo.lr=-1", needles=("algo.lr", "-1", "allowed > 0")),
+    "train-gamma": T("algo.gamma=1.5", needles=("algo.gamma", "1.5", "in (0, 1]")),
     "train-algo-wrong-level": T("level=selection", needles=("algo.name", "ppo", "mappo")),
-    "train-decision-steps-zero": T("algo.decision_steps=0", selection=True, needles=("algo.decision_steps", "0")),
+    "train-decision-steps-zero": T("algo.decision_steps=0", selection=True,
+                                   needles=("algo.decision_steps", "0", "an integer >= 1")),
     "train-herder-separation-negative": T("algo.herder_separation=-1", selection=True,
                                           needles=("algo.herder_separation", "-1", ">= 0")),
     "train-warm-start-unknown": T("algo.warm_start=bc", selection=True, needles=("algo.warm_start", "bc", "p2p")),
-    "train-validation-episodes": T("validation.episodes=0", needles=("validation.episodes", "0")),
-    "train-validation-final-episodes": T("validation.final_episodes=0", needles=("validation.final_episodes", "0")),
-    "train-validation-every-frames": T("validation.every_frames=0", needles=("validation.every_frames", "0")),
-    "train-validate-every-frames": T("algo.validate_every_frames=0", needles=("algo.validate_every_frames", "0")),
-    "train-feature-scale-zero": T("algo=dqn", "algo.feature_scale=0", needles=("algo.feature_scale", "0")),
-    "train-critic-input": T("algo.critic_input=state", selection=True, needles=("algo.critic_input", "state", "global")),
-    "train-target-success": T("validation.target_success=1.5", needles=("validation.target_success", "1.5")),
-    "train-time-budget-zero": T("time_budget_s=0", needles=("time_budget_s", "0")),
-    "train-checkpoint-every-negative": T("checkpoint_every_s=-1", needles=("checkpoint_every_s", "-1")),
-    "train-seed-negative": T("seed=-3", needles=("seed", "-3")),
-    "train-env-dt-zero": T("env.physics.dt=0", needles=("env.physics.dt", "0")),
-    "train-eval-env-dt-negative": T("eval_env.physics.dt=-1", needles=("eval_env.physics.dt", "-1")),
+    "train-validation-episodes": T("validation.episodes=0", needles=("validation.episodes", "0", "an integer >= 1")),
+    "train-validation-final-episodes": T("validation.final_episodes=0",
+                                         needles=("validation.final_episodes", "0", "an integer >= 1")),
+    "train-validation-every-frames": T("validation.every_frames=0",
+                                       needles=("validation.every_frames", "0", "an integer >= 1")),
+    "train-validate-every-frames": T("algo.validate_every_frames=0",
+                                     needles=("algo.validate_every_frames", "0", "an integer >= 1")),
+    "train-feature-scale-zero": T("algo=dqn", "algo.feature_scale=0",
+                                  needles=("algo.feature_scale", "0", "a finite number > 0")),
+    "train-critic-input": T("algo.critic_input=state", selection=True,
+                            needles=("algo.critic_input", "state", "global")),
+    "train-target-success": T("validation.target_success=1.5",
+                              needles=("validation.target_success", "1.5", "in [0, 1]")),
+    "train-time-budget-zero": T("time_budget_s=0", needles=("time_budget_s", "0", "> 0 (s) or null")),
+    "train-checkpoint-every-negative": T("checkpoint_every_s=-1", needles=("checkpoint_every_s", "-1", ">= 0 (s")),
+    "train-seed-negative": T("seed=-3", needles=("seed", "-3", "[0, 4294967295]")),
+    "train-env-dt-zero": T("env.physics.dt=0", needles=("env.physics.dt", "0", "a finite value > 0 (s)")),
+    "train-eval-env-dt-negative": T("eval_env.physics.dt=-1",
+                                    needles=("eval_env.physics.dt", "-1", "a finite value > 0 (s)")),
 }
 
 
@@ -292,10 +309,10 @@ def files(tmp_path_factory: pytest.TempPathFactory, train_cfg) -> dict[str, Path
 
 
 
-def _args(case: Case, files: dict[str, Path], run_dir: Path) -> list[str]:
+def _args(case: Case, files: dict[str, Path], run_dir: Path, shipped: Path | None = None) -> list[str]:
     names = {k: str(v) for k, v in files.items()}
     # the case's own hydra.run.dir, if any, comes later and wins
-    return [f"hydra.run.dir={run_dir}", *(a.format(**names) for a in case.args)]
+    return [f"hydra.run.dir={run_dir}", *(a.format(shipped=shipped, **names) for a in case.args)]
 
 
 def _check(case: Case, code: int, stderr: str, files: dict[str, Path]) -> None:
@@ -317,14 +334,19 @@ def test_there_are_enough_cases() -> None:
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
-def test_bad_input_is_one_clear_line(name: str, files, cli, tmp_path: Path) -> None:
+def test_bad_input_is_one_clear_line(name: str, files, cli, tmp_path: Path, request, pretrained_listing) -> None:
     case = CASES[name]
-    code, stderr = cli(case.script, *_args(case, files, tmp_path / "run"), *QUIET)
+    # {shipped}: the guarded copy of shepherd/pretrained (policy_io.PRETRAINED points at it)
+    shipped = request.getfixturevalue("shipped_copy") if any("{shipped}" in a for a in case.args) else None
+    before = pretrained_listing()
+    code, stderr = cli(case.script, *_args(case, files, tmp_path / "run", shipped), *QUIET)
     _check(case, code, stderr, files)
+    assert pretrained_listing() == before
     if case.script == "evaluate.py" and case.code == 2:
         assert not (tmp_path / "run" / "metrics.json").exists()
 
 
+@pytest.mark.slow  # subprocesses; test_bad_input_is_one_clear_line runs the same cases in-process
 @pytest.mark.parametrize("name", sorted(k for k, c in CASES.items() if c.subprocess))
 def test_bad_input_end_to_end(name: str, files, run_script, tmp_path: Path) -> None:
     """The issue's tracebacks, through a fresh interpreter with Hydra's default logging."""
@@ -332,6 +354,154 @@ def test_bad_input_end_to_end(name: str, files, run_script, tmp_path: Path) -> N
     proc = run_script(case.script, *_args(case, files, tmp_path / "run"), timeout=120)
     assert "Traceback" not in proc.stdout, proc.stdout
     _check(case, proc.returncode, proc.stderr, files)
+
+
+# --------------------------------------------------------------------------- python -m entry points
+@dataclass(frozen=True)
+class ModuleCase:
+    module: str  # python -m <module>
+    argv: tuple[str, ...]  # {name}: a file of the ``files`` fixture; {tmp}: the test's directory;
+    # {shipped}: the guarded copy of shepherd/pretrained (``shipped_copy``)
+    needles: tuple[str, ...]  # what the line must name: the argument, the value, what is allowed
+    kind: str = "config error"  # or "argument error" (argparse's own check), "output error" (a refused write)
+    subprocess: bool = False  # also run end to end in a fresh interpreter
+
+
+EXPORT, IMITATION, ROBOTARIUM = "shepherd.experiment.export", "shepherd.experiment.imitation", "shepherd.robotarium"
+STATISTICS, FIGURES = "shepherd.experiment.statistics", "shepherd.experiment.figures"
+ROBOT_RUN = ("--seeds", "1", "--horizon", "1", "--no-progress", "--figures", "none", "--no-trajectories")
+MODULE_CASES: dict[str, ModuleCase] = {
+    # ---- export: a missing run directory, a bad number, a refused write
+    "export-run-dir-missing": ModuleCase(EXPORT, ("/nonexistent/run", "--out", "{tmp}/x.pt"),
+                                         ("RUN_DIR='/nonexistent/run'", "allowed the directory of a train.py run"),
+                                         subprocess=True),
+    "export-run-dir-without-checkpoint": ModuleCase(EXPORT, ("{empty_run}", "--out", "{tmp}/x.pt"),
+                                                    ("RUN_DIR=", "empty_run", "holds no run_info.json or checkpoint.pt",
+                                                     "allowed the directory of a train.py run")),
+    "export-best-without-policy": ModuleCase(EXPORT, ("{garbage_run}", "--out", "{tmp}/x.pt", "--which", "best"),
+                                             ("RUN_DIR=", "garbage_run", "run_info.json or policy.pt", "allowed")),
+    "export-episodes-zero": ModuleCase(EXPORT, ("{ppo_run}", "--out", "{tmp}/x.pt", "--episodes", "0"),
+                                       ("--episodes=0", "allowed an integer >= 1")),
+    "export-episodes-not-a-number": ModuleCase(EXPORT, ("{ppo_run}", "--out", "{tmp}/x.pt", "--episodes", "four"),
+                                               ("--episodes", "invalid int value: 'four'", "--episodes EPISODES"),
+                                               kind="argument error"),
+    "export-which-unknown": ModuleCase(EXPORT, ("{ppo_run}", "--out", "{tmp}/x.pt", "--which", "latest"),
+                                       ("--which", "'latest'", "{final,best}"), kind="argument error"),
+    "export-out-missing": ModuleCase(EXPORT, ("{ppo_run}",), ("required: --out", "--out OUT"), kind="argument error"),
+    "export-out-under-a-file": ModuleCase(EXPORT, ("{ppo_run}", "--out", "{text}/x.pt"),
+                                          ("--out=", "text.pt", "is a file", "allowed a path in a writable directory")),
+    "export-refused-write": ModuleCase(EXPORT, ("{ppo_run}", "--out", "{shipped}/driving_ppo.pt", "--which", "best"),
+                                       ("--out=", "driving_ppo.pt", "under shepherd/pretrained",
+                                        "allowed a path outside it", "--overwrite-shipped"), kind="output error"),
+    # ---- imitation
+    "imitation-out-missing": ModuleCase(IMITATION, (), ("required: --out", "--out OUT"), kind="argument error",
+                                        subprocess=True),
+    "imitation-steps-zero": ModuleCase(IMITATION, ("--out", "{tmp}/d.pt", "--steps", "0"),
+                                       ("--steps=0", "allowed an integer >= 1")),
+    "imitation-episodes-negative": ModuleCase(IMITATION, ("--out", "{tmp}/d.pt", "--episodes", "-2"),
+                                              ("--episodes=-2", "allowed an integer >= 1")),
+    "imitation-samples-not-a-number": ModuleCase(IMITATION, ("--out", "{tmp}/d.pt", "--samples", "many"),
+                                                 ("--samples", "invalid int value: 'many'", "--samples SAMPLES"),
+                                                 kind="argument error"),
+    "imitation-seed-negative": ModuleCase(IMITATION, ("--out", "{tmp}/d.pt", "--seed", "-1"),
+                                          ("--seed=-1", "[0, 4294967295]")),
+    "imitation-goal-radius-negative": ModuleCase(IMITATION, ("--out", "{tmp}/d.pt", "--goal-radii", "-1", "5"),
+                                                 ("--goal-radii=[-1.0, 5.0]", "allowed finite radii > 0")),
+    "imitation-aim-fraction": ModuleCase(IMITATION, ("--out", "{tmp}/d.pt", "--goal-radii", "5", "--aim-fraction",
+                                                     "1.5"), ("--aim-fraction=1.5", "allowed (0, 1]")),
+    "imitation-out-under-a-file": ModuleCase(IMITATION, ("--out", "{text}/d.pt"),
+                                             ("--out=", "text.pt", "is a file",
+                                              "allowed a path in a writable directory")),
+    "imitation-refused-write": ModuleCase(IMITATION, ("--out", "{shipped}/driving_herd.pt"),
+                                          ("--out=", "driving_herd.pt", "under shepherd/pretrained",
+                                           "allowed a path outside it", "--overwrite-shipped"), kind="output error"),
+    # ---- robotarium (tests/robotarium/test_robotarium_run.py checks its other arguments)
+    "robotarium-checkpoint-missing": ModuleCase(ROBOTARIUM, ("--checkpoint", "/nonexistent/x.pt", "--out", "{tmp}/r",
+                                                             *ROBOT_RUN),
+                                                ("--checkpoint='/nonexistent/x.pt'", "allowed a path or one of",
+                                                 "selection_mappo"), subprocess=True),
+    "robotarium-checkpoint-text": ModuleCase(ROBOTARIUM, ("--checkpoint", "{text}", "--out", "{tmp}/r", *ROBOT_RUN),
+                                             ("--checkpoint=", "text.pt", "not a readable torch file", "allowed")),
+    "robotarium-first-seed-negative": ModuleCase(ROBOTARIUM, ("--first-seed", "-1", "--out", "{tmp}/r", *ROBOT_RUN),
+                                                 ("--first-seed=-1", "allowed an integer >= 0")),
+    "robotarium-horizon-not-a-number": ModuleCase(ROBOTARIUM, ("--horizon", "soon", "--out", "{tmp}/r"),
+                                                  ("--horizon", "invalid float value: 'soon'", "--horizon HORIZON"),
+                                                  kind="argument error"),
+    "robotarium-refused-write": ModuleCase(ROBOTARIUM, ("--out", "{shipped}", *ROBOT_RUN),
+                                           ("--out=", "run_info.json", "under shepherd/pretrained",
+                                            "allowed a path outside it"), kind="output error"),
+    # ---- statistics and figures
+    "statistics-missing": ModuleCase(STATISTICS, ("/nonexistent/a", "{tmp}"),
+                                     ("A='/nonexistent/a' does not exist", "allowed an evaluate.py output directory"),
+                                     subprocess=True),
+    "statistics-not-an-evaluation": ModuleCase(STATISTICS, ("{ppo_run}", "{ppo_run}"),
+                                               ("A=", "ppo_run", "holds no episodes.csv", "allowed")),
+    "statistics-one-argument": ModuleCase(STATISTICS, ("{tmp}",), ("required: B", "A B"), kind="argument error"),
+    "figures-runs-missing": ModuleCase(FIGURES, ("driving", "--runs", "/nonexistent/run", "--out", "{tmp}/f"),
+                                       ("--runs: '/nonexistent/run' holds no progress.csv",
+                                        "allowed train.py run directories")),
+    "figures-episode-seed-negative": ModuleCase(FIGURES, ("driving", "--episode-seed", "-1", "--out", "{tmp}/f"),
+                                                ("--episode-seed=-1", "[0, 4294967295]")),
+    "figures-policy-unknown": ModuleCase(FIGURES, ("field", "--policies", "nope", "--out", "{tmp}/f"),
+                                         ("--policies='nope'", "allowed a path or one of ['driving_dqn'")),
+    "figures-out-under-a-file": ModuleCase(FIGURES, ("field", "--out", "{text}/f"),
+                                           ("--out=", "text.pt", "is a file", "allowed a writable directory")),
+}
+
+
+def _module_argv(case: ModuleCase, files: dict[str, Path], tmp: Path, shipped: Path | None) -> list[str]:
+    return [a.format(tmp=tmp, shipped=shipped, **{k: str(v) for k, v in files.items()}) for a in case.argv]
+
+
+def _check_module(case: ModuleCase, code: int, stderr: str, tmp: Path) -> None:
+    assert "Traceback" not in stderr, stderr
+    assert code == 2, f"exit status {code}, wanted 2:\n{stderr}"
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, stderr
+    assert lines[0].startswith(f"{case.kind}: ") and "allowed" in lines[0], lines[0]
+    for needle in case.needles:
+        assert needle in lines[0], f"{needle!r} not named in:\n{lines[0]}"
+    assert not [p for p in tmp.iterdir() if p.name != "r"] and not list((tmp / "r").glob("*")), "nothing written"
+
+
+def test_every_entry_point_has_each_kind_of_bad_input() -> None:
+    """Every ``python -m`` entry point under shepherd/ has cases here; the three that write policies
+    or runs have a missing path, a bad number and a refused write."""
+    package = Path(__file__).resolve().parents[2] / "shepherd"
+    entry = {".".join(p.relative_to(package.parent).with_suffix("").parts).removesuffix(".__main__")
+             for p in package.rglob("*.py") if 'if __name__ == "__main__":' in p.read_text()}
+    assert entry == {c.module for c in MODULE_CASES.values()}, entry
+    for module in (EXPORT, IMITATION, ROBOTARIUM):
+        kinds = {c.kind for c in MODULE_CASES.values() if c.module == module}
+        assert kinds == {"config error", "argument error", "output error"}, (module, kinds)
+    assert sum(c.subprocess for c in MODULE_CASES.values()) >= 4
+
+
+@pytest.mark.parametrize("name", sorted(MODULE_CASES))
+def test_entry_point_bad_input_is_one_clear_line(name: str, files, tmp_path: Path, request, pretrained_listing,
+                                                 capsys: pytest.CaptureFixture) -> None:
+    """``main(argv)`` of the module, in this process: one line, exit status 2, nothing written (not
+    even in the guarded copy of shepherd/pretrained a refused write aims at)."""
+    import importlib
+
+    case = MODULE_CASES[name]
+    shipped = request.getfixturevalue("shipped_copy") if any("{shipped}" in a for a in case.argv) else None
+    before = pretrained_listing()
+    main = importlib.import_module(case.module + (".__main__" if case.module == ROBOTARIUM else "")).main
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_:
+        main(_module_argv(case, files, tmp_path, shipped))
+    _check_module(case, exit_.value.code, capsys.readouterr().err, tmp_path)
+    assert pretrained_listing() == before
+
+
+@pytest.mark.slow  # subprocesses; test_entry_point_bad_input_is_one_clear_line runs the same cases in-process
+@pytest.mark.parametrize("name", sorted(k for k, c in MODULE_CASES.items() if c.subprocess))
+def test_entry_point_bad_input_end_to_end(name: str, files, run_script, tmp_path: Path) -> None:
+    case = MODULE_CASES[name]
+    proc = run_script("-m", case.module, *_module_argv(case, files, tmp_path, None), timeout=120)
+    assert "Traceback" not in proc.stdout, proc.stdout
+    _check_module(case, proc.returncode, proc.stderr, tmp_path)
 
 
 # --------------------------------------------------------------------------- loaders, in-process

@@ -20,12 +20,23 @@ from shepherd.physics.simulator import ScenarioParams
 SCENARIO = ScenarioParams(horizon=16.0, containment_time=3.0)
 
 
-@pytest.mark.parametrize("name", ["p2p", "mappo", "mappo_set_robust"])  # the last: the lookahead's per-env state
-def test_per_episode_metrics_do_not_depend_on_the_batch_size_or_the_workers(name):
+# (batch_size, workers): one batch, batches of 12 and 5 in this process, then in 2 or 3 forked workers
+SPLITS = ((None, 1), (12, 1), (5, 1), (None, 2), (5, 3))
+
+
+@pytest.mark.parametrize("name, splits", [
+    # the fast tier: batches of 12 in this process, of 5 in 3 workers (P2P); of 5 in 2 workers (the hierarchy)
+    ("p2p", ((None, 1), (12, 1), (5, 3))),
+    ("mappo", ((None, 1), (5, 2))),
+    pytest.param("p2p", SPLITS, marks=pytest.mark.slow),
+    pytest.param("mappo", SPLITS, marks=pytest.mark.slow),
+    pytest.param("mappo_set_robust", SPLITS, marks=pytest.mark.slow),  # the lookahead's per-env state
+], ids=["p2p-three-splits", "mappo-two-splits", "p2p", "mappo", "mappo_set_robust"])
+def test_per_episode_metrics_do_not_depend_on_the_batch_size_or_the_workers(name, splits):
     """Batches of 20, 12 and 5 episodes, in this process or in 2 or 3 forked workers, give every
     episode the same metrics, and the same saved trajectories."""
     results = {}
-    for batch_size, workers in ((None, 1), (12, 1), (5, 1), (None, 2), (5, 3)):
+    for batch_size, workers in splits:
         ctrl = make_controller(controller_config(name, "controller"), SCENARIO, "controller")
         results[batch_size, workers] = evaluate_controller(ctrl, SCENARIO, 20, seed=2, batch_size=batch_size,
                                                            workers=workers, save_trajectories=True, progress=False)

@@ -53,6 +53,7 @@ def _wait_for(predicate, proc: subprocess.Popen, what: str, timeout: float = 90.
         time.sleep(0.05)
 
 
+@pytest.mark.slow  # a submitit sweep of two training jobs, one preempted and requeued
 def test_submitit_local_sweep_runs_both_jobs_and_a_preempted_job_resumes(tmp_path: Path, repo_root: Path,
                                                                           read_csv, read_json) -> None:
     import hydra_plugins.hydra_submitit_launcher  # noqa: F401  (the test extra installs it; no skip)

@@ -49,7 +49,7 @@ def test_two_runs_compare_over_successful_episodes_with_evaluates_statistics(tmp
     assert "(med 11.00)" in out and "(med 21.50)" in out and "75.0%" in out
 
 
-def test_runs_of_different_episodes_or_a_missing_file_are_one_line_errors(tmp_path: Path) -> None:
+def test_runs_of_different_episodes_or_a_missing_file_are_one_line_errors(tmp_path: Path, capsys) -> None:
     a = _write(tmp_path / "a", [10.0, 12.0], [0.99, 0.98])
     b = _write(tmp_path / "b", [10.0, 12.0, 13.0], [0.99, 0.98, 0.97])
     with pytest.raises(ValueError, match="different episodes"):
@@ -59,8 +59,17 @@ def test_runs_of_different_episodes_or_a_missing_file_are_one_line_errors(tmp_pa
     (c / "run_info.json").write_text(json.dumps({"config": {"seed": 1}}))
     with pytest.raises(ValueError, match="seed=0 and seed=1"):
         compare_runs(a, c)
-    with pytest.raises(SystemExit, match="^error: .*nowhere.* does not exist"):
-        main([str(a), str(tmp_path / "nowhere")])
+    def one_line(argv: list[str]) -> str:
+        with pytest.raises(SystemExit) as exit_:
+            main(argv)
+        err = capsys.readouterr().err
+        assert exit_.value.code == 2 and err.count("\n") == 1 and err.startswith("config error: "), err
+        return err
+
+    err = one_line([str(a), str(tmp_path / "nowhere")])
+    assert "B='" in err and "nowhere' does not exist: allowed an evaluate.py output directory or its episodes" in err
     (tmp_path / "progress.csv").write_text("frames,iteration\n128,1\n")  # a CSV, but not an episodes table
-    with pytest.raises(SystemExit, match="^error: .*progress.csv is not an evaluate.py episodes.csv.*'episode'"):
-        main([str(a), str(tmp_path / "progress.csv")])
+    err = one_line([str(a), str(tmp_path / "progress.csv")])
+    assert "progress.csv is not an evaluate.py episodes.csv" in err and "'episode'" in err, err
+    err = one_line([str(a), str(b)])
+    assert "different episodes" in err and "compare evaluations of the same seed and episode count" in err, err

@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from shepherd.experiment.checkpoint import load
 
 BATCH = 128  # algo.num_envs * algo.rollout_steps
@@ -34,6 +36,7 @@ def _checkpoint_versions(path: Path, proc: subprocess.Popen, n: int, timeout: fl
         time.sleep(0.02)
 
 
+@pytest.mark.slow  # train.py killed mid-run, then resumed, in subprocesses
 def test_sigkill_mid_run_then_resume_continues_from_the_last_checkpoint(tmp_path: Path, repo_root: Path, run_script,
                                                                        read_csv, read_json) -> None:
     run_dir = tmp_path / "run"

@@ -1,15 +1,21 @@
 """Tests of the evaluation protocol (``evaluate.py`` and :mod:`shepherd.experiment`).
 
-Short runs only: a few episodes of a few seconds each. The command line is exercised as a
-subprocess for each controller and for ``compare=``; the rest calls the job in-process with a
-config composed exactly as ``evaluate.py`` composes it. Metrics written to ``episodes.csv`` are
+Short runs only: a few episodes of a few seconds each. The command line (``evaluate.py``'s
+``__main__``, Hydra's parsing and ``run_job``) is exercised for each controller and for
+``compare=`` in this process, and once as a subprocess (slow tier); the rest calls the job
+in-process with a config composed exactly as ``evaluate.py`` composes it. Metrics written to ``episodes.csv`` are
 recomputed independently, with plain numpy, from the positions in ``trajectories.npz``.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
+import runpy
+import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -63,8 +69,24 @@ def run_job(compose):
 
 
 @pytest.fixture(scope="session")
-def run_cli(run_script):
-    return lambda *args: run_script("evaluate.py", *_single(args))
+def run_cli(run_script, repo_root):
+    """``run_cli(*overrides, subprocess=False) -> (returncode, stderr)``: ``evaluate.py`` from its
+    ``__main__`` in this process (``runpy``; Hydra's own logging off), or in a fresh interpreter."""
+    def run(*args: str, subprocess: bool = False) -> SimpleNamespace:
+        if subprocess:
+            proc = run_script("evaluate.py", *_single(args))
+            return SimpleNamespace(returncode=proc.returncode, stderr=proc.stderr)
+        quiet = ["hydra/job_logging=disabled", "hydra/hydra_logging=disabled"]
+        code, err = 0, io.StringIO()
+        with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stderr(err):
+            mp.setattr(sys, "argv", [str(repo_root / "evaluate.py"), *_single(args), *quiet])
+            try:
+                runpy.run_path(str(repo_root / "evaluate.py"), run_name="__main__")
+            except SystemExit as exit_:
+                code = exit_.code if isinstance(exit_.code, int) else 1
+        return SimpleNamespace(returncode=code, stderr=err.getvalue())
+
+    return run
 
 
 @pytest.fixture(scope="session")
@@ -124,12 +146,13 @@ def load_npz(path: Path) -> dict[str, np.ndarray]:
 # --------------------------------------------------------------------------- command line runs
 
 
-@pytest.fixture(scope="module", params=["p2p", "lama"])
+@pytest.fixture(scope="module", params=["p2p", "lama", pytest.param("p2p-subprocess", marks=pytest.mark.slow)])
 def cli_run(request, tmp_path_factory, run_cli):
+    name = request.param.removesuffix("-subprocess")
     out = tmp_path_factory.mktemp(f"cli_{request.param}")
-    proc = run_cli(f"controller={request.param}", "episodes=4", "level.horizon=4", "level.containment_time=1",
-                   f"hydra.run.dir={out}", "progress=false", "video=false")
-    return request.param, out, proc
+    proc = run_cli(f"controller={name}", "episodes=4", "level.horizon=4", "level.containment_time=1",
+                   f"hydra.run.dir={out}", "progress=false", "video=false", subprocess=request.param != name)
+    return name, out, proc
 
 
 def test_cli_run_writes_metrics_csv_and_plots(cli_run, check_metrics_json, check_episodes_csv, read_json):

@@ -30,12 +30,22 @@ def final_learner(run_dir: Path):
     return setup.learner.deployment_policy()
 
 
-def test_export_final_acts_as_the_runs_final_learner(trained, tmp_path: Path, run_script, read_json) -> None:
+@pytest.mark.parametrize("how", ["in-process", pytest.param("subprocess", marks=pytest.mark.slow)])
+def test_export_final_acts_as_the_runs_final_learner(how: str, trained, tmp_path: Path, run_script, read_json,
+                                                     capsys: pytest.CaptureFixture) -> None:
+    from shepherd.experiment.export import main
+
     algo, run_dir = trained
     out = tmp_path / "exported.pt"
-    proc = run_script("-m", "shepherd.experiment.export", run_dir, "--out", out, "--which", "final", "--episodes", "4")
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert f"wrote {out}" in proc.stdout
+    argv = [str(run_dir), "--out", str(out), "--which", "final", "--episodes", "4"]
+    if how == "subprocess":
+        proc = run_script("-m", "shepherd.experiment.export", *argv)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        stdout = proc.stdout
+    else:
+        main(argv)
+        stdout = capsys.readouterr().out
+    assert f"wrote {out}" in stdout
     meta = read_json(out.with_suffix(".json"))
     assert meta["algo"] == algo and meta["validation"]["episodes"] == 4
     assert meta["training_command"] == read_json(run_dir / "run_info.json")["command"]
@@ -70,10 +80,14 @@ def test_export_best_copies_the_runs_policy(trained, tmp_path: Path, read_json) 
 
 def test_export_refuses_shipped_paths_and_unknown_choices(trained, tmp_path: Path, shipped_probe,
                                                           pretrained_listing) -> None:
+    from shepherd.config import ConfigError
+    from shepherd.policy_io import ShippedWriteError
+
     _, run_dir = trained
     before = pretrained_listing()
-    with pytest.raises(PermissionError, match="overwrite_shipped"):
+    with pytest.raises(ShippedWriteError, match=r"test_probe\.pt' is under shepherd/pretrained.*allowed a path"):
         export_run(run_dir, shipped_probe, which="best")
     assert pretrained_listing() == before
-    with pytest.raises(ValueError, match="--which"):
+    with pytest.raises(ConfigError, match=r"--which='latest' is unknown: allowed 'final' or 'best'"):
         export_run(run_dir, tmp_path / "x.pt", which="latest")
+    assert not (tmp_path / "x.pt").exists()

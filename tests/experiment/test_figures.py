@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from shepherd.config import ConfigError
 from shepherd.experiment.figures import driving_fields
 from shepherd.policy_io import shipped_policy_path
 
@@ -17,7 +18,8 @@ def test_driving_fields_writes_a_png_from_a_name_and_a_path(tmp_path):
 
 
 def test_driving_fields_names_a_missing_policy(tmp_path):
-    with pytest.raises(FileNotFoundError, match=r"--policies='nope'"):
+    with pytest.raises(FileNotFoundError, match=r"--policies='nope' is neither a file nor a shipped policy: "
+                                                r"allowed a path or one of \['driving_dqn'"):
         driving_fields(tmp_path, ["nope"], points=5)
 
 
@@ -31,7 +33,8 @@ def test_chi_figure_draws_every_run_and_names_a_missing_one(tmp_path: Path) -> N
         np.savez_compressed(tmp_path / name / "chi_t.npz", t=np.arange(4.0), chi=np.full((3, 4), 0.5))
     out = chi_figure([tmp_path / "a", tmp_path / "b"], tmp_path / "chi.png", ["A", "B"])
     assert out.exists() and out.stat().st_size > 0
-    with pytest.raises(SystemExit, match=r"missing.chi_t\.npz does not exist"):
+    with pytest.raises(ConfigError, match=r"missing.chi_t\.npz does not exist: allowed the output directory of an "
+                                          r"evaluate\.py level=scaling run"):
         chi_figure([tmp_path / "missing"], tmp_path / "x.png")
-    with pytest.raises(SystemExit, match="--labels: 1 given for 2"):
+    with pytest.raises(ConfigError, match="--labels: 1 given for 2 directories: allowed one per directory"):
         chi_figure([tmp_path / "a", tmp_path / "b"], tmp_path / "x.png", ["A"])

@@ -11,6 +11,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 _PARENT = r"""
 import json, signal, sys
 from types import SimpleNamespace
@@ -43,6 +45,7 @@ print(json.dumps({"pool": sorted(pool), "background": bg.join()[0], "parent": ha
 """
 
 
+@pytest.mark.slow  # forked workers sent signals
 def test_forked_workers_take_default_sigterm_and_ignore_usr2_and_the_pool_always_ends() -> None:
     # 40 pools: before the workers reset their handlers, this hung within the first few dozen
     out = subprocess.run([sys.executable, "-c", _PARENT, "40"], capture_output=True, text=True, timeout=120)

@@ -23,7 +23,8 @@ from shepherd.policy_io import PolicyFileError, load_driving_policy, load_hierar
 from shepherd.tasks import drive_selected
 
 
-@pytest.mark.parametrize("algo", ["mappo", "mappo_paper", "dqn_ps", "dqn_ps_paper"])
+@pytest.mark.parametrize("algo", ["mappo", "mappo_paper", "dqn_ps",
+                                  pytest.param("dqn_ps_paper", marks=pytest.mark.slow)])
 def test_selection_training_smoke_each_algo_and_preset(algo: str, tmp_path: Path, train_cfg) -> None:
     cfg = train_cfg(algo)
     summary = run(cfg, tmp_path)
@@ -226,6 +227,7 @@ def test_apg_fine_tuning_smoke_lowers_the_window_cost(tmp_path: Path, compose) -
     assert state["algo"]["herders"].shape == (8, 2, 2)
 
 
+@pytest.mark.slow  # evaluate.py in a subprocess
 def test_evaluate_with_defaults_compares_the_shipped_hierarchy_with_p2p(tmp_path: Path, run_script) -> None:
     """``python evaluate.py`` with no arguments is the project's main job (here with fewer, shorter episodes)."""
     proc = run_script("evaluate.py", "episodes=6", "level.horizon=4", "level.containment_time=1", "progress=false",
@@ -254,6 +256,58 @@ def test_selection_training_resumes_from_its_checkpoint(tmp_path: Path, train_cf
     assert load(tmp_path / "checkpoint.pt")["algo"]["updates"] == second["iterations"]
 
 
+def test_mappo_training_emits_no_warning(tmp_path: Path, train_cfg) -> None:
+    """``train.py level=selection algo=mappo`` as a newcomer runs it warns nothing: in particular
+    TorchRL's ClipPPOLoss does not warn that the advantage normalisation runs over the agents."""
+    import warnings
+
+    cfg = train_cfg("mappo", "algo.total_frames=32")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        run(cfg, tmp_path)
+    assert not caught, [f"{w.category.__name__}: {w.message}" for w in caught]
+
+
+def test_advantage_is_normalised_over_the_team(tmp_path: Path, train_cfg) -> None:
+    """MAPPO's shared actor learns from every herder's samples, so its advantages are standardised
+    over the minibatch and the herders together: the numbers are those of a reduction over every
+    dimension of the ``[minibatch, herders, 1]`` advantage, and not those of one per herder."""
+    import warnings
+
+    from torchrl.collectors import Collector
+
+    from shepherd.algorithms.base import expand_done
+    from shepherd.experiment.builders import build_training
+
+    torch.manual_seed(0)
+    learner, env = (lambda s: (s.learner, s.env))(build_training(train_cfg("mappo")))
+    collector = Collector(env, learner.policy, frames_per_batch=32, total_frames=-1,
+                          auto_register_policy_transforms=False)
+    try:
+        batch = next(iter(collector))
+    finally:
+        collector.shutdown()
+    expand_done(batch)
+    with torch.no_grad():
+        learner.gae(batch)
+    flat = batch.select(*learner.loss_keys).reshape(-1)
+    assert flat["advantage"].shape == (32, 2, 1)
+    flat["advantage"][:, 1] += 5.0  # herder 1's advantages sit higher: per-herder statistics would remove it
+    loss = learner.loss
+    assert loss.normalize_advantage and tuple(loss.normalize_advantage_exclude_dims) == (-1,)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        team = loss(flat.clone())["loss_objective"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # TorchRL's warning about exactly this reduction
+        loss.normalize_advantage_exclude_dims = ()
+        everything = loss(flat.clone())["loss_objective"]
+        loss.normalize_advantage_exclude_dims = (-2,)
+        per_herder = loss(flat.clone())["loss_objective"]
+    assert torch.equal(team, everything)
+    assert not torch.allclose(team, per_herder)
+
+
 def test_recorded_command_has_no_machine_paths(monkeypatch: pytest.MonkeyPatch, repo_root: Path) -> None:
     import sys
 
@@ -267,7 +321,8 @@ def test_recorded_command_has_no_machine_paths(monkeypatch: pytest.MonkeyPatch, 
 _TIMING = {"wall_time_s", "fps", "collect_s", "update_s"}
 
 
-@pytest.mark.parametrize("algo", ["mappo", "ppo", "dqn_ps", "dqn"])
+@pytest.mark.parametrize("algo", ["mappo", "ppo", pytest.param("dqn_ps", marks=pytest.mark.slow),
+                                  pytest.param("dqn", marks=pytest.mark.slow)])
 def test_a_split_run_gives_the_same_counters_and_curve_as_an_unbroken_one(tmp_path: Path, train_cfg, read_csv,
                                                                           algo: str) -> None:
     """Train 128 decisions in one go, and 64 then a resume to 128: same counters, the same

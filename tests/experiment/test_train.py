@@ -18,7 +18,7 @@ from shepherd.physics import ScenarioParams
 from shepherd.policy_io import load_driving_policy, shipped_policy_path
 
 
-@pytest.mark.parametrize("algo", ["ppo", "ppo_paper", "dqn", "dqn_paper"])
+@pytest.mark.parametrize("algo", ["ppo", "ppo_paper", "dqn", pytest.param("dqn_paper", marks=pytest.mark.slow)])
 def test_training_smoke_each_algo_and_preset(algo: str, tmp_path: Path, train_cfg, read_csv) -> None:
     cfg = train_cfg(algo)
     summary = run(cfg, tmp_path)
@@ -104,8 +104,11 @@ def test_bad_training_configs_fail_clearly(override: str, key: str, tmp_path: Pa
 @pytest.mark.parametrize("algo", ["ppo", "dqn", "apg"])
 def test_unknown_algo_key_fails_at_compose(algo: str, train_cfg) -> None:
     """The algorithm's config dataclass is its Hydra schema: an unknown key is Hydra's error."""
-    with pytest.raises(Exception, match=r"algo\.foo"):
+    from hydra.errors import ConfigCompositionException
+
+    with pytest.raises(ConfigCompositionException, match=r"algo\.foo") as info:
         train_cfg(algo, "algo.foo=1")
+    assert f"Key 'foo' not in '{algo.upper()}Config'" in str(info.value.__cause__), info.value.__cause__
 
 
 def test_resume_from_a_directory_without_checkpoint_fails_clearly(tmp_path: Path, train_cfg) -> None:
@@ -120,6 +123,7 @@ def test_a_new_run_refuses_to_overwrite_an_existing_one(tmp_path: Path, train_cf
         run(train_cfg("ppo", "algo.total_frames=128"), tmp_path)
 
 
+@pytest.mark.slow  # a subprocess sweep of four training runs
 def test_multirun_sweep_runs_every_job(tmp_path: Path, run_script) -> None:
     out = run_script("train.py", "-m", "algo=ppo,dqn", "seed=0,1", "algo.num_envs=8", "algo.rollout_steps=4",
                      "algo.total_frames=32", "algo.minibatch_size=16", "validation.episodes=2",
@@ -145,7 +149,8 @@ def test_episode_returns_are_split_at_episode_ends(tmp_path: Path, train_cfg) ->
     cfg = train_cfg("ppo", "algo.num_envs=2", "level.horizon=0.5", "level.containment_time=0.1", "env.goal.radius=20")
     setup = Trainer(cfg, tmp_path).setup
     c_time = setup.scenario.containment_time
-    collector = Collector(setup.env, setup.learner.policy, frames_per_batch=16, total_frames=-1)
+    collector = Collector(setup.env, setup.learner.policy, frames_per_batch=16, total_frames=-1,
+                          auto_register_policy_transforms=False)
     running, outcomes, spans = torch.zeros(2, dtype=torch.float64), [], 0
     try:
         for i, batch in enumerate(collector):

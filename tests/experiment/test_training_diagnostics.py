@@ -28,6 +28,7 @@ def test_explained_variance_against_hand_computed_values() -> None:
     assert math.isnan(_ev(torch.ones_like(G), G))  # returns that do not vary explain nothing
 
 
+@pytest.mark.slow  # a training run in a subprocess
 def test_untrained_mappo_switches_like_a_uniform_choice(tmp_path, run_script) -> None:
     """From scratch, MAPPO's softmax starts near uniform over the M = 5 targets, so a herder's
     next choice differs from its last with probability close to 1 - 1/5 = 0.8 (counted within

@@ -73,6 +73,7 @@ def history(records: list) -> dict[int, dict]:
     return out
 
 
+@pytest.mark.slow  # a training run with the wandb logger
 def test_wandb_offline_run_holds_scalars_validation_table_and_video(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                                    train_cfg, read_csv) -> None:
     for var in ("WANDB_DIR", "WANDB_CACHE_DIR", "WANDB_CONFIG_DIR", "WANDB_DATA_DIR", "WANDB_ARTIFACT_DIR"):

@@ -69,6 +69,7 @@ def test_driving_controller_feeds_the_scenario_goal_radius() -> None:
     assert not torch.allclose(u, pol(h, t, 5.0))
 
 
+@pytest.mark.slow  # a training run (~25 s)
 def test_distilling_at_two_goals_learns_each_goal() -> None:
     """After a short distillation over rho_G in {5, 12}, the driver fits P2P's labels at each goal
     better than the other goal's labels do: it uses the radius it is given."""
@@ -129,7 +130,12 @@ def test_aim_fraction_labels_are_p2p_at_the_smaller_goal(monkeypatch) -> None:
     assert torch.all(seen["rg"] == 10.0)
 
 
-def test_imitation_cli_refuses_aim_fraction_without_goal_radii(run_script) -> None:
-    proc = run_script("-m", "shepherd.experiment.imitation", "--out", "unused.pt", "--aim-fraction", "0.7", timeout=120)
-    assert proc.returncode != 0
-    assert "--aim-fraction=0.7" in proc.stderr and "--goal-radii" in proc.stderr, proc.stderr
+def test_imitation_cli_refuses_aim_fraction_without_goal_radii(tmp_path, capsys) -> None:
+    from shepherd.experiment.imitation import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--out", str(tmp_path / "unused.pt"), "--aim-fraction", "0.7"])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and err.count("\n") == 1, err
+    assert "--aim-fraction=0.7" in err and "allowed (0, 1], and only with --goal-radii" in err, err
+    assert not (tmp_path / "unused.pt").exists()

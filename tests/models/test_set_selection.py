@@ -115,6 +115,7 @@ def test_the_set_hierarchy_tells_its_selector_the_scenarios_goal_radius(tmp_path
     assert actor.arch()["goal_radius"] == 7.5 and actor.arch()["entity_features"] == 8
 
 
+@pytest.mark.slow  # behaviour cloning of a set selector at two sizes (300 steps)
 def test_the_mixed_size_warm_start_fits_every_size() -> None:
     """distill_mixed over 2x5 and 4x20 states labelled by a rule any size can follow (chase the
     target farthest outside the goal, whose radius differs per size): the fit holds at both."""
@@ -263,6 +264,7 @@ def test_bad_arch_network_in_a_policy_file_is_refused(tmp_path: Path) -> None:
         load_hierarchy(tmp_path / "bad.pt")
 
 
+@pytest.mark.slow  # a training run, then two evaluations
 def test_train_then_evaluate_at_selection_and_scaling_through_the_cli(cli, tmp_path: Path, read_json) -> None:
     """A few iterations of ``train.py level=selection algo=mappo algo.arch=set`` after a warm start
     over two sizes, then its policy.pt, unchanged, through ``evaluate.py controller=mappo`` at

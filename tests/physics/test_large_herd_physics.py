@@ -87,8 +87,8 @@ def test_per_env_beta_on_the_large_herd_path(gen) -> None:
         torch.testing.assert_close(got[k:k + 1], exp, rtol=1e-10, atol=1e-9)
 
 
-def test_large_herd_step_has_gradients_and_compiles(gen) -> None:
-    """APG differentiates through the step; the simulator may compile it (the sweep runs eagerly)."""
+def test_large_herd_step_has_gradients(gen) -> None:
+    """APG differentiates through the step; per-env nominal physics reproduces the scalar path."""
     p = PhysicsParams(dt=0.05)
     targets, herders = herd(4, 5, 30, 10.0, gen)
     u = torch.zeros_like(herders, requires_grad=True)
@@ -99,9 +99,19 @@ def test_large_herd_step_has_gradients_and_compiles(gen) -> None:
     assert torch.isfinite(grad).all() and grad.abs().sum() > 0
     f32 = [x.float() for x in (herders, targets, v, torch.ones_like(herders), noise)]
     eager = dynamics_step(*f32, p)
-    compiled = torch.compile(dynamics_step, dynamic=False)(*f32, p)
-    for a, b in zip(compiled, eager):
-        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-4)
     env = EnvPhysics.nominal(p, 4)
     for a, b in zip(dynamics_step(*f32, p, env), eager):
         torch.testing.assert_close(a, b, rtol=1e-6, atol=1e-5)
+
+
+@pytest.mark.slow  # a cold torch.compile takes about 45 s
+def test_large_herd_step_compiles(gen) -> None:
+    """The simulator may compile the step (the sweep runs eagerly)."""
+    p = PhysicsParams(dt=0.05)
+    targets, herders = herd(4, 5, 30, 10.0, gen)
+    v, noise = torch.zeros_like(targets), torch.zeros_like(targets)
+    f32 = [x.float() for x in (herders, targets, v, torch.ones_like(herders), noise)]
+    eager = dynamics_step(*f32, p)
+    compiled = torch.compile(dynamics_step, dynamic=False)(*f32, p)
+    for a, b in zip(compiled, eager):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-4)

@@ -100,5 +100,5 @@ def test_bad_arguments_are_one_line_and_exit_2(argv, needle, tmp_path, capsys):
         main([*argv, *extra, "--no-progress", "--out", str(tmp_path)])
     assert exit_.value.code == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and needle in err and ("allowed" in err or "argument error" in err), err
+    assert err.count("\n") == 1 and needle in err and "allowed" in err, err
     assert not list(tmp_path.iterdir())  # nothing written
