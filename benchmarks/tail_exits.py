@@ -7,7 +7,7 @@ the nearest herder was when a target left it, and how often some herder had that
         plots=false hydra.run.dir=outputs/tail_B
     python benchmarks/tail_exits.py outputs/tail_B
 
-(docs/results.md, "Robustness", the selector's lookahead.) A static goal is assumed, as in every
+(docs/notes/measurements.md, "Robustness", the selector's lookahead.) A static goal is assumed, as in every
 level except ``level=tracking``: the goal centre is read from the run's trajectories anyway.
 """
 

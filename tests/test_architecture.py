@@ -21,7 +21,7 @@ REPO = PACKAGE.parent
 
 # docs/architecture.md, "The rooms": a module may import its own room and rooms of lower rank only
 RANKS = {"physics": 0, "viz": 0, "metrics": 1, "models": 1, "config": 1, "policy_io": 2, "tasks": 2,
-         "controllers": 3, "envs": 4, "algorithms": 5, "experiment": 6, "robotarium": 7}
+         "controllers": 3, "envs": 4, "algorithms": 5, "experiment": 6, "robotarium": 7, "suite": 8}
 
 
 def room_of(module: str) -> str | None:
@@ -86,6 +86,9 @@ class ToyParams:
 
 
 def test_recipe_add_a_controller_runs_through_evaluate(compose, tmp_path):
+    from hydra.core.config_store import ConfigStore
+    from hydra.errors import ConfigCompositionException
+
     from shepherd.controllers import CONTROLLERS, Controller, register_controller
     from shepherd.experiment.evaluate_job import run
 
@@ -111,10 +114,13 @@ def test_recipe_add_a_controller_runs_through_evaluate(compose, tmp_path):
         results = run(cfg, tmp_path)
         assert [r.name for r in results] == ["toy", "p2p"]
         assert (tmp_path / "toy" / "episodes.csv").read_text().count("\n") == 5  # header + 4 episodes
-        bad = pytest.raises(Exception, compose, "evaluate", ["controller=toy", "controller.sped=3.0"])
-        assert "sped" in str(bad.value)  # Hydra rejects an unknown key of the registered schema
+        with pytest.raises(ConfigCompositionException, match=r"controller\.sped") as bad:
+            compose("evaluate", ["controller=toy", "controller.sped=3.0"])
+        assert "not in 'ToyParamsConfig'" in str(bad.value.__cause__)  # Hydra checks the registered schema
     finally:
         CONTROLLERS.pop("toy")
+        ConfigStore.instance().repo["controller"].pop("toy.yaml")
+    assert "toy.yaml" not in ConfigStore.instance().repo["controller"]
 
 
 def test_recipe_add_a_level_trains_and_evaluates(compose, tmp_path):
@@ -157,6 +163,7 @@ def test_recipe_add_a_level_trains_and_evaluates(compose, tmp_path):
         assert [r.summary["episodes"] for r in evaluate(cfg, tmp_path / "eval")] == [3, 3]
     finally:
         LEVELS.pop("nearest")
+        ConfigStore.instance().repo["level"].pop("nearest.yaml")
 
 
 # ---------------------------------------------------------------------------- shipped policies
@@ -195,12 +202,18 @@ def test_every_shipped_policy_names_commands_that_exist_and_compose(meta_path, c
     assert "scratch/" not in meta_path.read_text()
 
 
-def test_nothing_writes_under_pretrained_unless_asked(tmp_path):
-    from shepherd.policy_io import PRETRAINED, save_torch, write_json
+def test_nothing_writes_under_pretrained_unless_asked(tmp_path, shipped_copy):
+    """The guard, on a copy of shepherd/pretrained (``shipped_copy``): a shipped file and a new JSON are
+    refused and left as they were; ``overwrite_shipped=True`` writes; elsewhere needs nothing."""
+    from shepherd.policy_io import ShippedWriteError, save_torch, write_json
 
-    with pytest.raises(PermissionError, match="overwrite_shipped"):
-        save_torch({"x": 1}, PRETRAINED / "driving_ppo.pt")
-    with pytest.raises(PermissionError):
-        write_json(PRETRAINED / "new_policy.json", {})
-    assert not (PRETRAINED / "new_policy.json").exists()
+    shipped = shipped_copy / "driving_ppo.pt"
+    before = shipped.read_bytes()
+    with pytest.raises(ShippedWriteError, match=r"driving_ppo\.pt' is under shepherd/pretrained.*allowed"):
+        save_torch({"x": 1}, shipped)
+    with pytest.raises(ShippedWriteError, match=r"new_policy\.json' is under shepherd/pretrained.*allowed"):
+        write_json(shipped_copy / "new_policy.json", {})
+    assert shipped.read_bytes() == before
+    assert not (shipped_copy / "new_policy.json").exists()
+    assert save_torch({"x": 1}, shipped, overwrite_shipped=True).read_bytes() != before  # on purpose: written
     assert save_torch({"x": 1}, tmp_path / "p.pt").exists()

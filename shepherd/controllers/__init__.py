@@ -66,9 +66,9 @@ class TopologicalHierarchyParams(HierarchyParams):
     """The shipped 2x5 hierarchy (``controller=mappo``). At the scaling levels (``level=scaling``,
     ``level=scaling_10x100``: those that set topological sensing, ``level.sensed_targets``) it
     runs over ``scaling_driver`` unless ``driver`` is set; None = the driver stored with the
-    selector there too. The default is the distilled driver before its
+    selector there too. The default is the distilled driver without its
     APG tuning at 2x5: that tuning pushes from close behind the target, which makes the 2x5
-    hierarchy fast and, among 50 or 100 targets, makes its herders collide (docs/results.md,
+    hierarchy fast and, among 50 or 100 targets, makes its herders collide (docs/notes/measurements.md,
     "Scaling by topological sensing": success 98.0% against 20.5% at 5x50 and 98.5% against 9.5%
     at 10x100, same selector, nothing retrained). At N=2, M=5 nothing changes."""
 
@@ -81,7 +81,7 @@ class RobustHierarchyParams(HierarchyParams):
     kept 2 m apart (``controller=mappo_robust``): slower than ``controller=mappo`` on nominal physics
     (t* median 21.2 s against 14.2 s at N=2, M=5, seed 0) and it holds more of the low-damping,
     high-noise tail of ``env=robust`` (99.8% and 99.6% success at seeds 0 and 1, against
-    ``mappo``'s 99.0% and 99.1%; docs/results.md, "Robustness"). The APG-tuned driver of
+    ``mappo``'s 99.0% and 99.1%; docs/notes/measurements.md, "Robustness"). The APG-tuned driver of
     ``mappo`` pushes from close behind; under two herders at once a fast, weakly damped target
     slips away and both follow it out (the never-gathered failures); P2P-style driving that parks
     inside the goal, and separation, which stops the two herders' fight over one push point, keep
@@ -93,16 +93,16 @@ class RobustHierarchyParams(HierarchyParams):
 
 @dataclasses.dataclass(frozen=True)
 class SetHierarchyParams(HierarchyParams):
-    """A size-agnostic (set-based) selector over its driver (issue 11), at any N, M. It decides every
+    """A size-agnostic (set-based) selector over its driver, at any N, M. It decides every
     0.05 s by default (five 0.01 s steps): at N=10, M=100, 40 episodes, t* median 38.3 s against
     48.2 s at P2P's 0.3 s and 37.8 s at every step, which costs 1.7 times the wall time of 0.05 s
-    (docs/scaling.md, "Over a goal-aware driver"; sessions before 17 used 0.3 s).
+    (docs/scaling.md, "Over a goal-aware driver").
 
     At the scaling levels it drives with ``scaling_driver``, the goal-aware distilled driver: the
     stored ``driving_herd_scratch`` was trained at rho_G = 5 m and pushes targets that are already
     inside a 10 or 14 m goal (success at 10x100, 200 episodes: 78.0% over it, 100% over this one).
     That driver parks by the goal's crowding (``driver_aim`` unset, controllers/aim.py) and the
-    herders keep 1 m apart (``herder_separation``): since session 18 the mean chi after the first
+    herders keep 1 m apart (``herder_separation``): with both, the mean chi after the first
     minute is above P2P's at every radius measured, 0.746 against 0.730 at 5x50 rho_G 5 m and
     0.885 against 0.859 at 10x100 rho_G 7.07 m (docs/scaling.md, "Where the driver parks").
 
@@ -129,7 +129,7 @@ class SetRobustHierarchyParams(SetHierarchyParams):
     goal before it has left, which is what fails in the low-damping tail. Over seeds 0 to 5 (6000
     perturbed episodes) it fails 6 times (99.90%; 99.8% to 100% per seed, 99.9% at seed 0;
     without the lookahead 15), against P2P's 49, with t* and d_f medians below P2P's at every
-    seed (p < 1e-20; docs/results.md, "Robustness"). On nominal physics at N=2, M=5 it is slower
+    seed (p < 1e-20; docs/notes/measurements.md, "Robustness"). On nominal physics at N=2, M=5 it is slower
     than ``mappo_set`` (t* median 18.5 s against 12.7 s): a preset, not the default. Nothing
     retrained."""
 

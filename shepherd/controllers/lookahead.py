@@ -16,7 +16,7 @@ serves every perturbed episode.
 The shift starts once the herd has first been gathered (every target inside the goal disk at
 once; it stays on for the rest of the episode). While the herders push targets in, the
 shift shows a pushed target nearer the goal than it is, and the selector leaves it early,
-which lengthens the gathering path (docs/results.md, "Robustness", how the design was chosen).
+which lengthens the gathering path (docs/notes/measurements.md, "Robustness", how the design was chosen).
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@
   ``k_u > 0`` (an extension for per-herder credit on effort; the paper has ``k_u = 0``), and, when
   ``k_dup > 0`` (not in the paper), ``k_dup`` per other herder pursuing the same target
   (:func:`duplicate_choices`): a cost of duplicated chases, which in validation physics end in the
-  capped herder-herder push (docs/results.md, "Why the herders jump") but cost nothing in training
+  capped herder-herder push (docs/notes/measurements.md, "Why the herders jump") but cost nothing in training
   physics (alpha = 0). It reads the choices of the team, which only training sees; execution stays
   decentralised.
 

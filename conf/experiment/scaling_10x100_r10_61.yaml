@@ -1,0 +1,11 @@
+# Scaling by topological sensing (docs/scaling.md): N x M = 10x100, goal radius rho_G = 10.61 m.
+order: 74
+title: "Scaling 10x100, rho_G 10.61 m"
+paper_ref: "Sec. 5.2: at 5x50 the mean target distance falls below rho_G and chi reaches 1 (the paper's criterion)"
+kind: evaluate
+overrides: [level=scaling_10x100, env.goal.radius=10.61]
+tier_overrides: {paper: [env.compile=true]}
+controllers: [mappo, p2p]
+seeds: [0]
+episodes: {quick: 2, paper: 200}
+metrics: [criterion_rate, chi_reached_one_rate, chi_after_first_minute, settling_time, path_length_final]

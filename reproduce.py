@@ -1,0 +1,36 @@
+"""The benchmark suite: every experiment of the paper in one command, with a generated report.
+
+    python reproduce.py                            # tier=quick: every experiment, fewer episodes (<= 15 min)
+    python reproduce.py tier=paper                 # the paper's protocol, resumable; results/paper/*.json
+    python reproduce.py controller=p2p             # any controller (a name or a policy .pt) against P2P
+    python reproduce.py render                     # README.md and docs/results.md from results/paper
+
+Each experiment is one file of conf/experiment/ (docs/reproduce.md says how to add one).
+"""
+
+from __future__ import annotations
+
+import sys
+
+if __name__ == "__main__" and sys.argv[1:2] == ["render"]:
+    from shepherd.suite.render import main as render
+
+    raise SystemExit(render(sys.argv[2:]))
+
+import hydra  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
+
+from shepherd.experiment.hydra_setup import register_configs, run_job  # noqa: E402
+
+register_configs()
+
+
+@hydra.main(config_path="conf", config_name="reproduce", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    from shepherd.suite.job import run
+
+    run_job(run, cfg)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,220 @@
+"""The suite's report and the generated blocks of the docs, from the experiments' JSON.
+
+``python reproduce.py render`` rewrites every block between ``<!-- suite:NAME:begin -->`` and
+``<!-- suite:NAME:end -->`` in README.md, docs/index.md and docs/results.md from ``results/paper/*.json``; a test renders
+them again and fails when the docs differ, so no number in a generated block is typed by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+from shepherd.suite.spec import Experiment
+
+REPO = Path(__file__).resolve().parents[2]
+RESULTS = REPO / "results" / "paper"
+DOCS = (REPO / "README.md", REPO / "docs" / "index.md", REPO / "docs" / "results.md")
+BLOCK = re.compile(r"(<!-- suite:(?P<name>[\w-]+):begin[^>]*-->\n)(?P<body>.*?)(<!-- suite:(?P=name):end -->)", re.S)
+
+LABELS = {"success_rate": "success", "criterion_rate": "paper's criterion", "tracked_rate": "tracked",
+          "chi_reached_one_rate": "chi reaches 1", "settling_time": "t* (s)", "gathering_time": "t_g (s)",
+          "path_length_final": "d_f (m)", "path_length_gathering": "d_g (m)", "cooperation_final": "Psi_f",
+          "cooperation_gathering": "Psi_g", "chi_after_first_minute": "mean chi after 60 s",
+          "centroid_distance_mean": "centroid to c(t) (m)", "chi_after_gathering": "chi after t_g",
+          "jumps": "jumps per episode"}
+
+
+def load_results(directory: Path = RESULTS) -> dict[str, dict[str, Any]]:
+    """Every experiment JSON in ``directory``, by experiment name."""
+    return {p.stem: json.loads(p.read_text()) for p in sorted(directory.glob("*.json"))}
+
+
+def _num(x: float | None, digits: int = 2) -> str:
+    return "–" if x is None else f"{x:.{digits}f}"
+
+
+def _ci(ci: list[float] | None, digits: int = 2, scale: float = 1.0) -> str:
+    return "" if not ci else f" [{ci[0] * scale:.{digits}f}, {ci[1] * scale:.{digits}f}]"
+
+
+def format_metric(entry: dict[str, Any] | None, stat: str = "median") -> str:
+    """``rate%`` or ``median [95% interval]`` of one metric's JSON entry."""
+    if not entry:
+        return "–"
+    if "rate" in entry:
+        return f"{100 * entry['rate']:.1f}%{_ci(entry['ci95'], 1, 100)}"
+    if entry.get(stat) is None:
+        return "–"
+    digits = 1 if abs(entry[stat]) >= 100 else 2
+    return f"{entry[stat]:.{digits}f}{_ci(entry.get(f'{stat}_ci95'), digits)}"
+
+
+def _p(p: float | None) -> str:
+    return "–" if p is None else f"{p:.1e}"
+
+
+def experiment_table(data: dict[str, Any]) -> str:
+    """One experiment's full table: each seed and controller, each metric's median with its 95%
+    interval (success rates with Clopper-Pearson), the Mann-Whitney p against the first controller."""
+    runs = list(data["runs"].values())
+    first = next(iter(runs[0]["controllers"].values())) if runs else {}
+    if "metrics" not in first:
+        return _other_table(data)
+    metrics = [m for m in first["metrics"]]
+    head = ["seed", "controller", *[LABELS.get(m, m) for m in metrics]]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for run in runs:
+        names = list(run["controllers"])
+        for name in names:
+            cells = []
+            for m in metrics:
+                cell = format_metric(run["controllers"][name]["metrics"].get(m))
+                p = run["mann_whitney_p"].get(f"{names[0]}_vs_{name}", {}).get(m)
+                cells.append(cell + (f" (p {_p(p)})" if p is not None and "rate" not in
+                                     run["controllers"][name]["metrics"].get(m, {}) else ""))
+            lines.append(f"| {run['seed']} | {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _other_table(data: dict[str, Any]) -> str:
+    """The throughput headline: each figure, and its share of the compiled physics of the same run."""
+    lines = ["| figure | rate | share of compiled physics |", "|---|---|---|"]
+    for run in data["runs"].values():
+        for values in run["controllers"].values():
+            rows = values.get("rows", [])
+            reference = rows[0][1] if rows else None
+            for label, rate, unit in rows:
+                share = f"{rate / reference:.3f}" if reference and unit == "env-steps/s" else ""
+                lines.append(f"| {label} | {rate:,.0f} {unit} | {share} |")
+            parts = values.get("parts_1000")
+            if parts:
+                lines += ["", "| one evaluator step at B=1000 | ms |", "|---|---|"]
+                lines += [f"| {k} | {v:.2f} |" for k, v in parts.items()]
+    return "\n".join(lines)
+
+
+def verdict_table(data: dict[str, Any]) -> str:
+    rows = [f"| {v['seed']} | {v['controller']} {LABELS.get(v['metric'].split(':')[0], v['metric'])} | "
+            f"{_paper_value(v['metric'], v['paper'])} | {_ours(v)} | {v['verdict']} |" for v in data["paper_verdicts"]]
+    rows += [f"| {v['seed']} | {v['claim']} | better | {_num(v['ours'])} vs {_num(v['baseline'])} (p {_p(v['p'])}) "
+             f"| {v['verdict']} |" for v in data["claim_verdicts"]]
+    if not rows:
+        return ""
+    return "\n".join(["| seed | against the paper | paper | ours | verdict |", "|---|---|---|---|---|", *rows])
+
+
+def _paper_value(metric: str, value: float) -> str:
+    return f"{100 * value:.1f}%" if metric.endswith("_rate") else f"{value:g}"
+
+
+def _ours(v: dict[str, Any]) -> str:
+    if v["ours"] is None:
+        return "–"
+    if v["metric"].endswith("_rate"):
+        return f"{100 * v['ours']:.1f}%{_ci(v['ci95'], 1, 100)}"
+    return f"{v['ours']:.2f}{_ci(v['ci95'])}"
+
+
+def _headline(data: dict[str, Any]) -> str:
+    """The summary table's cell for one experiment: ours and the baseline on the first two metrics."""
+    run = next(iter(data["runs"].values()))
+    names = list(run["controllers"])
+    if "metrics" not in run["controllers"][names[0]]:
+        return "see its table"
+    parts = []
+    wanted = list(data["config"].get("metrics", []))  # the experiment's own metrics come first
+    for name in names[:2]:
+        m = run["controllers"][name]["metrics"]
+        rates = [k for k in wanted if k.endswith("_rate") and k in m] or [k for k in m if k.endswith("_rate")]
+        values = [k for k in wanted if not k.endswith("_rate") and k in m] or [k for k in m if not k.endswith("_rate")]
+        keys = rates[:1] + values[:1]
+        parts.append(f"{name}: " + ", ".join(f"{LABELS.get(k, k)} {format_metric(m[k])}" for k in keys))
+    return "; ".join(parts)
+
+
+def summary_table(results: dict[str, dict[str, Any]], specs: dict[str, Experiment]) -> str:
+    """One row per experiment: what it is, ours and the baseline at the first seed, the status."""
+    lines = ["| experiment | result (first seed; median [95% interval]) | against the paper | tier, episodes |",
+             "|---|---|---|---|"]
+    for name, spec in specs.items():
+        data = results.get(name)
+        if data is None:
+            missing = spec.missing_requirement()
+            state = f"skipped: needs `{missing}`" if missing else "not run"
+            lines.append(f"| {spec.title} | {state} | | |")
+            continue
+        if data["status"] == "failed":
+            lines.append(f"| {data['title']} | failed: {data['error'][-200:]} | | {data['tier']} |")
+            continue
+        lines.append(f"| {data['title']} | {_headline(data)} | {data['status']} | "
+                     f"{data['tier']}, {data['config']['episodes']} x {len(data['config']['seeds'])} seed(s) |")
+    return "\n".join(lines)
+
+
+def report(results: dict[str, dict[str, Any]], specs: dict[str, Experiment], tier: str) -> str:
+    """The whole report: the summary, then each experiment's tables and provenance."""
+    machines = sorted({d["machine"]["cpu"] for d in results.values()})
+    out = [f"# Benchmark suite report: tier={tier}", ""]
+    if tier == "quick":
+        out += ["This is the quick tier: fewer episodes than the paper's protocol, the same experiments. "
+                "Its intervals are wide; `python reproduce.py tier=paper` runs the paper's protocol.", ""]
+    out += [summary_table(results, specs), "", f"Machine: {', '.join(machines) or '–'}.", ""]
+    for name in specs:
+        data = results.get(name)
+        if data is None or data["status"] == "failed":
+            continue
+        out += [f"## {data['title']}", "", f"`{data['command']}` (commit {data['commit'][:10]}"
+                f"{', uncommitted changes' if data['uncommitted_changes'] else ''}; {data['wall_time_s']:.0f} s)", "",
+                experiment_table(data), ""]
+        verdicts = verdict_table(data)
+        if verdicts:
+            out += [verdicts, ""]
+    return "\n".join(out)
+
+
+def render_blocks(text: str, blocks: dict[str, str]) -> str:
+    """``text`` with every generated block whose name is in ``blocks`` replaced by its content."""
+    def sub(m: re.Match) -> str:
+        name = m.group("name")
+        return m.group(0) if name not in blocks else f"{m.group(1)}{blocks[name]}\n{m.group(4)}"
+    return BLOCK.sub(sub, text)
+
+
+def doc_blocks(results: dict[str, dict[str, Any]], specs: dict[str, Experiment]) -> dict[str, str]:
+    """Every generated block of the docs: ``summary`` and one ``<experiment>`` block each."""
+    blocks = {"summary": summary_table(results, specs)}
+    for name, data in results.items():
+        if data["status"] == "failed":
+            continue
+        body = [f"`{data['command']}`", "", experiment_table(data)]
+        verdicts = verdict_table(data)
+        if verdicts:
+            body += ["", verdicts]
+        blocks[name] = "\n".join(body)
+    return blocks
+
+
+def main(argv: list[str] | None = None) -> int:
+    from shepherd.suite.job import load_specs
+
+    ap = argparse.ArgumentParser(prog="python reproduce.py render",
+                                 description="Rewrite the generated blocks of README.md and docs/ from results/paper")
+    ap.add_argument("--results", type=Path, default=RESULTS)
+    ap.add_argument("--check", action="store_true", help="exit 1 if a doc differs from its rendering; write nothing")
+    args = ap.parse_args(argv)
+    blocks = doc_blocks(load_results(args.results), load_specs())
+    stale = []
+    for doc in DOCS:
+        text = doc.read_text()
+        new = render_blocks(text, blocks)
+        if new != text:
+            stale.append(doc)
+            if not args.check:
+                doc.write_text(new)
+    for doc in stale:
+        print(f"{'differs' if args.check else 'rendered'}: {doc.relative_to(REPO)}")
+    return 1 if (args.check and stale) else 0

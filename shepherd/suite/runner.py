@@ -1,0 +1,283 @@
+"""Run one experiment of the suite and write its JSON.
+
+Every run is a subprocess of the program a user would type (``evaluate.py``, ``python -m
+shepherd.robotarium``, ``benchmarks/headline.py``), so the suite measures exactly what the docs
+tell a user to run. The JSON holds the experiment's config, the commit, the seeds and episodes,
+the machine, every metric's median and mean with 95% intervals, the Mann-Whitney p of ours
+against each other controller, and the verdicts against the paper.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from shepherd.config import ConfigError
+from shepherd.policy_io import DRIVING_FORMAT, SELECTION_FORMAT, load_torch, resolve_policy, write_json
+from shepherd.suite.spec import HIGHER_IS_BETTER, Experiment
+from shepherd.suite.stats import describe, success_interval, verdict
+
+REPO = Path(__file__).resolve().parents[2]
+RATE_COLUMNS = {"success": "success_rate", "criterion": "criterion_rate", "tracked": "tracked_rate",
+                "chi_reached_one": "chi_reached_one_rate"}
+
+
+# ----------------------------------------------------------------------------- the user's controller
+def controller_overrides(controller: str) -> tuple[str, list[str]]:
+    """``(name, evaluate.py overrides)`` for ``controller=<name or policy .pt>``.
+
+    A registered name is used as it is. A policy file (a ``train.py`` run's ``policy.pt``) is
+    evaluated by the controller its format and kind call for: a driver by ``ppo`` or ``dqn``
+    (P2P's choices over it, at the selection levels), a hierarchy by ``mappo`` or ``dqn_ps``.
+    """
+    from shepherd.controllers import CONTROLLERS
+
+    if controller in CONTROLLERS:
+        return controller, []
+    if not str(controller).endswith(".pt"):
+        raise ConfigError(f"controller={controller!r} is unknown: allowed one of {sorted(CONTROLLERS)} "
+                          "or the path of a policy .pt written by train.py")
+    path = resolve_policy(controller, key="controller")
+    blob = load_torch(path, key="controller")
+    fmt, kind = (blob.get("format"), blob.get("kind")) if isinstance(blob, dict) else (None, None)
+    names = {(DRIVING_FORMAT, "ppo"): "ppo", (DRIVING_FORMAT, "dqn"): "dqn",
+             (SELECTION_FORMAT, "mappo"): "mappo", (SELECTION_FORMAT, "dqn"): "dqn_ps"}
+    if (fmt, kind) not in names:
+        raise ConfigError(f"controller={controller!r} holds format={fmt!r}, kind={kind!r}: allowed a "
+                          f"{DRIVING_FORMAT} (ppo, dqn) or {SELECTION_FORMAT} (mappo, dqn) policy file")
+    name = names[(fmt, kind)]
+    return name, [f"controller.checkpoint={Path(path).resolve()}"]
+
+
+# ----------------------------------------------------------------------------- provenance
+def machine() -> dict[str, Any]:
+    """The CPU (and GPU) this ran on, and the versions that matter to the numbers."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else None
+    return {"cpu": cpu, "cores": os.cpu_count(), "gpu": gpu, "python": platform.python_version(),
+            "torch": torch.__version__}
+
+
+def git_state() -> tuple[str, bool]:
+    """``(commit, uncommitted changes to the code)`` of the checkout."""
+    run = lambda *a: subprocess.run(["git", *a], cwd=REPO, capture_output=True, text=True)  # noqa: E731
+    commit = run("rev-parse", "HEAD").stdout.strip() or "unknown"
+    dirty = bool(run("status", "--porcelain", "--", "shepherd", "conf", "evaluate.py", "train.py").stdout.strip())
+    return commit, dirty
+
+
+# ----------------------------------------------------------------------------- the runs
+def _call(argv: list[str], log: Path) -> None:
+    log.parent.mkdir(parents=True, exist_ok=True)
+    env = {**os.environ, "WANDB_MODE": os.environ.get("WANDB_MODE", "disabled"), "MPLBACKEND": "Agg"}
+    with open(log, "w") as f:
+        proc = subprocess.run(argv, cwd=REPO, stdout=f, stderr=subprocess.STDOUT, env=env)
+    if proc.returncode != 0:
+        tail = log.read_text().strip().splitlines()[-1:] or ["(no output)"]
+        raise RuntimeError(f"{shlex.join(argv)} exited {proc.returncode}: {tail[0]} (log: {log})")
+
+
+def _evaluate_argv(exp: Experiment, tier: str, seed: int, run_dir: Path, extra: list[str],
+                   workers: int | None) -> list[str]:
+    episodes = exp.episodes[tier]
+    # compare= takes the composed controller where the name is the same, so its checkpoint applies
+    pick = [f"compare=[{','.join(exp.controllers)}]"] + ([f"controller={exp.controllers[0]}", *extra] if extra else [])
+    argv = [sys.executable, "evaluate.py", *exp.overrides_for(tier), *pick, f"episodes={episodes}", f"seed={seed}",
+            "video=false", "plots=false", "progress=false", f"hydra.run.dir={run_dir}"]
+    return argv + ([f"workers={workers}"] if workers else [])
+
+
+def _read_episodes(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _controller_result(rows: list[dict[str, str]], metrics: tuple[str, ...], seed: int) -> dict[str, Any]:
+    out: dict[str, Any] = {"episodes": len(rows), "metrics": {}}
+    for column, name in RATE_COLUMNS.items():
+        if rows and column in rows[0]:
+            k = sum(r[column] in ("1", "True", "true") for r in rows)
+            out["metrics"][name] = {"rate": k / len(rows), "successes": k, "ci95": list(success_interval(k, len(rows)))}
+    for metric in metrics:
+        if metric in RATE_COLUMNS.values() or not rows or metric not in rows[0]:
+            continue
+        values = np.array([float(r[metric]) for r in rows if r[metric] != ""], dtype=np.float64)
+        out["metrics"][metric] = describe(values, seed)
+    return out
+
+
+def run_evaluate(exp: Experiment, tier: str, work: Path, extra: list[str], workers: int | None,
+                 progress) -> dict[str, Any]:
+    runs = {}
+    for seed in exp.seeds:
+        run_dir = work / f"seed_{seed}"
+        start = time.perf_counter()
+        _call(_evaluate_argv(exp, tier, seed, run_dir, extra, workers), run_dir / "suite.log")
+        names = list(exp.controllers)
+        single = len(names) == 1
+        ctrl = {n: _controller_result(_read_episodes(run_dir / ("" if single else n) / "episodes.csv"),
+                                      exp.metrics, seed) for n in names}
+        p = {} if single else json.loads((run_dir / "comparison.json").read_text())["mann_whitney_p"]
+        runs[f"seed_{seed}"] = {"seed": seed, "controllers": ctrl, "mann_whitney_p": p,
+                                "wall_time_s": round(time.perf_counter() - start, 1)}
+        progress(f"seed {seed}: {runs[f'seed_{seed}']['wall_time_s']:.0f} s")
+    return runs
+
+
+def run_robotarium(exp: Experiment, tier: str, work: Path, controller: str, checkpoint: list[str],
+                   progress) -> dict[str, Any]:
+    runs = {}
+    for seed in exp.seeds:
+        out = work / f"seed_{seed}"
+        argv = [sys.executable, "-m", "shepherd.robotarium", "--seeds", str(exp.episodes[tier]), "--first-seed",
+                str(seed), "--controller", controller, "--out", str(out), "--figures", "none", "--no-progress",
+                *exp.args_for(tier)]
+        if checkpoint:
+            argv += ["--checkpoint", checkpoint[0].split("=", 1)[1]]
+        start = time.perf_counter()
+        _call(argv, out / "suite.log")
+        rows = []
+        for path in sorted((out / "runs").glob("seed_*/metrics.json")):
+            m = json.loads(path.read_text())
+            rows.append({"success": "1" if m["success"] else "0",
+                         "settling_time": "" if m["settling_time"] is None else str(m["settling_time"]),
+                         "simultaneous_selection_fraction": str(m["simultaneous_selection_steps"] / max(m["steps"], 1))})
+        result = _controller_result(rows, exp.metrics, seed)
+        result["summary"] = json.loads((out / "summary.json").read_text())
+        runs[f"seed_{seed}"] = {"seed": seed, "controllers": {controller: result},
+                                "mann_whitney_p": {}, "wall_time_s": round(time.perf_counter() - start, 1)}
+        progress(f"seeds {seed}..{seed + exp.episodes[tier] - 1}: {runs[f'seed_{seed}']['wall_time_s']:.0f} s")
+    return runs
+
+
+def run_headline(exp: Experiment, tier: str, work: Path, progress) -> dict[str, Any]:
+    out = work / "headline.md"
+    start = time.perf_counter()
+    argv = [sys.executable, "benchmarks/headline.py", "--episodes", str(exp.episodes[tier]), "--out", str(out),
+            *exp.args_for(tier)]
+    _call(argv, work / "suite.log")
+    data = json.loads(out.with_suffix(".json").read_text())
+    wall = round(time.perf_counter() - start, 1)
+    progress(f"{wall:.0f} s")
+    return {"seed_0": {"seed": 0, "controllers": {"headline": data}, "mann_whitney_p": {}, "wall_time_s": wall}}
+
+
+# ----------------------------------------------------------------------------- verdicts
+def _paper_verdicts(exp: Experiment, runs: dict[str, Any]) -> list[dict[str, Any]]:
+    out = []
+    for run in runs.values():
+        for name, values in exp.paper.items():
+            got = run["controllers"].get(name, {}).get("metrics", {})
+            for metric, paper in values.items():
+                stat, _, which = metric.partition(":")  # "gathering_time:mean" compares the mean
+                entry = got.get(stat)
+                if entry is None:
+                    ci, ours = None, None
+                elif "rate" in entry:
+                    ci, ours = entry["ci95"], entry["rate"]
+                else:
+                    which = which or "median"
+                    ci, ours = entry[f"{which}_ci95"], entry[which]
+                out.append({"seed": run["seed"], "controller": name, "metric": metric, "paper": paper,
+                            "ours": ours, "ci95": ci, "verdict": verdict(ci, paper, stat in HIGHER_IS_BETTER, ours)})
+    return out
+
+
+def _claim_verdicts(exp: Experiment, runs: dict[str, Any]) -> list[dict[str, Any]]:
+    out = []
+    ours = exp.controllers[0]
+    for run in runs.values():
+        for c in exp.claims:
+            mine = run["controllers"].get(ours, {}).get("metrics", {}).get(c.metric, {})
+            theirs = run["controllers"].get(c.than, {}).get("metrics", {}).get(c.metric, {})
+            p = run["mann_whitney_p"].get(f"{ours}_vs_{c.than}", {}).get(c.metric)
+            a, b = mine.get("median"), theirs.get("median")
+            holds = (a is not None and b is not None and p is not None and p < c.alpha
+                     and (a < b if c.better == "lower" else a > b))
+            out.append({"seed": run["seed"], "claim": f"{ours} {c.metric} {c.better} than {c.than} at p < {c.alpha:g}",
+                        "ours": a, "baseline": b, "p": p, "verdict": "reproduced" if holds else "not reproduced"})
+    return out
+
+
+def status(paper: list[dict[str, Any]], claims: list[dict[str, Any]]) -> str:
+    """The experiment's one-word status: ``differs`` if any verdict failed, else ``better`` if any
+    value beat the paper's, else ``reproduced``; ``no paper value`` where the paper gives none."""
+    verdicts = [v["verdict"] for v in paper + claims]
+    if not verdicts:
+        return "no paper value"
+    if any(v in ("worse", "not reproduced", "no data") for v in verdicts):
+        return "differs"
+    return "better" if "better" in verdicts else "reproduced"
+
+
+def run_experiment(exp: Experiment, tier: str, work: Path, result: Path, *, controller: str | None = None,
+                   workers: int | None = None, command: str = "", progress=print) -> dict[str, Any]:
+    """Run ``exp`` at ``tier`` (its evaluations under ``work``) and write its JSON to ``result``."""
+    extra: list[str] = []
+    if controller is not None:
+        name, extra = controller_overrides(controller)
+        exp = exp.with_controller(name)
+    start = time.perf_counter()
+    if exp.kind == "evaluate":
+        runs = run_evaluate(exp, tier, work, extra, workers, progress)
+    elif exp.kind == "robotarium":
+        runs = run_robotarium(exp, tier, work, exp.controllers[0], extra, progress)
+    else:
+        runs = run_headline(exp, tier, work, progress)
+    paper, claims = _paper_verdicts(exp, runs), _claim_verdicts(exp, runs)
+    commit, dirty = git_state()
+    data = {"experiment": exp.name, "title": exp.title, "tier": tier, "command": command,
+            "commit": commit, "uncommitted_changes": dirty, "machine": machine(),
+            "config": config_key(exp, tier, controller), "paper_ref": exp.paper_ref,
+            "runs": runs, "paper_verdicts": paper, "claim_verdicts": claims, "status": status(paper, claims),
+            "wall_time_s": round(time.perf_counter() - start, 1)}
+    write_json(result, data)
+    return data
+
+
+def write_failure(exp: Experiment, tier: str, result: Path, controller: str | None, error: str, command: str) -> None:
+    """A record of a run that failed (the report names it; the next run tries again)."""
+    commit, dirty = git_state()
+    write_json(result, {"experiment": exp.name, "title": exp.title, "tier": tier, "command": command,
+                        "commit": commit, "uncommitted_changes": dirty, "machine": machine(),
+                        "config": config_key(exp, tier, controller), "status": "failed", "error": error,
+                        "runs": {}, "paper_verdicts": [], "claim_verdicts": [], "wall_time_s": 0.0})
+
+
+def config_key(exp: Experiment, tier: str, controller: str | None) -> dict[str, Any]:
+    """What makes two results of an experiment the same measurement (a finished one is not rerun)."""
+    return {"kind": exp.kind, "controllers": list(exp.controllers), "controller": controller,
+            "overrides": list(exp.overrides_for(tier)), "args": exp.args_for(tier), "seeds": list(exp.seeds),
+            "episodes": exp.episodes[tier],
+            "metrics": list(exp.metrics), "options": exp.options,
+            "paper": exp.paper, "claims": [c.__dict__ for c in exp.claims]}
+
+
+def finished(result: Path, exp: Experiment, tier: str, controller: str | None) -> bool:
+    """Whether ``result`` holds this very measurement already."""
+    if not result.is_file():
+        return False
+    try:
+        data = json.loads(result.read_text())
+    except (OSError, ValueError):
+        return False
+    return data.get("status") != "failed" and data.get("config") == json.loads(json.dumps(config_key(exp, tier, controller)))
+
