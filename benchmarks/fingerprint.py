@@ -54,7 +54,7 @@ TRAININGS = {
     "mappo": ["level=selection", "algo=mappo", "algo.num_envs=32", "algo.rollout_steps=8", "algo.total_frames=768",
               "algo.minibatch_size=128", "algo.warm_start_episodes=4", "algo.warm_start_steps=20",
               "algo.critic_warmup_iterations=1"],
-    # the driver the reference was recorded over (the preset moved to driving_ppo_paper in issue 13)
+    # the driver the reference was recorded over (driving_ppo; the preset's own is driving_ppo_paper)
     "mappo_paper": ["level=selection", "algo=mappo_paper", "algo.num_envs=8", "algo.rollout_steps=8",
                     "algo.total_frames=192", "algo.epochs=2", "algo.driver=driving_ppo"],
     "dqn_ps": ["level=selection", "algo=dqn_ps", "algo.num_envs=16", "algo.rollout_steps=4",

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The heuristic-free hierarchy (controller=mappo_scratch, issue 13) trained end to end: its three
+# The heuristic-free hierarchy (controller=mappo_scratch) trained end to end: its three
 # steps one after another, each with the shipped run's seed and frame count pinned (the shipped
 # runs were stopped by wall-time budgets, which depend on the machine's load):
 #   1. driving_ppo_paper      the paper's PPO preset at 1H1T, seed 0             1,310,720 frames

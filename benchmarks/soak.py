@@ -91,12 +91,12 @@ SCENARIOS = (
     Scenario("extreme_constants", "coincident", "chase_target", constants="extreme"),
 )
 NAN_ACTION = Scenario("nan_action", "disk", "nan")
-# The explicit Euler limit (docs/benchmarks.md, "Soak test"): this soak found that draw_physics
-# floored the drawn constants but put no ceiling on zeta, so at a large env.perturbation.scale
-# an episode could get zeta * dt >= 2, where the explicit Euler damping
-# v <- (1 - zeta dt) v diverges and the velocities overflow to inf, then NaN, within ~100-300
-# steps. Perturbation draws are now capped at zeta = 1 / dt (shepherd/physics/perturbation.py),
-# so only constants set by hand reach it; --known-failures shows the explicit Euler limit itself.
+# The explicit Euler limit (docs/benchmarks.md, "Soak test"): at zeta * dt >= 2 the explicit Euler
+# damping v <- (1 - zeta dt) v diverges and the velocities overflow to inf, then NaN, within
+# ~100-300 steps. Without a ceiling on zeta (draw_physics floors the drawn constants), a large
+# env.perturbation.scale reaches it, which this soak detects; perturbation draws are capped at
+# zeta = 1 / dt (shepherd/physics/perturbation.py), so only constants set by hand reach it;
+# --known-failures shows the explicit Euler limit itself.
 UNSTABLE_ZETA_DT = 2.3  # zeta * dt of the unstable slice (zeta = 230 1/s at dt = 0.01)
 UNSTABLE_ZETA = Scenario("unstable_zeta", "disk", "uniform", constants="unstable")
 KNOWN_FAILURES = (UNSTABLE_ZETA,)

@@ -52,7 +52,7 @@ SELECTION_FORMAT = "shepherd.selection.v1"
 FORMATS = {DRIVING_FORMAT: "a driving policy (train.py level=driving or herd_driving, or a shipped driving_* name)",
            SELECTION_FORMAT: "a hierarchy (train.py level=selection, or a shipped selection_* name)"}
 DRIVING_KINDS, SELECTION_KINDS = ("ppo", "dqn"), ("mappo", "dqn")
-# arch.network of a selection file: the fixed-size MLP (the default, and every file before issue 11)
+# arch.network of a selection file: the fixed-size MLP (the default, also when the key is absent)
 # or the size-agnostic set-based actor of models/set_selection.py
 SELECTION_NETWORKS = ("mlp", "set")
 
@@ -106,7 +106,7 @@ def write_atomic(path: str | Path, write: Callable[[io.BufferedWriter], None], *
         with os.fdopen(fd, "wb") as f:
             write(f)
         os.replace(tmp, path)
-    except OSError as err:  # the OS refused (no space, read-only, not a directory): say which file, keep the old one
+    except OSError as err:  # the OS refused (no space, read-only, not a directory): say which file, keep the one there
         failed = WriteError(f"could not write {str(path)!r} ({err.strerror or _one_line(err)}); "
                             f"the file that was there, if any, is unchanged")
         failed.errno = err.errno
@@ -315,7 +315,7 @@ def driving_from_blob(blob: dict[str, Any], where: str = "driving policy") -> Dr
     else:
         net = QDrivingNet(a["hidden"], a["v_h"], features, a.get("bins", 5))
     _load_weights(net, blob["state_dict"], where)
-    aim, radii = a.get("aim_fraction"), a.get("goal_radii_m")  # only in goal-aware drivers distilled since session 18
+    aim, radii = a.get("aim_fraction"), a.get("goal_radii_m")  # only in goal-aware distilled drivers
     _require(aim is None or (_is_positive(aim) and aim <= 1.0), where, f"has arch.aim_fraction={aim!r}",
              "a number in (0, 1]")
     _require(radii is None or (isinstance(radii, (list, tuple)) and len(radii) == 2 and all(map(_is_positive, radii))
@@ -369,14 +369,14 @@ def selection_from_blob(blob: dict[str, Any], where: str = "hierarchy") -> tuple
     a whole one is a :class:`PolicyFileError` led by ``where``."""
     a = _check_fields(blob, where, SELECTION_KINDS, extra=("driver",))
     _check_hidden(a, where)
-    network = a.get("network", "mlp")  # absent in every file written before the set-based selector
+    network = a.get("network", "mlp")  # absent: the fixed-size MLP
     _require(network in SELECTION_NETWORKS, where, f"has arch.network={network!r}",
              f"one of {list(SELECTION_NETWORKS)}")
     for k in ("n_herders", "n_targets"):
         _require(_is_int(a.get(k)), where, f"has arch.{k}={a.get(k)!r}", "an integer >= 1")
     _require(_is_positive(a.get("scale")), where, f"has arch.scale={a.get('scale')!r}", "a finite number > 0")
     selector = _set_selector(blob, a, where) if network == "set" else _mlp_selector(blob, a, where)
-    commit = a.get("commit", False)  # absent in every file written before commitment (issue 13)
+    commit = a.get("commit", False)  # absent from files without commitment: false
     _require(isinstance(commit, bool), where, f"has arch.commit={commit!r}", "true or false")
     selector.commit = commit
     driver = blob["driver"]

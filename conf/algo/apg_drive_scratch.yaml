@@ -1,4 +1,4 @@
-# A fast heuristic-free 1H1T driver (issue 13): APG at level=driving from driving_ppo (the fast PPO
+# A fast heuristic-free 1H1T driver: APG at level=driving from driving_ppo (the fast PPO
 # preset, trained from scratch: heuristic_free in its JSON). driving_ppo reaches the goal but parks
 # about 1.5 m behind its target (t* median 12.0 s, seed 0); gradients through the physics bring it
 # in behind the target: t* median 4.09 s over 1000 episodes of seed 0 after 15M frames (96 s),

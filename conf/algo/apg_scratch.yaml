@@ -1,4 +1,4 @@
-# The scratch hierarchy's driver (issue 13): APG inside the herd with no heuristic in the loop.
+# The scratch hierarchy's driver: APG inside the herd with no heuristic in the loop.
 # It starts from the 1H1T driver of the paper's PPO preset (driving_ppo_paper, trained from scratch)
 # and, while it trains, each herder drives a target drawn uniformly at random that it holds until
 # that target is inside the goal (algo.chooser=random, shepherd/tasks/commitment.py). Validation

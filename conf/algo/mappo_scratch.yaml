@@ -1,4 +1,4 @@
-# The scratch hierarchy's selector (issue 13): MAPPO with no heuristic anywhere in the loop, over
+# The scratch hierarchy's selector: MAPPO with no heuristic anywhere in the loop, over
 # driving_herd_scratch (the paper's PPO preset in 1H1T, then APG in the herd under random committed
 # choices; both records say heuristic_free). No warm start. Each herder holds a chosen target until it
 # is inside the goal (algo.commit, shepherd/tasks/commitment.py); the shipped policy commits the

@@ -1,4 +1,4 @@
-# The scratch hierarchy's driver by PPO inside the herd (issue 13): no heuristic in the loop.
+# The scratch hierarchy's driver by PPO inside the herd: no heuristic in the loop.
 # It fine-tunes the from-scratch 1H1T driver (driving_ppo) at level=herd_driving, where each herder
 # drives a target drawn uniformly at random and held until that target is inside the goal
 # (algo.chooser=random, shepherd/tasks/commitment.py); validation uses the same random chooser.
@@ -7,7 +7,7 @@
 # distance, so a herder would learn to park its target just outside the goal. k_t keeps the team's
 # excess distance (every target, delivered or not) in every herder's reward.
 # python train.py level=herd_driving algo=ppo_herd_scratch env=training_herd
-# Measured (2026-12-18): 32.5-37.5% success under random committed choices over 8M frames, a plateau
+# Measured: 32.5-37.5% success under random committed choices over 8M frames, a plateau
 # (driving_ppo: 27.5%, driving_herd: 94.5%); docs/selection.md, "What did not work".
 defaults:
   - ppo

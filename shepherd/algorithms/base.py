@@ -80,7 +80,7 @@ class SelectionOptions:
     warm_start_episodes: int = 256
     warm_start_steps: int = 3000
     # more sizes for the warm start, each [N, M, rho_0 (m), rho_G (m)]: P2P's states at those sizes
-    # join the level's own (arch=set only, issue 11); fewer episodes and a sparser stride the larger
+    # join the level's own (arch=set only); fewer episodes and a sparser stride the larger
     # M is, and equal weight per size (shepherd/experiment/imitation.py)
     warm_start_sizes: list = field(default_factory=list)
     reward: dict = field(default_factory=lambda: {"k_t": 0.01, "k_u": 0.0, "k_dup": 0.0})

@@ -174,7 +174,7 @@ class DQN(CollectorLearner):
         if hasattr(self.target_updater, "counter"):  # HardUpdate copies every value_network_update_interval steps
             self.target_updater.counter = int(state.get("target_counter", 0))
         replay = state.get("replay")
-        if replay is None:  # a checkpoint from before the buffer was saved: refill it before updating again
+        if replay is None:  # a checkpoint without a saved buffer: refill it before updating again
             self.frames_seen = 0
             return
         self.frames_seen = int(state["frames_seen"])

@@ -50,7 +50,7 @@ class MAPPOConfig(SelectionOptions, ClipPPOConfig):
     # selection_mappo_scratch) and the critic from scratch; its arch must match this config's
     init_actor: Optional[str] = None
     # "mlp": the fixed-size networks above (SelectionActor, CentralCritic); "set": the size-agnostic
-    # attention actor and pooling critic of models/set_selection.py (issue 11), which ignore
+    # attention actor and pooling critic of models/set_selection.py, which ignore
     # hidden/features/critic_hidden and read the set_* and sensing keys below instead
     arch: str = "mlp"
     set_dim: int = 64  # token width

@@ -76,7 +76,7 @@ def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
         _check_warm_start_sizes(a)
         if a.commit and name != "mappo":
             raise ConfigError(f"algo.commit=true is implemented for mappo only (algo.name={name!r}): allowed false")
-    if hasattr(a, "arch"):  # MAPPO's network: the fixed-size MLPs or the set-based ones (issue 11)
+    if hasattr(a, "arch"):  # MAPPO's network: the fixed-size MLPs or the set-based ones
         _check_set_arch(a)
     if hasattr(a, "critic_input") and a.critic_input not in CRITIC_INPUTS:
         raise ConfigError(f"algo.critic_input={a.critic_input!r} is unknown: allowed one of {list(CRITIC_INPUTS)}")

@@ -10,7 +10,7 @@ batch size or the device, to float tolerance.
 
 Episodes run on the simulator and the level's task directly, without TorchRL (the env's
 TensorDict bookkeeping cost more than the physics), and a batch drops its finished episodes as
-it goes, so the longest episode no longer steps the whole batch.
+it goes, so the longest episode does not step the whole batch.
 """
 
 from __future__ import annotations
@@ -302,8 +302,8 @@ class _Batch:
     Finished episodes are dropped from the batch (:meth:`keep`), so the tail of long episodes
     does not step the whole batch; the controller reads the task's observations in a plain dict
     keyed as the env's TensorDict (``("herders", "observation")`` ...). Any other callable gets a
-    TensorDict; without a ``keep`` method it must hold no per-environment state, since the
-    batch shrinks under it.
+    TensorDict; without a ``keep`` method it must hold no per-environment state, because
+    the batch shrinks under it.
     """
 
     def __init__(self, sim: ShepherdSim, task: Task, controller: Policy, episodes: int, diagnostics: bool = False):

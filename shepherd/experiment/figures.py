@@ -21,7 +21,7 @@ where a driver pushes from and how it approaches from the goal side.
     python -m shepherd.experiment.figures field --policies driving_ppo driving_ppo_paper driving_herd
 
 ``chi`` draws chi(t) (mean over episodes, 10-90% band) of several ``evaluate.py level=scaling``
-runs in one figure, from the ``chi_t.npz`` each writes (issue 11's figure of three controllers):
+runs in one figure, from the ``chi_t.npz`` each writes (docs/scaling.md's figure of three controllers):
 
     python -m shepherd.experiment.figures chi RUN_A RUN_B/p2p --labels set-based P2P --name chi_5x50.png
 

@@ -1,4 +1,4 @@
-"""Size-agnostic target selection (issue 11): one network for any number of herders N and targets M.
+"""Size-agnostic target selection: one network for any number of herders N and targets M.
 
 The input is the observation the MLP selectors of :mod:`shepherd.models.selection` read, herder
 j's ``[H_j, H_others..., T_1..T_M]`` (goal-centred, m), ``[..., N, 2(N+M)]``; N is read from the

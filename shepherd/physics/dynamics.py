@@ -6,7 +6,7 @@ standard-normal noise in, so the step can be ``torch.compile``d (drawing inside 
 compiled function was measured slower than eager) and stays reproducible.
 
 Integration is explicit Euler-Maruyama: the state at ``t + dt`` is built only from the
-state at ``t`` (positions move with the old velocity), and the target noise enters as
+state at ``t`` (positions move with the velocity at ``t``), and the target noise enters as
 ``sigma * sqrt(dt) * xi`` with ``xi ~ N(0, I)``.
 """
 
@@ -169,8 +169,8 @@ def target_cohesion(targets: Tensor, p: PhysicsParams) -> Tensor:
 
 # From this many targets on, interaction_forces splits the pairs by kind and finds the target
 # pairs within r_c by a sort-and-sweep rather than over all M^2 pairs: 7x faster at N=10, M=100
-# (docs/benchmarks.md, "Large herds"). Below it the fused pass is kept, so the N=2, M=5 numbers are
-# unchanged to the bit.
+# (docs/benchmarks.md, "Large herds"). Below it the fused pass runs, so the N=2, M=5 numbers do not
+# depend on the split, to the bit.
 SPLIT_MIN_TARGETS = 16
 SWEEP_WINDOW = 8  # target pairs compared per target in x order; more neighbours within r_c: dense
 

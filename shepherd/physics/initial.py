@@ -46,7 +46,7 @@ def gather_targets(targets: Tensor, start_radius: float, group_radius: float) ->
     :func:`episode_initial_conditions` give) and gathered, deterministically:
 
     - the group's centre goes on the ray of the target farthest from the origin, at radius
-      ``(rho_0 - R) (r_max / rho_0)^M``: since ``(r_max / rho_0)^(2M)`` is uniform on [0, 1] for M
+      ``(rho_0 - R) (r_max / rho_0)^M``: because ``(r_max / rho_0)^(2M)`` is uniform on [0, 1] for M
       area-uniform draws, the centre is area-uniform in the disk of radius ``rho_0 - R``, so the
       whole group starts inside the start disk;
     - the targets keep their layout about its centre of mass, shrunk by ``R / rho_0`` (area-uniform

@@ -56,7 +56,7 @@ class ShepherdSim:
     """``B`` shepherding environments advanced in lock-step.
 
     State tensors (all batched first): ``herders [B, N, 2]``, ``targets [B, M, 2]``,
-    ``velocities [B, M, 2]``, ``step_count [B]`` (steps since reset), ``streak [B]`` (consecutive
+    ``velocities [B, M, 2]``, ``step_count [B]`` (steps after the last reset), ``streak [B]`` (consecutive
     states with chi >= chi*, including the current one), and ``env_physics`` (per-environment
     sigma, zeta, beta ``[B]``; None while every environment runs the scalar constants).
 

@@ -84,7 +84,7 @@ def params_from(args: argparse.Namespace) -> TransferParams:
 
 
 def summarize(metrics: list[dict[str, Any]]) -> dict[str, Any]:
-    """The numbers the issue asks for, over the runs."""
+    """The summary over the runs: successes, settling times, violations, distances and wall time."""
     ok = [m for m in metrics if m["success"]]
     t_star = [m["settling_time"] for m in ok]
     same = [m["simultaneous_selection_steps"] for m in metrics]

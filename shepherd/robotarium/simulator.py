@@ -14,7 +14,7 @@ velocity would come out nearly along the robot's heading). Then:
   single-integrator-to-unicycle map (``create_si_to_uni_mapping``). This is the order of the
   simulator's examples: the certificate is a QP in the space the velocities are given in.
 - ``unicycle``: the map first, then ``create_unicycle_barrier_certificate_with_boundary`` (the
-  issue's wording). That certificate maps the command back to the look-ahead point, runs the same
+  unicycle commands certified). That certificate maps the command back to the look-ahead point, runs the same
   QP and maps forward again; it differs from ``si`` only where the first map capped the angular
   speed at pi rad/s, so it certifies a slightly different velocity.
 - ``robust``: the map, then ``create_unicycle_differential_drive_barrier_certificate_with_boundary``

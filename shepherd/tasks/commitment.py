@@ -1,5 +1,5 @@
 """Option-style target selection: a herder that picked a target outside the goal holds it until
-that target is inside the goal disk, then is free to choose again (issue 13's ``commit`` option).
+that target is inside the goal disk, then is free to choose again (the selection task's ``commit`` option).
 
 A free herder's choice becomes its commitment if the chosen target is outside the goal; a
 choice of a target already inside is held for one decision only. Each herder reads only its

@@ -9,7 +9,7 @@ physics steps while the episode runs. Termination and truncation are latched wit
 window: an episode that ended on an inner step stays ended even if a target leaves the goal on
 a later inner step.
 
-With ``commit=True`` (issue 13) a herder holds a target it chose until that target is inside
+With ``commit=True`` a herder holds a target it chose until that target is inside
 the goal (:class:`~shepherd.tasks.commitment.Commitment`): the env then also emits
 ``("herders", "action_mask") [B, N, M]``, true only at the commitment of a committed herder,
 so a masked actor's log-probability of the forced choice is 0 and it takes no gradient there.
