@@ -205,7 +205,18 @@ def main(argv: list[str] | None = None) -> int:
                                  description="Rewrite the generated blocks of README.md and docs/ from results/paper")
     ap.add_argument("--results", type=Path, default=RESULTS)
     ap.add_argument("--check", action="store_true", help="exit 1 if a doc differs from its rendering; write nothing")
+    ap.add_argument("--refresh-verdicts", action="store_true",
+                    help="first recompute each JSON's verdicts from its runs under the current rules")
     args = ap.parse_args(argv)
+    if args.refresh_verdicts:
+        from shepherd.policy_io import write_json
+        from shepherd.suite.runner import refresh_verdicts
+
+        specs = load_specs()
+        for name, data in load_results(args.results).items():
+            if name in specs and data.get("tier") == "paper":
+                # a paper-tier run of the project's own controllers: the spec's paper values apply
+                write_json(args.results / f"{name}.json", refresh_verdicts(data, specs[name]))
     blocks = doc_blocks(load_results(args.results), load_specs())
     stale = []
     for doc in DOCS:

@@ -29,6 +29,7 @@ from shepherd.suite.spec import HIGHER_IS_BETTER, Experiment
 from shepherd.suite.stats import describe, success_interval, verdict
 
 REPO = Path(__file__).resolve().parents[2]
+PAPER_EPISODES = 1000  # the paper's validation protocol: its success rates are of 1000 episodes
 RATE_COLUMNS = {"success": "success_rate", "criterion": "criterion_rate", "tracked": "tracked_rate",
                 "chi_reached_one": "chi_reached_one_rate"}
 
@@ -191,8 +192,15 @@ def _paper_verdicts(exp: Experiment, runs: dict[str, Any]) -> list[dict[str, Any
                 entry = got.get(stat)
                 if entry is None:
                     ci, ours = None, None
-                elif "rate" in entry:
-                    ci, ours = entry["ci95"], entry["rate"]
+                elif "rate" in entry:  # the paper's rate is one of PAPER_EPISODES episodes: do the intervals meet?
+                    ours, low, high = entry["rate"], *entry["ci95"]
+                    paper_low, paper_high = success_interval(round(paper * PAPER_EPISODES), PAPER_EPISODES)
+                    v = "reproduced" if low <= paper_high and paper_low <= high else ("better" if low > paper_high
+                                                                                       else "worse")
+                    out.append({"seed": run["seed"], "controller": name, "metric": metric, "paper": paper,
+                                "paper_ci95": [paper_low, paper_high], "ours": ours, "ci95": [low, high],
+                                "verdict": v})
+                    continue
                 else:
                     which = which or "median"
                     ci, ours = entry[f"{which}_ci95"], entry[which]
@@ -215,6 +223,15 @@ def _claim_verdicts(exp: Experiment, runs: dict[str, Any]) -> list[dict[str, Any
             out.append({"seed": run["seed"], "claim": f"{ours} {c.metric} {c.better} than {c.than} at p < {c.alpha:g}",
                         "ours": a, "baseline": b, "p": p, "verdict": "reproduced" if holds else "not reproduced"})
     return out
+
+
+def refresh_verdicts(data: dict[str, Any], exp: Experiment) -> dict[str, Any]:
+    """``data`` (an experiment's JSON) with its verdicts and status recomputed from its runs under
+    the current rules and ``exp``'s paper values and claims (the measurements are not touched)."""
+    if data.get("status") == "failed":
+        return data
+    paper, claims = _paper_verdicts(exp, data["runs"]), _claim_verdicts(exp, data["runs"])
+    return {**data, "paper_verdicts": paper, "claim_verdicts": claims, "status": status(paper, claims)}
 
 
 def status(paper: list[dict[str, Any]], claims: list[dict[str, Any]]) -> str:
