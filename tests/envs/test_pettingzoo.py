@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ import torch
 from pettingzoo.test import parallel_api_test
 from tensordict import TensorDict
 
+from shepherd.config import ConfigError, build_goal, build_scenario
 from shepherd.envs import LEVELS, SelectionEnv, ShepherdEnv, ShepherdParallelEnv
 from shepherd.physics.dynamics import PhysicsParams
 from shepherd.physics.simulator import ScenarioParams
@@ -19,6 +21,7 @@ from shepherd.tasks.rewards import RewardParams
 # Messages parallel_api_test emits as warnings (not failures) when the API is misused.
 API_WARNINGS = ("Live agent was not given", "but was dead last turn", "No agents present",
                 "should override the")
+LEVEL_FILES = sorted(p.stem for p in (Path(__file__).resolve().parents[2] / "conf" / "level").glob("*.yaml"))
 
 
 def short_scenario(n: int, m: int, horizon: float = 0.3) -> ScenarioParams:
@@ -36,17 +39,67 @@ def rollout(env: ShepherdParallelEnv, seed: int | None, actions: list[np.ndarray
     return out
 
 
+def api_test(env: ShepherdParallelEnv, steps: int = 30) -> None:
+    """PettingZoo's ``parallel_api_test``, with its warnings of API misuse as failures, then a random
+    episode of ``steps`` steps to its end in which every observation and state lies in its space:
+    ``parallel_api_test`` does not check that (a float64, a short or a NaN observation passes it)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        parallel_api_test(env, num_cycles=2 * steps)  # episodes end inside the test
+    api_issues = [str(w.message) for w in caught if any(s in str(w.message) for s in API_WARNINGS)]
+    assert not api_issues, api_issues
+
+    def check(obs: dict) -> None:
+        for agent, o in obs.items():
+            space = env.observation_space(agent)
+            assert o.dtype == space.dtype and space.contains(o) and np.isfinite(o).all(), (agent, o)
+        assert env.state_space.contains(env.state())
+
+    obs, _ = env.reset(seed=1)
+    assert set(obs) == set(env.possible_agents)
+    for agent in env.possible_agents:
+        env.action_space(agent).seed(0)
+    for step in range(1, 4 * steps):
+        check(obs)
+        live = list(env.agents)
+        obs, rewards, *_ = env.step({a: env.action_space(a).sample() for a in live})
+        assert set(obs) == set(rewards) == set(live) and all(np.isfinite(r) for r in rewards.values())
+        if not env.agents:
+            break
+    check(obs)
+    assert step == steps, f"the episode of {steps} steps ended after {step}"
+
+
 @pytest.mark.parametrize("n,m,level", [(2, 5, None), (1, 1, None), (2, 3, "selection")])
 def test_parallel_api(n: int, m: int, level: str | None, shipped_driver) -> None:
     if level is None:
         env = ShepherdParallelEnv(short_scenario(n, m), seed=0)
     else:  # Discrete(M) actions over the frozen driver, one physics step per decision
         env = ShepherdParallelEnv.from_level(level, short_scenario(n, m), driver=shipped_driver(), seed=0)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        parallel_api_test(env, num_cycles=60)  # horizon is 30 steps: episodes end inside the test
-    api_issues = [str(w.message) for w in caught if any(s in str(w.message) for s in API_WARNINGS)]
-    assert not api_issues, api_issues
+    api_test(env)  # horizon is 30 steps
+
+
+@pytest.mark.parametrize("level_file", LEVEL_FILES)
+def test_parallel_api_on_every_level(level_file: str, compose, shipped_driver) -> None:
+    """PettingZoo's API test on every level of ``conf/level``, as that file composes it (N, M, radii,
+    goal trajectory), its horizon cut to 0.3 s so that episodes end inside the test. A level that trains
+    is built by ``from_level`` over its training task (a selection level over the shipped herd driver);
+    the scaling levels evaluate only, so ``from_level`` refuses them and they are built over their
+    evaluation task (topological sensing)."""
+    cfg = compose("evaluate", [f"level={level_file}"])
+    # cut after validation: level=tracking refuses a horizon shorter than its goal's path
+    scenario = dataclasses.replace(build_scenario(cfg.level, cfg.env), horizon=0.3)
+    goal, name = build_goal(cfg.env), cfg.level.name
+    level = LEVELS[name]
+    if level_file.startswith("scaling"):
+        with pytest.raises(ConfigError, match="level=scaling"):
+            ShepherdParallelEnv.from_level(name, scenario)
+        env = ShepherdParallelEnv(scenario, task=level.eval_task(scenario), goal=goal, seed=0)
+    else:
+        options = {"driver": shipped_driver("driving_herd")} if level.family == "selection" else {}
+        env = ShepherdParallelEnv.from_level(name, scenario, goal=goal, seed=0, **options)
+    assert len(env.possible_agents) == cfg.level.n_herders and env.scenario.n_targets == cfg.level.n_targets
+    api_test(env)  # 30 steps of dt = 0.01 s per episode
 
 
 @pytest.mark.parametrize("n,m", [(2, 5), (1, 1)])
@@ -182,12 +235,12 @@ def test_episode_terminates_when_targets_held_in_goal() -> None:
     env = ShepherdParallelEnv(scenario, seed=0)
     targets = np.array([[0.5, 0.0], [-1.0, 1.0], [0.0, -2.0]], dtype=np.float32)
     herders = np.array([[20.0, 0.0], [-20.0, 0.0]], dtype=np.float32)
-    obs, infos = env.reset(options={"init_herder_pos": herders, "init_target_pos": targets})
+    _, infos = env.reset(options={"init_herder_pos": herders, "init_target_pos": targets})
     assert infos["herder_0"]["chi"] == 1.0
     zero = {a: np.zeros(2, dtype=np.float32) for a in env.agents}
     steps = 0
     while env.agents:
-        obs, rew, term, trunc, infos = env.step(zero)
+        _, rew, term, trunc, infos = env.step(zero)
         steps += 1
         assert not any(trunc.values())
         assert steps <= scenario.containment_steps
