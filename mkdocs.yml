@@ -25,6 +25,7 @@ nav:
   - Performance: benchmarks.md
   - Extending: architecture.md
   - Reference:
+      - Config keys: reference.md
       - Errors: errors.md
       - API: api.md
   - Notes:

@@ -20,13 +20,13 @@ if __name__ == "__main__" and sys.argv[1:2] == ["render"]:
 import hydra  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
-from shepherd.experiment.hydra_setup import register_configs, run_job  # noqa: E402
-
-register_configs()
+# Nothing here imports shepherd.controllers or shepherd.experiment.hydra_setup before the sweep is
+# composed: they register the config group `controller`, and `controller=` is this app's own key.
 
 
 @hydra.main(config_path="conf", config_name="reproduce", version_base="1.3")
 def main(cfg: DictConfig) -> None:
+    from shepherd.experiment.hydra_setup import run_job
     from shepherd.suite.job import run
 
     run_job(run, cfg)

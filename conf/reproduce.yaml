@@ -27,7 +27,5 @@ hydra:
   job:
     chdir: false
   callbacks:
-    output_dir:
-      _target_: shepherd.experiment.hydra_setup.OutputDirCheck
-    report:
+    report:  # checks the sweep dir is writable (one line, exit 2), and writes report.md after the sweep
       _target_: shepherd.suite.job.ReportCallback

@@ -7,6 +7,8 @@ ends :class:`ReportCallback` writes ``report.md`` beside the results and prints 
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -16,7 +18,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from shepherd.config import ConfigError
-from shepherd.policy_io import write_text
+from shepherd.policy_io import in_pretrained, write_text
 from shepherd.suite.render import load_results, report
 from shepherd.suite.runner import finished, run_experiment, write_failure
 from shepherd.suite.spec import TIERS, Experiment, parse
@@ -92,8 +94,32 @@ def run(cfg: DictConfig, out_dir: Path) -> None:
     say(f"done in {time.perf_counter() - start:.0f} s: {data['status']}")
 
 
+def _unwritable(directory: Path) -> str | None:
+    """Why ``directory`` cannot be created and written, or None."""
+    if in_pretrained(directory):
+        return "it is under shepherd/pretrained, which holds the shipped policies"
+    parent = directory.resolve()
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        return f"{parent} is not a directory"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"{parent} is not writable"
+    return None
+
+
 class ReportCallback(Callback):
-    """After the sweep: ``report.md`` in the results directory, and its summary on stdout."""
+    """Before the sweep: the sweep and results directories must be writable (one line, exit 2).
+    After it: ``report.md`` in the results directory, and its summary on stdout."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        for key, directory in (("hydra.sweep.dir", Path(config.hydra.sweep.dir)),
+                               ("results_dir", results_dir(config))):
+            reason = _unwritable(directory)
+            if reason is not None:
+                print(f"output error: {key}={str(directory)!r} cannot be created ({reason}): "
+                      "allowed a writable directory", file=sys.stderr)
+                raise SystemExit(2)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         try:
@@ -107,7 +133,7 @@ class ReportCallback(Callback):
         names = None if not picked or "glob" in picked[0] else picked[0].split(",")
         specs = load_specs(names)
         results = {n: d for n, d in results.items() if n in specs}
-        text = report(results, specs, str(config.tier))
+        text = report(results, specs, str(config.tier), config.controller)
         directory.mkdir(parents=True, exist_ok=True)
         write_text(directory / "report.md", text + "\n")
         summary = text.split("\n## ", 1)[0]

@@ -1,4 +1,5 @@
-"""The suite's report and the generated blocks of the docs, from the experiments' JSON.
+"""The suite's report and the generated blocks of the docs, from the experiments' JSON (and, by the
+same command, docs/reference.md from the config schemas: :mod:`shepherd.suite.reference`).
 
 ``python reproduce.py render`` rewrites every block between ``<!-- suite:NAME:begin -->`` and
 ``<!-- suite:NAME:end -->`` in README.md, docs/index.md and docs/results.md from ``results/paper/*.json``; a test renders
@@ -155,10 +156,14 @@ def summary_table(results: dict[str, dict[str, Any]], specs: dict[str, Experimen
     return "\n".join(lines)
 
 
-def report(results: dict[str, dict[str, Any]], specs: dict[str, Experiment], tier: str) -> str:
+def report(results: dict[str, dict[str, Any]], specs: dict[str, Experiment], tier: str,
+           controller: str | None = None) -> str:
     """The whole report: the summary, then each experiment's tables and provenance."""
     machines = sorted({d["machine"]["cpu"] for d in results.values()})
     out = [f"# Benchmark suite report: tier={tier}", ""]
+    if controller is not None:
+        out += [f"`controller={controller}` in each experiment's first place, against P2P on the same episodes "
+                "(the paper's orderings are checked against P2P; the project's own presets are skipped).", ""]
     if tier == "quick":
         out += ["This is the quick tier: fewer episodes than the paper's protocol, the same experiments. "
                 "Its intervals are wide; `python reproduce.py tier=paper` runs the paper's protocol.", ""]
@@ -228,4 +233,7 @@ def main(argv: list[str] | None = None) -> int:
                 doc.write_text(new)
     for doc in stale:
         print(f"{'differs' if args.check else 'rendered'}: {doc.relative_to(REPO)}")
-    return 1 if (args.check and stale) else 0
+    from shepherd.suite.reference import main as reference  # docs/reference.md: every config key
+
+    reference_stale = reference(["--check"] if args.check else [])
+    return 1 if (args.check and (stale or reference_stale)) else 0
