@@ -17,8 +17,8 @@ if __name__ == "__main__" and sys.argv[1:2] == ["render"]:
 
     raise SystemExit(render(sys.argv[2:]))
 
-import hydra  # noqa: E402
-from omegaconf import DictConfig  # noqa: E402
+import hydra
+from omegaconf import DictConfig
 
 # Nothing here imports shepherd.controllers or shepherd.experiment.hydra_setup before the sweep is
 # composed: they register the config group `controller`, and `controller=` is this app's own key.

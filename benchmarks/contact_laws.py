@@ -102,7 +102,7 @@ def _verdict(ci: list[float], paper: float) -> str:
 
 
 def run(episodes: int, seed: int, out: Path) -> dict:
-    git = lambda *a: subprocess.run(["git", *a], cwd=REPO, capture_output=True, text=True)  # noqa: E731
+    git = lambda *a: subprocess.run(["git", *a], cwd=REPO, capture_output=True, text=True)
     commit = git("rev-parse", "HEAD").stdout.strip()
     dirty = bool(git("status", "--porcelain", "--", "shepherd", "conf", "evaluate.py").stdout.strip())
     result = {"command": f"python benchmarks/contact_laws.py --episodes {episodes} --seed {seed}",

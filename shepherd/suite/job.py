@@ -70,7 +70,7 @@ def run(cfg: DictConfig, out_dir: Path) -> None:
     name = HydraConfig.get().runtime.choices["experiment"]
     spec = parse(name, cfg.experiment)
     result = results_dir(cfg) / f"{name}.json"
-    say = lambda msg: print(f"[{name}] {msg}", flush=True)  # noqa: E731
+    say = lambda msg: print(f"[{name}] {msg}", flush=True)
     missing = spec.missing_requirement()
     if missing:
         say(f"skipped: needs an optional extra ({missing})")

@@ -14,7 +14,6 @@ value, allowed)`` and ``raise ConfigError("KEY=... is out of range|unknown: allo
 
 from __future__ import annotations
 
-import argparse
 import ast
 import dataclasses
 import inspect
@@ -35,6 +34,7 @@ from shepherd import config
 from shepherd.algorithms import ALGORITHMS
 from shepherd.controllers import CONTROLLERS
 from shepherd.experiment import builders
+from shepherd.experiment.hydra_setup import OneLineParser
 from shepherd.physics import dynamics
 from shepherd.suite import job
 
@@ -328,7 +328,7 @@ def render() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Write docs/reference.md; with ``--check``, write nothing and return 1 if it differs."""
-    parser = argparse.ArgumentParser(prog="python -m shepherd.suite.reference", description=__doc__.split("\n")[0])
+    parser = OneLineParser(prog="python -m shepherd.suite.reference", description=__doc__.split("\n")[0])
     parser.add_argument("--check", action="store_true", help="exit 1 if docs/reference.md differs from render()")
     args, text = parser.parse_args(argv), render()
     if args.check:

@@ -8,7 +8,6 @@ them again and fails when the docs differ, so no number in a generated block is 
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
 from pathlib import Path
@@ -19,7 +18,7 @@ from shepherd.suite.spec import Experiment
 REPO = Path(__file__).resolve().parents[2]
 RESULTS = REPO / "results" / "paper"
 DOCS = (REPO / "README.md", REPO / "docs" / "index.md", REPO / "docs" / "results.md")
-BLOCK = re.compile(r"(<!-- suite:(?P<name>[\w-]+):begin[^>]*-->\n)(?P<body>.*?)(<!-- suite:(?P=name):end -->)", re.S)
+BLOCK = re.compile(r"(<!-- suite:(?P<name>[\w-]+):begin[^>]*-->\n)(?P<body>.*?)(<!-- suite:(?P=name):end -->)", re.DOTALL)
 
 LABELS = {"success_rate": "success", "criterion_rate": "paper's criterion", "tracked_rate": "tracked",
           "chi_reached_one_rate": "chi reaches 1", "settling_time": "t* (s)", "gathering_time": "t_g (s)",
@@ -204,9 +203,10 @@ def doc_blocks(results: dict[str, dict[str, Any]], specs: dict[str, Experiment])
 
 
 def main(argv: list[str] | None = None) -> int:
+    from shepherd.experiment.hydra_setup import OneLineParser
     from shepherd.suite.job import load_specs
 
-    ap = argparse.ArgumentParser(prog="python reproduce.py render",
+    ap = OneLineParser(prog="python reproduce.py render",
                                  description="Rewrite the generated blocks of README.md and docs/ from results/paper")
     ap.add_argument("--results", type=Path, default=RESULTS)
     ap.add_argument("--check", action="store_true", help="exit 1 if a doc differs from its rendering; write nothing")

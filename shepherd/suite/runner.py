@@ -79,7 +79,7 @@ def machine() -> dict[str, Any]:
 
 def git_state() -> tuple[str, bool]:
     """``(commit, uncommitted changes to the code)`` of the checkout."""
-    run = lambda *a: subprocess.run(["git", *a], cwd=REPO, capture_output=True, text=True)  # noqa: E731
+    run = lambda *a: subprocess.run(["git", *a], cwd=REPO, capture_output=True, text=True)
     commit = run("rev-parse", "HEAD").stdout.strip() or "unknown"
     dirty = bool(run("status", "--porcelain", "--", "shepherd", "conf", "evaluate.py", "train.py").stdout.strip())
     return commit, dirty

@@ -69,7 +69,7 @@ class Experiment:
             return self.requires["install"]
         return None
 
-    def with_controller(self, controller: str | None, baseline: str = "p2p") -> "Experiment":
+    def with_controller(self, controller: str | None, baseline: str = "p2p") -> Experiment:
         """This experiment scoring ``controller`` (a name) against ``baseline`` instead of its own pair."""
         if controller is None or not self.replaceable:
             return self

@@ -41,7 +41,7 @@ def describe(values: np.ndarray, seed: int = 0) -> dict:
         ci = bootstrap_interval(values, statistic, seed)
         return None if math.isnan(ci[0]) else list(ci)
 
-    return {"n": int(len(values)), "median": float(np.median(values)), "median_ci95": interval(np.median),
+    return {"n": len(values), "median": float(np.median(values)), "median_ci95": interval(np.median),
             "mean": float(np.mean(values)), "mean_ci95": interval(np.mean), "std": float(np.std(values))}
 
 

@@ -369,6 +369,7 @@ class ModuleCase:
 
 EXPORT, IMITATION, ROBOTARIUM = "shepherd.experiment.export", "shepherd.experiment.imitation", "shepherd.robotarium"
 STATISTICS, FIGURES = "shepherd.experiment.statistics", "shepherd.experiment.figures"
+REFERENCE = "shepherd.suite.reference"
 ROBOT_RUN = ("--seeds", "1", "--horizon", "1", "--no-progress", "--figures", "none", "--no-trajectories")
 MODULE_CASES: dict[str, ModuleCase] = {
     # ---- export: a missing run directory, a bad number, a refused write
@@ -436,6 +437,8 @@ MODULE_CASES: dict[str, ModuleCase] = {
                                      subprocess=True),
     "statistics-not-an-evaluation": ModuleCase(STATISTICS, ("{ppo_run}", "{ppo_run}"),
                                                ("A=", "ppo_run", "holds no episodes.csv", "allowed")),
+    "reference-unknown-argument": ModuleCase(REFERENCE, ("--overwrite",), ("unrecognized arguments: --overwrite",
+                                                                        "allowed", "[--check]"), kind="argument error"),
     "statistics-one-argument": ModuleCase(STATISTICS, ("{tmp}",), ("required: B", "A B"), kind="argument error"),
     "figures-runs-missing": ModuleCase(FIGURES, ("driving", "--runs", "/nonexistent/run", "--out", "{tmp}/f"),
                                        ("--runs: '/nonexistent/run' holds no progress.csv",

@@ -13,8 +13,14 @@ import pytest
 import torch
 
 from shepherd.config import ConfigError
-from shepherd.physics.dynamics import (SPLIT_MIN_TARGETS, PhysicsParams, dynamics_step, herder_target_repulsion,
-                                       interaction_forces, short_range_repulsion)
+from shepherd.physics.dynamics import (
+    SPLIT_MIN_TARGETS,
+    PhysicsParams,
+    dynamics_step,
+    herder_target_repulsion,
+    interaction_forces,
+    short_range_repulsion,
+)
 
 F64 = torch.float64
 

@@ -14,7 +14,7 @@ import pytest
 from shepherd.config import ConfigError
 from shepherd.suite import render, runner, stats
 from shepherd.suite.job import load_specs
-from shepherd.suite.spec import Claim, Experiment, parse
+from shepherd.suite.spec import Claim, parse
 
 REPO = Path(__file__).resolve().parents[2]
 
