@@ -136,7 +136,8 @@ def _headline(data: dict[str, Any]) -> str:
     return "; ".join(parts)
 
 
-def summary_table(results: dict[str, dict[str, Any]], specs: dict[str, Experiment]) -> str:
+def summary_table(results: dict[str, dict[str, Any]], specs: dict[str, Experiment], controller: str | None = None
+                  ) -> str:
     """One row per experiment: what it is, ours and the baseline at the first seed, the status."""
     lines = ["| experiment | result (first seed; median [95% interval]) | against the paper | tier, episodes |",
              "|---|---|---|---|"]
@@ -144,7 +145,9 @@ def summary_table(results: dict[str, dict[str, Any]], specs: dict[str, Experimen
         data = results.get(name)
         if data is None:
             missing = spec.missing_requirement()
-            state = f"skipped: needs `{missing}`" if missing else "not run"
+            state = (f"skipped: needs `{missing}`" if missing else
+                     "skipped: it measures the project's own presets" if controller and not spec.replaceable else
+                     "not run")
             lines.append(f"| {spec.title} | {state} | | |")
             continue
         if data["status"] == "failed":
@@ -166,7 +169,7 @@ def report(results: dict[str, dict[str, Any]], specs: dict[str, Experiment], tie
     if tier == "quick":
         out += ["This is the quick tier: fewer episodes than the paper's protocol, the same experiments. "
                 "Its intervals are wide; `python reproduce.py tier=paper` runs the paper's protocol.", ""]
-    out += [summary_table(results, specs), "", f"Machine: {', '.join(machines) or '–'}.", ""]
+    out += [summary_table(results, specs, controller), "", f"Machine: {', '.join(machines) or '–'}.", ""]
     for name in specs:
         data = results.get(name)
         if data is None or data["status"] == "failed":
