@@ -3,7 +3,7 @@
     python reproduce.py                            # tier=quick: every experiment, fewer episodes (<= 15 min)
     python reproduce.py tier=paper                 # the paper's protocol, resumable; results/paper/*.json
     python reproduce.py controller=p2p             # any controller (a name or a policy .pt) against P2P
-    python reproduce.py render                     # README.md and docs/results.md from results/paper
+    python reproduce.py render                     # README.md and docs/ from results/paper
 
 Each experiment is one file of conf/experiment/ (docs/reproduce.md says how to add one).
 """

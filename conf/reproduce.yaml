@@ -2,7 +2,7 @@
 # python reproduce.py tier=paper               the paper's 1000-episode protocol: resumable, results/paper/*.json
 # python reproduce.py controller=<name|policy.pt>   any controller against P2P on the same suite
 # python reproduce.py experiment=hierarchy,robust  some experiments only (conf/experiment/<name>.yaml)
-# python reproduce.py render                   README.md and docs/results.md from results/paper
+# python reproduce.py render                   README.md and docs/ from results/paper
 # python reproduce.py hydra/launcher=slurm tier=paper   one SLURM job per experiment (docs/cluster.md)
 defaults:
   - experiment: hierarchy        # swept over every file of conf/experiment (hydra.sweeper.params)

@@ -2,7 +2,7 @@
 same command, docs/reference.md from the config schemas: :mod:`shepherd.suite.reference`).
 
 ``python reproduce.py render`` rewrites every block between ``<!-- suite:NAME:begin -->`` and
-``<!-- suite:NAME:end -->`` in README.md, docs/index.md and docs/results.md from ``results/paper/*.json``; a test renders
+``<!-- suite:NAME:end -->`` in README.md and docs/ (index, results, benchmarks) from ``results/paper/*.json``; a test renders
 them again and fails when the docs differ, so no number in a generated block is typed by hand.
 """
 
@@ -13,11 +13,12 @@ import re
 from pathlib import Path
 from typing import Any
 
+from shepherd.policy_io import write_json, write_text
 from shepherd.suite.spec import Experiment
 
 REPO = Path(__file__).resolve().parents[2]
 RESULTS = REPO / "results" / "paper"
-DOCS = (REPO / "README.md", REPO / "docs" / "index.md", REPO / "docs" / "results.md")
+DOCS = (REPO / "README.md", *(REPO / "docs" / f"{page}.md" for page in ("index", "results", "benchmarks")))
 BLOCK = re.compile(r"(<!-- suite:(?P<name>[\w-]+):begin[^>]*-->\n)(?P<body>.*?)(<!-- suite:(?P=name):end -->)", re.DOTALL)
 
 LABELS = {"success_rate": "success", "criterion_rate": "paper's criterion", "tracked_rate": "tracked",
@@ -217,7 +218,6 @@ def main(argv: list[str] | None = None) -> int:
                     help="first recompute each JSON's verdicts from its runs under the current rules")
     args = ap.parse_args(argv)
     if args.refresh_verdicts:
-        from shepherd.policy_io import write_json
         from shepherd.suite.runner import refresh_verdicts
 
         specs = load_specs()
@@ -225,8 +225,15 @@ def main(argv: list[str] | None = None) -> int:
             if name in specs and data.get("tier") == "paper":
                 # a paper-tier run of the project's own controllers: the spec's paper values apply
                 write_json(args.results / f"{name}.json", refresh_verdicts(data, specs[name]))
-    blocks = doc_blocks(load_results(args.results), load_specs())
+    results, specs = load_results(args.results), load_specs()
+    blocks = doc_blocks(results, specs)
     stale = []
+    page = args.results / "report.md"  # the whole tier's report, beside its JSON
+    text = report(results, specs, "paper") + "\n"
+    if not page.is_file() or page.read_text() != text:
+        stale.append(page)
+        if not args.check:
+            write_text(page, text)
     for doc in DOCS:
         text = doc.read_text()
         new = render_blocks(text, blocks)
@@ -235,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
             if not args.check:
                 doc.write_text(new)
     for doc in stale:
-        print(f"{'differs' if args.check else 'rendered'}: {doc.relative_to(REPO)}")
+        print(f"{'differs' if args.check else 'rendered'}: {doc.relative_to(REPO) if doc.is_relative_to(REPO) else doc}")
     from shepherd.suite.reference import main as reference  # docs/reference.md: every config key
 
     reference_stale = reference(["--check"] if args.check else [])

@@ -168,10 +168,13 @@ def test_summary_marks_skipped_and_missing_experiments() -> None:
 def test_docs_are_rendered_from_the_committed_results() -> None:
     """README.md and docs/results.md hold what `python reproduce.py render` writes from results/paper:
     a number edited by hand in a generated block fails here."""
-    blocks = render.doc_blocks(render.load_results(), load_specs())
+    results, specs = render.load_results(), load_specs()
+    blocks = render.doc_blocks(results, specs)
     for doc in render.DOCS:
         text = doc.read_text()
         assert render.render_blocks(text, blocks) == text, f"{doc.name}: run python reproduce.py render"
+    assert (render.RESULTS / "report.md").read_text() == render.report(results, specs, "paper") + "\n"
+    assert set(results) == set(specs), "every experiment has its committed paper-tier result"
 
 
 @pytest.mark.slow  # two evaluate.py subprocesses: about 40 s
