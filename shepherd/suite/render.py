@@ -18,7 +18,13 @@ from shepherd.suite.spec import Experiment
 
 REPO = Path(__file__).resolve().parents[2]
 RESULTS = REPO / "results" / "paper"
-DOCS = (REPO / "README.md", *(REPO / "docs" / f"{page}.md" for page in ("index", "results", "benchmarks")))
+MARKER = "<!-- suite:"
+
+
+def docs_with_blocks() -> list[Path]:
+    """README.md and every page under docs/ that holds a generated block."""
+    pages = [REPO / "README.md", *sorted((REPO / "docs").rglob("*.md"))]
+    return [p for p in pages if MARKER in p.read_text()]
 BLOCK = re.compile(r"(<!-- suite:(?P<name>[\w-]+):begin[^>]*-->\n)(?P<body>.*?)(<!-- suite:(?P=name):end -->)", re.DOTALL)
 
 LABELS = {"success_rate": "success", "criterion_rate": "paper's criterion", "tracked_rate": "tracked",
@@ -234,7 +240,7 @@ def main(argv: list[str] | None = None) -> int:
         stale.append(page)
         if not args.check:
             write_text(page, text)
-    for doc in DOCS:
+    for doc in docs_with_blocks():
         text = doc.read_text()
         new = render_blocks(text, blocks)
         if new != text:

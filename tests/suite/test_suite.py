@@ -170,7 +170,9 @@ def test_docs_are_rendered_from_the_committed_results() -> None:
     a number edited by hand in a generated block fails here."""
     results, specs = render.load_results(), load_specs()
     blocks = render.doc_blocks(results, specs)
-    for doc in render.DOCS:
+    docs = render.docs_with_blocks()
+    assert {d.name for d in docs} >= {"README.md", "index.md", "results.md", "benchmarks.md"}
+    for doc in docs:
         text = doc.read_text()
         assert render.render_blocks(text, blocks) == text, f"{doc.name}: run python reproduce.py render"
     assert (render.RESULTS / "report.md").read_text() == render.report(results, specs, "paper") + "\n"
