@@ -26,7 +26,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
+
+from shepherd.suite.stats import bootstrap_interval, success_interval
 
 REPO = Path(__file__).resolve().parents[1]
 RESULT = REPO / "results" / "contact_laws.json"
@@ -55,19 +56,6 @@ PAPER_CHECKS: dict[str, tuple[str, list[str], tuple[str, ...], dict[str, dict[st
 }
 
 
-def _clopper_pearson(successes: int, n: int) -> list[float]:
-    ci = stats.binomtest(successes, n).proportion_ci(confidence_level=0.95, method="exact")
-    return [float(ci.low), float(ci.high)]
-
-
-def _median_ci(values: np.ndarray, seed: int) -> list[float]:
-    if len(values) < 2:
-        return [math.nan, math.nan]
-    res = stats.bootstrap((values,), np.median, confidence_level=0.95, n_resamples=2000, method="percentile",
-                          random_state=np.random.default_rng(seed))
-    return [float(res.confidence_interval.low), float(res.confidence_interval.high)]
-
-
 def _episodes(run: Path, name: str) -> list[dict]:
     with open(run / name / "episodes.csv", newline="") as f:
         return list(csv.DictReader(f))
@@ -78,12 +66,12 @@ def _summarise(run: Path, name: str, seed: int) -> dict:
     ok = [r for r in rows if r["success"] in ("1", "True", "true")]
     summary = json.loads((run / "comparison.json").read_text())["summaries"][name]
     out = {"episodes": len(rows), "success_rate": len(ok) / len(rows),
-           "success_ci95": _clopper_pearson(len(ok), len(rows)),
+           "success_ci95": list(success_interval(len(ok), len(rows))),
            "jumps_per_episode": summary["jumps"]["per_episode_mean"]}
     for key in METRICS:
         values = np.array([float(r[key]) for r in rows if r[key] != ""])  # as evaluate.py: where defined
         out[key] = {"median": float(np.median(values)) if len(values) else math.nan,
-                    "median_ci95": _median_ci(values, seed)}
+                    "median_ci95": list(bootstrap_interval(values, np.median, seed))}
     return out
 
 
