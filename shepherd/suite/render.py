@@ -70,7 +70,7 @@ def experiment_table(data: dict[str, Any]) -> str:
     runs = list(data["runs"].values())
     first = next(iter(runs[0]["controllers"].values())) if runs else {}
     if "metrics" not in first:
-        return _other_table(data)
+        return _throughput_table(data)
     metrics = [m for m in first["metrics"]]
     head = ["seed", "controller", *[LABELS.get(m, m) for m in metrics]]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -87,7 +87,7 @@ def experiment_table(data: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _other_table(data: dict[str, Any]) -> str:
+def _throughput_table(data: dict[str, Any]) -> str:
     """The throughput headline: each figure, and its share of the compiled physics of the same run."""
     lines = ["| figure | rate | share of compiled physics |", "|---|---|---|"]
     for run in data["runs"].values():

@@ -9,6 +9,7 @@ metrics it reports, and the paper's published values and orderings where the pap
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 from dataclasses import dataclass, field
 from typing import Any
@@ -75,8 +76,7 @@ class Experiment:
             return self
         others = [baseline] if self.kind == "evaluate" and controller != baseline else []
         claims = tuple(Claim(c.metric, baseline, c.better, c.alpha) for c in self.claims)
-        return Experiment(**{**self.__dict__, "controllers": (controller, *others),
-                             "paper": {}, "claims": claims if others else ()})
+        return dataclasses.replace(self, controllers=(controller, *others), paper={}, claims=claims if others else ())
 
 
 def _key(name: str, key: str) -> str:
