@@ -193,6 +193,20 @@ def in_pretrained(path: str | Path) -> bool:
     return True
 
 
+def unwritable_reason(directory: Path) -> str | None:
+    """Why ``directory`` could not be created and written, or None if it can. Creates nothing: the
+    first existing ancestor must be a directory this process may write into."""
+    path = Path(directory).absolute()
+    for parent in (path, *path.parents):
+        if parent.exists():
+            if not parent.is_dir():
+                return f"{str(parent)!r} is a file, not a directory"
+            if not os.access(parent, os.W_OK | os.X_OK):
+                return f"{str(parent)!r} is not writable"
+            return None
+    return "no existing ancestor"
+
+
 def _is_shipped(path: Path) -> bool:
     return in_pretrained(path) and path.suffix in (".pt", ".json")
 

@@ -6,7 +6,6 @@ top-level schemas, every registered algorithm (``algo/<name>``) and controller
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -21,7 +20,7 @@ from omegaconf import DictConfig
 import shepherd.algorithms  # noqa: F401  (registers algo/<name>)
 import shepherd.controllers  # noqa: F401  (registers controller/<name>)
 from shepherd.config import ConfigError, EvaluateConfig, TrainConfig
-from shepherd.policy_io import PolicyFileError, ShippedWriteError, WriteError, in_pretrained
+from shepherd.policy_io import PolicyFileError, ShippedWriteError, WriteError, in_pretrained, unwritable_reason
 
 
 def register_configs() -> None:
@@ -83,20 +82,6 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         usage = " ".join(self.format_usage().split()).removeprefix("usage: ")
         fail(f"argument error: {message}: allowed {usage}")
-
-
-def unwritable_reason(directory: Path) -> str | None:
-    """Why ``directory`` could not be created and written, or None if it can. Creates nothing: the
-    first existing ancestor must be a directory this process may write into."""
-    path = Path(directory).absolute()
-    for parent in (path, *path.parents):
-        if parent.exists():
-            if not parent.is_dir():
-                return f"{str(parent)!r} is a file, not a directory"
-            if not os.access(parent, os.W_OK | os.X_OK):
-                return f"{str(parent)!r} is not writable"
-            return None
-    return "no existing ancestor"
 
 
 class OutputDirCheck(Callback):

@@ -7,7 +7,6 @@ ends :class:`ReportCallback` writes ``report.md`` beside the results and prints 
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from pathlib import Path
@@ -18,7 +17,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
 from shepherd.config import ConfigError
-from shepherd.policy_io import in_pretrained, write_text
+from shepherd.policy_io import in_pretrained, unwritable_reason, write_text
 from shepherd.suite.render import load_results, report
 from shepherd.suite.runner import finished, run_experiment, write_failure
 from shepherd.suite.spec import TIERS, Experiment, parse
@@ -98,14 +97,7 @@ def _unwritable(directory: Path) -> str | None:
     """Why ``directory`` cannot be created and written, or None."""
     if in_pretrained(directory):
         return "it is under shepherd/pretrained, which holds the shipped policies"
-    parent = directory.resolve()
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        return f"{parent} is not a directory"
-    if not os.access(parent, os.W_OK | os.X_OK):
-        return f"{parent} is not writable"
-    return None
+    return unwritable_reason(directory)
 
 
 class ReportCallback(Callback):
