@@ -216,6 +216,18 @@ def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta:
     return force[..., :m, :], force[..., m:, :]
 
 
+def _inverse_cube(r2: Tensor) -> Tensor:
+    """``1/r^3`` from squared distances (already floored at ``min_distance^2``)."""
+    inv_r = r2.rsqrt()
+    return inv_r * inv_r * inv_r
+
+
+def _shifted_kernel(inv_r3: Tensor, p: PhysicsParams) -> Tensor:
+    """``contact=kernel_cap``'s short-range kernel ``min(1/r^3 - 1/r_c^3, kernel_cap)`` (1/m^3); the
+    caller masks the pairs beyond ``r_c`` (where it is negative) and multiplies by ``alpha``."""
+    return (inv_r3 - p.r_c ** -3).clamp_max(p.kernel_cap)
+
+
 def _kernel_cap_interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta: Tensor | None
                                    ) -> tuple[Tensor, Tensor]:
     """:func:`interaction_forces` under ``contact=kernel_cap`` (:class:`PhysicsParams`), one pass over
@@ -225,18 +237,18 @@ def _kernel_cap_interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsP
     x = torch.cat([targets, herders], dim=-2)  # [B, K, 2]
     diff = x.unsqueeze(-2) - x.unsqueeze(-3)  # [B, K, K, 2]
     r2 = diff.square().sum(dim=-1).clamp_min(p.min_distance**2)
-    inv_r = r2.rsqrt()
-    inv_r3 = inv_r * inv_r * inv_r
+    inv_r3 = _inverse_cube(r2)
     rows = torch.arange(x.shape[-2], device=x.device) < m  # True: a target
     long_mask = (rows.unsqueeze(-1) & ~rows.unsqueeze(-2)).to(x.dtype)  # target rows, herder columns
     c = (p.beta if beta is None else _per_env(beta)) * inv_r3.clamp_max(p.kernel_cap) * long_mask
     if p.alpha > 0.0 and p.r_c > 0.0:
         felt = rows.unsqueeze(-1) | ~rows.unsqueeze(-2)  # targets feel everyone; herders feel herders
         near = ((r2 <= p.r_c**2) & felt).to(x.dtype)
-        c = c + p.alpha * (inv_r3 - p.r_c ** -3).clamp_max(p.kernel_cap) * near
+        c = c + p.alpha * _shifted_kernel(inv_r3, p) * near
     if p.cohesion is not None:
         coh = p.cohesion
         same = (rows.unsqueeze(-1) & rows.unsqueeze(-2)).to(x.dtype)
+        inv_r = r2.rsqrt()
         inv_r2 = inv_r * inv_r
         push = (coh.repulsion * inv_r2).clamp_max(p.force_cap)
         pull = (coh.attraction / (coh.offset + r2.sqrt()).square()).clamp_max(p.force_cap)
@@ -253,8 +265,7 @@ def _short_range_terms(d: Tensor, p: PhysicsParams) -> Tensor:
     if p.contact == "kernel_cap":
         if not p.r_c > 0.0:
             return torch.zeros_like(d)
-        inv_r = r2.rsqrt()
-        kernel = (inv_r * inv_r * inv_r - p.r_c ** -3).clamp_max(p.kernel_cap)
+        kernel = _shifted_kernel(_inverse_cube(r2), p)
         return d * (p.alpha * kernel * (r2 <= p.r_c**2).to(d.dtype)).unsqueeze(-1)
     inv_r2 = r2.reciprocal()
     c = (p.alpha * inv_r2).clamp_max(p.force_cap) * (r2 <= p.r_c**2).to(d.dtype) * inv_r2.sqrt()
@@ -311,12 +322,11 @@ def _split_kernel_cap_forces(targets: Tensor, herders: Tensor, d: Tensor, r2: Te
                              beta: Tensor | None) -> tuple[Tensor, Tensor]:
     """:func:`_split_interaction_forces` under ``contact=kernel_cap``: herder-target pairs
     (``d = T_i - H_j``, ``r2`` their squared distances) push targets only; herders feel herders."""
-    inv_r = r2.rsqrt()
-    inv_r3 = inv_r * inv_r * inv_r
+    inv_r3 = _inverse_cube(r2)
     c = (p.beta if beta is None else _per_env(beta)) * inv_r3.clamp_max(p.kernel_cap)
     if not (p.alpha > 0.0 and p.r_c > 0.0):
         return (d * c.unsqueeze(-1)).sum(dim=-2), torch.zeros_like(herders)
-    c = c + p.alpha * (inv_r3 - p.r_c ** -3).clamp_max(p.kernel_cap) * (r2 <= p.r_c**2).to(d.dtype)
+    c = c + p.alpha * _shifted_kernel(inv_r3, p) * (r2 <= p.r_c**2).to(d.dtype)
     force_t = (d * c.unsqueeze(-1)).sum(dim=-2) + _near_target_repulsion(targets, p)
     force_h = _short_range_terms(herders.unsqueeze(-2) - herders.unsqueeze(-3), p).sum(dim=-2)
     return force_t, force_h

@@ -23,7 +23,7 @@ TIERS = ("quick", "paper")
 # metrics where a larger value is the better one (the rest: times, lengths, distances, jumps)
 HIGHER_IS_BETTER = {"success_rate", "criterion_rate", "tracked_rate", "chi_reached_one_rate", "chi_after_first_minute",
                     "chi_after_gathering", "inside_fraction_after_gathering", "centroid_within_fraction",
-                    "cooperation_gathering", "cooperation_final", "settled_runs", "env_steps_per_s"}
+                    "cooperation_gathering", "cooperation_final"}
 
 
 @dataclass(frozen=True)
