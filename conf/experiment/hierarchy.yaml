@@ -8,7 +8,7 @@ overrides: [level=selection]
 controllers: [mappo, p2p, lama]   # the first is ours (controller= replaces it); each is compared with it
 seeds: [0]
 episodes: {quick: 100, paper: 1000}
-metrics: [settling_time, gathering_time, path_length_final, path_length_gathering, cooperation_final]
+metrics: [settling_time, gathering_time, path_length_final, path_length_gathering, cooperation_final, jumps]
 paper:
   mappo: {success_rate: 1.0}
   p2p: {success_rate: 1.0}

@@ -32,7 +32,9 @@ LABELS = {"success_rate": "success", "criterion_rate": "paper's criterion", "tra
           "path_length_final": "d_f (m)", "path_length_gathering": "d_g (m)", "cooperation_final": "Psi_f",
           "cooperation_gathering": "Psi_g", "chi_after_first_minute": "mean chi after 60 s",
           "centroid_distance_mean": "centroid to c(t) (m)", "chi_after_gathering": "chi after t_g",
-          "jumps": "jumps per episode"}
+          "jumps": "jumps per episode (mean)"}
+# counts of rare events, whose median is 0 almost always: their tables give the mean instead
+MEAN_METRICS = {"jumps"}
 
 
 def load_results(directory: Path = RESULTS) -> dict[str, dict[str, Any]]:
@@ -79,7 +81,7 @@ def experiment_table(data: dict[str, Any]) -> str:
         for name in names:
             cells = []
             for m in metrics:
-                cell = format_metric(run["controllers"][name]["metrics"].get(m))
+                cell = format_metric(run["controllers"][name]["metrics"].get(m), "mean" if m in MEAN_METRICS else "median")
                 p = run["mann_whitney_p"].get(f"{names[0]}_vs_{name}", {}).get(m)
                 cells.append(cell + (f" (p {_p(p)})" if p is not None and "rate" not in
                                      run["controllers"][name]["metrics"].get(m, {}) else ""))
@@ -139,7 +141,8 @@ def _headline(data: dict[str, Any]) -> str:
         rates = [k for k in wanted if k.endswith("_rate") and k in m] or [k for k in m if k.endswith("_rate")]
         values = [k for k in wanted if not k.endswith("_rate") and k in m] or [k for k in m if not k.endswith("_rate")]
         keys = rates[:1] + values[:1]
-        parts.append(f"{name}: " + ", ".join(f"{LABELS.get(k, k)} {format_metric(m[k])}" for k in keys))
+        parts.append(f"{name}: " + ", ".join(f"{LABELS.get(k, k)} {format_metric(m[k], 'mean' if k in MEAN_METRICS else 'median')}"
+                                             for k in keys))
     return "; ".join(parts)
 
 

@@ -1,0 +1,16 @@
+# The cohesive-target experiment under the authors' simulator's contact law
+# (env.physics.contact=kernel_cap): the same episodes as `cohesive`, whose paper values it is checked against.
+order: 62
+title: "Cohesive targets under contact law kernel_cap (N=2, M=5)"
+paper_ref: "Sec. 5.1: P&S 96.8% success, t_g 28.01 ± 23.67 s; ours 99.8%, 11.85 ± 6.87 s"
+kind: evaluate
+overrides: [level=selection, env.targets.model=cohesive, env.physics.contact=kernel_cap]
+controllers: [mappo, pierson_schwager, p2p]
+seeds: [0]
+episodes: {quick: 100, paper: 1000}
+metrics: [gathering_time, settling_time, path_length_final]
+paper:
+  mappo: {success_rate: 0.998, "gathering_time:mean": 11.85}
+  pierson_schwager: {success_rate: 0.968, "gathering_time:mean": 28.01}
+claims:
+  - {metric: gathering_time, better: lower, than: pierson_schwager}

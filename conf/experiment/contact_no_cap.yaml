@@ -1,0 +1,18 @@
+# The hierarchy experiment with no bound on any force (env.physics.force_cap=inf): the paper's
+# equations (3)-(4) as printed, on the same episodes as `hierarchy`. Closer than 0.2 m an unbounded
+# beta / r^2 flings a target; `jumps` counts those events (docs/model.md "Contact laws").
+order: 32
+title: "No bound on the forces: hierarchy vs P2P (N=2, M=5)"
+paper_ref: "Sec. 5.1: both policies achieve 100% success; the learned one beats P2P on completion time and efficiency (p < 0.001)"
+kind: evaluate
+overrides: [level=selection, env.physics.force_cap=inf]
+controllers: [mappo, p2p]
+seeds: [0]
+episodes: {quick: 100, paper: 1000}
+metrics: [settling_time, path_length_final, jumps]
+paper:
+  mappo: {success_rate: 1.0}
+  p2p: {success_rate: 1.0}
+claims:
+  - {metric: settling_time, better: lower, than: p2p}
+  - {metric: path_length_final, better: lower, than: p2p}

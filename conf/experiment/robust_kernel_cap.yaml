@@ -1,0 +1,17 @@
+# The robustness experiment under the authors' simulator's contact law (env.physics.contact=kernel_cap):
+# the same seeds and episodes as `robust`, whose paper values it is checked against.
+order: 51
+title: "Robustness under contact law kernel_cap (N=2, M=5)"
+paper_ref: "Sec. 5.1, Fig. metrics_benchmark_comparison c-d: 99.8% success for the learned policy, 98.7% for P2P; p < 0.001"
+kind: evaluate
+overrides: [level=selection, env=robust, env.physics.contact=kernel_cap]
+controllers: [mappo, p2p]
+seeds: [0, 1]
+episodes: {quick: 100, paper: 1000}
+metrics: [settling_time, gathering_time, path_length_final]
+paper:
+  mappo: {success_rate: 0.998}
+  p2p: {success_rate: 0.987}
+claims:
+  - {metric: settling_time, better: lower, than: p2p}
+  - {metric: path_length_final, better: lower, than: p2p}
