@@ -30,6 +30,7 @@ nav:
       - API: api.md
   - Notes:
       - Measurements: notes/measurements.md
+      - Performance measurements: notes/performance.md
 plugins:
   - search
   - mkdocstrings:

@@ -169,7 +169,7 @@ def target_cohesion(targets: Tensor, p: PhysicsParams) -> Tensor:
 
 # From this many targets on, interaction_forces splits the pairs by kind and finds the target
 # pairs within r_c by a sort-and-sweep rather than over all M^2 pairs: 7x faster at N=10, M=100
-# (docs/benchmarks.md, "Large herds"). Below it the fused pass runs, so the N=2, M=5 numbers do not
+# (docs/notes/performance.md, "Large herds"). Below it the fused pass runs, so the N=2, M=5 numbers do not
 # depend on the split, to the bit.
 SPLIT_MIN_TARGETS = 16
 SWEEP_WINDOW = 8  # target pairs compared per target in x order; more neighbours within r_c: dense

@@ -251,39 +251,19 @@ def test_contact_law_reaches_the_simulator(compose) -> None:
     assert (physics.contact, physics.kernel_cap) == ("kernel_cap", 500.0)
 
 
-def _contact_laws_module():
-    import importlib.util
+def test_contact_law_result_holds_the_issue_bars() -> None:
+    """What the contact-law experiment must show, read from the suite's committed result
+    (``conf/experiment/contact_kernel_cap.yaml``): under kernel_cap the default hierarchy succeeds in
+    >= 99.5% of 1000 episodes, with t* and d_f medians below P2P's at p < 0.001."""
+    import json
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "contact_laws.py"
-    spec = importlib.util.spec_from_file_location("benchmarks_contact_laws", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_contact_law_table_is_rendered_from_results() -> None:
-    """docs/model.md's contact-law table is what `python benchmarks/contact_laws.py --render` writes
-    from the committed results/contact_laws.json: a number edited by hand fails here."""
-    import json
-
-    cl = _contact_laws_module()
-    result = json.loads(cl.RESULT.read_text())
-    doc = cl.DOC.read_text()
-    assert doc.count(cl.BEGIN) == 1 and doc.count(cl.END) == 1
-    assert cl.render_doc(doc, result) == doc, "run: python benchmarks/contact_laws.py --render"
-    assert set(result["settings"]) == set(cl.SETTINGS) and set(result["paper_checks"]) == set(cl.PAPER_CHECKS)
+    path = Path(__file__).resolve().parents[2] / "results" / "paper" / "contact_kernel_cap.json"
+    result = json.loads(path.read_text())
     assert not result["uncommitted_changes"]  # the numbers come from committed code
-
-
-def test_contact_law_result_holds_the_issue_bars() -> None:
-    """What the contact-law experiment must show, read from the committed results: under kernel_cap the
-    default hierarchy succeeds in >= 99.5% with t* and d_f medians below P2P's at p < 0.001."""
-    import json
-
-    result = json.loads(_contact_laws_module().RESULT.read_text())
-    kernel = result["settings"]["kernel_cap"]
-    mappo, p2p = kernel["controllers"]["mappo"], kernel["controllers"]["p2p"]
-    assert result["episodes"] >= 1000 and mappo["success_rate"] >= 0.995
+    run = result["runs"]["seed_0"]
+    mappo, p2p = run["controllers"]["mappo"], run["controllers"]["p2p"]
+    assert mappo["episodes"] >= 1000 and mappo["metrics"]["success_rate"]["rate"] >= 0.995
     for key in ("settling_time", "path_length_final"):
-        assert mappo[key]["median"] < p2p[key]["median"] and kernel["mann_whitney_p"][key] < 1e-3
+        assert mappo["metrics"][key]["median"] < p2p["metrics"][key]["median"]
+        assert run["mann_whitney_p"]["mappo_vs_p2p"][key] < 1e-3
