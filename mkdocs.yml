@@ -12,6 +12,7 @@ nav:
   - Getting started: getting-started.md
   - Concepts:
       - The model: model.md
+      - Controllers: controllers.md
       - Baselines: baselines.md
       - Cohesive targets: cohesive.md
       - Scaling: scaling.md

@@ -3,7 +3,7 @@
 # python evaluate.py [level=driving|selection] [controller=p2p|lama|ppo|dqn|mappo|dqn_ps|...] [episodes=1000]
 #                    [seed=0] [compare=[mappo,dqn_ps]] [save_trajectories=true] [video=false]
 # baseline=null evaluates `controller` alone; controller=p2p (= the baseline) too.
-# Controllers are registered in shepherd/controllers (their parameters' defaults live there):
+# Controllers are registered in shepherd/controllers; their presets are conf/controller/<name>.yaml:
 # controller.<key>=... and baseline.<key>=... override them, e.g. baseline.decision_interval=0.5;
 # controller@baseline=lama (or baseline=lama, with defaults) changes the baseline.
 defaults:

@@ -265,7 +265,7 @@ TYPE_ERRORS = {"env.physics.dt=abc": "could not be converted to Float",
                "level.n_targets=1.5": "could not be converted to Integer",
                "episodes=many": "could not be converted to Integer", "video=maybe": "is not a valid bool",
                "level.nonexistent=1": "not in 'LevelConfig'",
-               "controller.foo=1": "not in 'TopologicalHierarchyParamsConfig'",
+               "controller.foo=1": "not in 'HierarchyParamsConfig'",
                "baseline.foo=1": "not in 'P2PParamsConfig'",
                "baseline.decision_interval=soon": "could not be converted to Float"}
 

@@ -1,19 +1,24 @@
 """Controllers usable in the env and in ``evaluate.py``, and their registry.
 
 Every controller is registered once, with :func:`register_controller`: a name, a constructor
-``(scenario, params) -> Controller`` and a frozen parameter dataclass whose defaults are the
-only home of its values. Registration also stores a Hydra schema ``controller/<name>`` (the
-dataclass plus a ``name`` field), so ``evaluate.py controller=<name>`` and ``baseline=<name>``
-compose it, ``controller.<key>=...`` / ``baseline.<key>=...`` override it, and unknown keys are
-rejected by Hydra.
+``(scenario, params) -> Controller`` and a frozen parameter dataclass, its schema (the keys,
+their types and the checks). Its values are its preset, ``conf/controller/<name>.yaml``, which
+names the schema in its defaults list (``/controller_schema/<schema>@_here_``) and comments every
+key with its unit, range and reason; :func:`make_controller` reads the same file for a bare name
+(``compare=[...]``, the Robotarium runner), so a preset has one home. ``evaluate.py
+controller=<name>`` and ``baseline=<name>`` compose it, ``controller.<key>=...`` /
+``baseline.<key>=...`` override it, and unknown keys are rejected by Hydra. A controller
+registered in code without a preset file gets its dataclass's defaults, stored as ``controller/<name>``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import re
+from pathlib import Path
 from typing import Any, Callable
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import MISSING, DictConfig, OmegaConf
 
 from shepherd.config import ConfigError
 from shepherd.controllers.aim import driver_goal_radius
@@ -38,16 +43,16 @@ class LearnedParams:
 @dataclasses.dataclass(frozen=True)
 class HierarchyParams:
     """A trained selection policy over the driver stored with it (one ``.pt`` from ``train.py
-    level=selection``). ``checkpoint``: None = the shipped ``selection_<name>.pt``.
-    ``decision_interval``: seconds between selections; 0 = every step, as the paper's validation."""
+    level=selection``). Each preset's values, and why, are in ``conf/controller/<name>.yaml``."""
 
+    # a selection policy .pt written by train.py, or a shipped name; None = the preset's shipped file
     checkpoint: str | None = None
-    decision_interval: float = 0.0
+    decision_interval: float = 0.0  # seconds between selections; 0 = every step, as the paper's validation
     # a driving policy (shipped name or .pt) to run under the selector instead of the one stored
-    # with it: the same choices over another driver (which layer limits a result?)
+    # with it, at every level
     driver: str | None = None
-    # the driver at the scaling levels only (those that set level.sensed_targets), unless ``driver``
-    # is set; None = the stored one there too
+    # the driver at the scaling levels only (level=scaling, level=scaling_10x100: those that set
+    # level.sensed_targets), unless ``driver`` is set; None = the stored one there too
     scaling_driver: str | None = None
     # the fraction of rho_G in (0, 1] a goal-aware driver that records its distilled aim
     # (driving_herd_goal) parks at; None = by the goal's crowding (controllers/aim.py). Other
@@ -59,83 +64,11 @@ class HierarchyParams:
     # seconds, in [0, 2]: once the herd has been gathered the selector sees every target shifted by
     # this much of its velocity (controllers/lookahead.py); 0 = off, as the paper
     lookahead: float = 0.0
-
-
-@dataclasses.dataclass(frozen=True)
-class TopologicalHierarchyParams(HierarchyParams):
-    """The shipped 2x5 hierarchy (``controller=mappo``). At the scaling levels (``level=scaling``,
-    ``level=scaling_10x100``: those that set topological sensing, ``level.sensed_targets``) it
-    runs over ``scaling_driver`` unless ``driver`` is set; None = the driver stored with the
-    selector there too. The default is the distilled driver without its
-    APG tuning at 2x5: that tuning pushes from close behind the target, which makes the 2x5
-    hierarchy fast and, among 50 or 100 targets, makes its herders collide (docs/notes/measurements.md,
-    "Scaling by topological sensing": success 98.0% against 20.5% at 5x50 and 98.5% against 9.5%
-    at 10x100, same selector, nothing retrained). At N=2, M=5 nothing changes."""
-
-    scaling_driver: str | None = "driving_herd_bc"
-
-
-@dataclasses.dataclass(frozen=True)
-class RobustHierarchyParams(HierarchyParams):
-    """The shipped 2x5 selector (``selection_mappo``) over the goal-aware distilled driver, its herders
-    kept 2 m apart (``controller=mappo_robust``): slower than ``controller=mappo`` on nominal physics
-    (t* median 21.2 s against 14.2 s at N=2, M=5, seed 0) and it holds more of the low-damping,
-    high-noise tail of ``env=robust`` (99.8% and 99.6% success at seeds 0 and 1, against
-    ``mappo``'s 99.0% and 99.1%; docs/notes/measurements.md, "Robustness"). The APG-tuned driver of
-    ``mappo`` pushes from close behind; under two herders at once a fast, weakly damped target
-    slips away and both follow it out (the never-gathered failures); P2P-style driving that parks
-    inside the goal, and separation, which stops the two herders' fight over one push point, keep
-    the herd. Nothing retrained."""
-
-    driver: str | None = "driving_herd_goal"
-    herder_separation: float = 2.0
-
-
-@dataclasses.dataclass(frozen=True)
-class SetHierarchyParams(HierarchyParams):
-    """A size-agnostic (set-based) selector over its driver, at any N, M. It decides every
-    0.05 s by default (five 0.01 s steps): at N=10, M=100, 40 episodes, t* median 38.3 s against
-    48.2 s at P2P's 0.3 s and 37.8 s at every step, which costs 1.7 times the wall time of 0.05 s
-    (docs/scaling.md, "Over a goal-aware driver").
-
-    At the scaling levels it drives with ``scaling_driver``, the goal-aware distilled driver: the
-    stored ``driving_herd_scratch`` was trained at rho_G = 5 m and pushes targets that are already
-    inside a 10 or 14 m goal (success at 10x100, 200 episodes: 78.0% over it, 100% over this one).
-    That driver parks by the goal's crowding (``driver_aim`` unset, controllers/aim.py) and the
-    herders keep 1 m apart (``herder_separation``): with both, the mean chi after the first
-    minute is above P2P's at every radius measured, 0.746 against 0.730 at 5x50 rho_G 5 m and
-    0.885 against 0.859 at 10x100 rho_G 7.07 m (docs/scaling.md, "Where the driver parks").
-
-    Sensing overrides the policy's own (None: as trained, its policy.json's arch); it is not in the
-    weights (models/set_selection.py, Sensing). The default, the 10 nearest targets and 3 nearest
-    herders, is what docs/scaling.md measured best at 10x100 (78% success against 54.5% with every
-    entity sensed, as the shipped policy trained); at N=2, M=5 it senses everything, so results
-    there are those of the policy as trained (byte-identical episodes.csv)."""
-
-    decision_interval: float = 0.05
-    scaling_driver: str | None = "driving_herd_goal"
-    herder_separation: float = 1.0
-    sensed_targets: int | None = 10  # the k nearest targets (0: all)
-    sensed_herders: int | None = 3  # the k nearest other herders (0: all)
+    # a set-based selector's sensing (models/set_selection.py, Sensing), not in its weights; None =
+    # as it trained (its policy.json). An MLP selector takes none: it reads what the level observes
+    sensed_targets: int | None = None  # the k nearest targets (0: all)
+    sensed_herders: int | None = None  # the k nearest other herders (0: all)
     sensing_radius: float | None = None  # only entities within this many metres (0: no limit)
-
-
-@dataclasses.dataclass(frozen=True)
-class SetRobustHierarchyParams(SetHierarchyParams):
-    """The size-agnostic selector (``selection_mappo_set``) over the goal-aware distilled driver at every
-    size, its herders kept 2 m apart, its selector looking 0.25 s ahead once the herd is gathered
-    (``controller=mappo_set_robust``): the most robust hierarchy measured in ``env=robust``. The
-    lookahead (controllers/lookahead.py) lets the selector turn to a target that is leaving the
-    goal before it has left, which is what fails in the low-damping tail. Over seeds 0 to 5 (6000
-    perturbed episodes) it fails 6 times (99.90%; 99.8% to 100% per seed, 99.9% at seed 0;
-    without the lookahead 15), against P2P's 49, with t* and d_f medians below P2P's at every
-    seed (p < 1e-20; docs/notes/measurements.md, "Robustness"). On nominal physics at N=2, M=5 it is slower
-    than ``mappo_set`` (t* median 18.5 s against 12.7 s): a preset, not the default. Nothing
-    retrained."""
-
-    driver: str | None = "driving_herd_goal"
-    herder_separation: float = 2.0
-    lookahead: float = 0.25
 
 
 SENSING_KEYS = {"sensed_targets": "targets", "sensed_herders": "herders", "sensing_radius": "radius"}
@@ -143,7 +76,7 @@ SENSING_KEYS = {"sensed_targets": "targets", "sensed_herders": "herders", "sensi
 
 def sensing_override(net: Any, params: HierarchyParams) -> None:
     """Give a set-based selector ``net`` the sensing that ``params`` (``controller.sensed_*``) asks for."""
-    asked = {field: getattr(params, key) for key, field in SENSING_KEYS.items() if getattr(params, key, None) is not None}
+    asked = {field: getattr(params, key) for key, field in SENSING_KEYS.items() if getattr(params, key) is not None}
     try:
         net.sensing = dataclasses.replace(net.sensing, **asked)  # Sensing checks every value
     except ValueError as err:
@@ -197,6 +130,7 @@ def learned_driver(kind: str) -> Callable[..., Controller]:
             raise ConfigError(f"controller.checkpoint={str(path)!r} holds a {policy.kind} policy, not {kind}")
         return DrivingController(scenario, policy, name=kind)
 
+    build.shipped = f"driving_{kind}"  # the policy file it loads by default (the generated zoo reads it)
     return build
 
 
@@ -231,6 +165,10 @@ def learned_hierarchy(shipped: str, kind: str, name: str | None = None) -> Calla
                               f"controller=mappo_set, or controller.lookahead=0")
         common = dict(decision_steps=steps, name=name or shipped.removeprefix("selection_"), driver_goal_radius=told,
                       separation=float(params.herder_separation), lookahead=lookahead)
+        asked = [key for key in SENSING_KEYS if getattr(params, key) is not None]
+        if asked and not set_based:
+            raise ConfigError(f"controller.{asked[0]} sets a set-based selector's sensing; this one is an MLP "
+                              f"selector, which reads what the level observes (level.sensed_targets): allowed null")
         if set_based:  # a set-based selector: any N, M, its own sensing
             sensing_override(selector.net, params)
             return SetHierarchicalController(scenario, selector, driver, **common)
@@ -240,26 +178,51 @@ def learned_hierarchy(shipped: str, kind: str, name: str | None = None) -> Calla
         except ValueError as err:
             raise ConfigError(f"controller.checkpoint: {err} (use level=selection)") from None
 
+    build.shipped = shipped  # the policy file it loads by default (the generated zoo reads it)
     return build
 
 
 # name -> (constructor, parameter dataclass)
 CONTROLLERS: dict[str, tuple[Callable[..., Controller], type]] = {}
+# conf/controller/<name>.yaml: a controller's preset, every key with its unit, range and reason
+PRESETS = Path(__file__).resolve().parents[2] / "conf" / "controller"
 
 
-def controller_schema(name: str, params_cls: type) -> type:
-    """The Hydra schema of a controller: ``name`` plus the (mutable) fields of ``params_cls``."""
-    fields = [("name", str, dataclasses.field(default=name))]
+def schema_name(params_cls: type) -> str:
+    """``controller_schema/<this>``: the Hydra schema a preset's defaults list names (``HierarchyParams`` -> ``hierarchy``)."""
+    return re.sub(r"(?<!^)(?=[A-Z][a-z])", "_", params_cls.__name__.removesuffix("Params")).lower()
+
+
+def controller_schema(name: str | None, params_cls: type) -> type:
+    """The Hydra schema of a controller: ``name`` (None: set by the preset) plus the (mutable) fields
+    of ``params_cls``."""
+    fields = [("name", str, dataclasses.field(default=MISSING if name is None else name))]
     fields += [(f.name, f.type, dataclasses.field(default=f.default)) for f in dataclasses.fields(params_cls)]
     return dataclasses.make_dataclass(f"{params_cls.__name__}Config", fields)
 
 
 def register_controller(name: str, ctor: Callable[..., Controller], params_cls: type) -> None:
-    """Make ``name`` a controller of ``evaluate.py`` (``controller=<name>``, ``compare=[...,<name>]``)."""
+    """Make ``name`` a controller of ``evaluate.py`` (``controller=<name>``, ``compare=[...,<name>]``).
+
+    Its values are ``conf/controller/<name>.yaml`` where that preset exists (over the schema
+    ``controller_schema/<schema_name(params_cls)>``), else ``params_cls``'s defaults."""
     from hydra.core.config_store import ConfigStore
 
     CONTROLLERS[name] = (ctor, params_cls)
-    ConfigStore.instance().store(group="controller", name=name, node=controller_schema(name, params_cls))
+    store = ConfigStore.instance()
+    store.store(group="controller_schema", name=schema_name(params_cls), node=controller_schema(None, params_cls))
+    if not (PRESETS / f"{name}.yaml").is_file():  # a controller registered in code alone
+        store.store(group="controller", name=name, node=controller_schema(name, params_cls))
+
+
+def preset(name: str) -> dict[str, Any]:
+    """The values of ``conf/controller/<name>.yaml`` (``{}`` for a controller without a preset file)."""
+    path = PRESETS / f"{name}.yaml"
+    if not path.is_file():
+        return {}
+    values = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+    values.pop("defaults", None)
+    return values
 
 
 def p2p(scenario: ScenarioParams, params: P2PParams) -> Controller:
@@ -277,26 +240,26 @@ for _name, _ctor, _params in (
         ("pierson_schwager", PiersonSchwagerController, PiersonSchwagerParams),
         ("ppo", learned_driver("ppo"), LearnedParams),
         ("dqn", learned_driver("dqn"), LearnedParams),
-        ("mappo", learned_hierarchy("selection_mappo", "mappo"), TopologicalHierarchyParams),
+        ("mappo", learned_hierarchy("selection_mappo", "mappo"), HierarchyParams),
         ("dqn_ps", learned_hierarchy("selection_dqn_ps", "dqn"), HierarchyParams),
         ("mappo_paper", learned_hierarchy("selection_mappo_paper", "mappo"), HierarchyParams),
         ("dqn_ps_paper", learned_hierarchy("selection_dqn_ps_paper", "dqn"), HierarchyParams),
         ("mappo_commit", learned_hierarchy("selection_mappo_commit", "mappo"), HierarchyParams),
         ("mappo_scratch", learned_hierarchy("selection_mappo_scratch", "mappo"), HierarchyParams),
-        ("mappo_set", learned_hierarchy("selection_mappo_set", "mappo"), SetHierarchyParams),
-        ("mappo_robust", learned_hierarchy("selection_mappo", "mappo", name="mappo_robust"), RobustHierarchyParams),
+        ("mappo_set", learned_hierarchy("selection_mappo_set", "mappo"), HierarchyParams),
+        ("mappo_robust", learned_hierarchy("selection_mappo", "mappo", name="mappo_robust"), HierarchyParams),
         ("mappo_set_robust", learned_hierarchy("selection_mappo_set", "mappo", name="mappo_set_robust"),
-         SetRobustHierarchyParams),
+         HierarchyParams),
         ("random_commit", random_commit, RandomCommitParams)):
     register_controller(_name, _ctor, _params)
 
 
 def controller_config(cfg: DictConfig | dict[str, Any] | str | None, key: str = "controller") -> dict[str, Any]:
-    """A controller's config as a plain dict: a composed node, a mapping, or just a name (its defaults)."""
+    """A controller's config as a plain dict: a composed node, a mapping, or just a name (its preset)."""
     if isinstance(cfg, str):
         if cfg not in CONTROLLERS:
             raise ConfigError(f"{key}={cfg!r} is unknown: allowed one of {sorted(CONTROLLERS)}")
-        cfg = {"name": cfg}
+        cfg = {**preset(cfg), "name": cfg}
     if isinstance(cfg, DictConfig):
         cfg = OmegaConf.to_container(cfg, resolve=True)
     if not isinstance(cfg, dict) or "name" not in cfg:
@@ -306,11 +269,14 @@ def controller_config(cfg: DictConfig | dict[str, Any] | str | None, key: str = 
 
 def make_controller(cfg: DictConfig | dict[str, Any] | str, scenario: ScenarioParams, key: str = "controller"
                     ) -> Controller:
-    """Build the controller described by ``cfg`` (``{"name": ..., <params>}`` or just a name)."""
+    """Build the controller described by ``cfg`` (``{"name": ..., <params>}`` or just a name): the
+    preset ``conf/controller/<name>.yaml`` under the keys ``cfg`` gives."""
     values = controller_config(cfg, key)
     name = values.pop("name")
     if name not in CONTROLLERS:
         raise ConfigError(f"{key}.name={name!r} is unknown: allowed one of {sorted(CONTROLLERS)}")
+    values = {**preset(name), **values}
+    values.pop("name", None)
     ctor, params_cls = CONTROLLERS[name]
     fields = {f.name: f for f in dataclasses.fields(params_cls)}
     unknown = sorted(set(values) - set(fields))

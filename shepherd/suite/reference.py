@@ -32,7 +32,7 @@ from omegaconf import OmegaConf
 
 from shepherd import config
 from shepherd.algorithms import ALGORITHMS
-from shepherd.controllers import CONTROLLERS
+from shepherd.controllers import CONTROLLERS, PRESETS, preset
 from shepherd.experiment import builders
 from shepherd.experiment.hydra_setup import OneLineParser
 from shepherd.physics import dynamics
@@ -315,10 +315,17 @@ def render() -> str:
         over = ", ".join(f"`{k}`" for k, parents in presets.items() if name in parents)
         out += [f"### `algo={name}` ({ALGORITHMS[name].family})", ""] + [f"Presets over it: {over}.", ""] * bool(over)
         out += [table(rows(ALGORITHMS[name].config_class, "algo.", ranges("algo"), concrete=concrete)), ""]
-    out += ["## `controller.*`", "", ("`evaluate.py controller=<name>`: one table per registered controller; "
+    out += ["## `controller.*`", "", ("`evaluate.py controller=<name>`: one table per registered controller, its "
+                                       "values and comments from its preset `conf/controller/<name>.yaml`; "
                                        "`baseline=<name>` takes the same keys as `baseline.*`."), ""]
     for name in sorted(CONTROLLERS):
-        out += [f"### `controller={name}`", "", table(rows(CONTROLLERS[name][1], "controller.", {})), ""]
+        path = PRESETS / f"{name}.yaml"
+        values = {f"controller.{k}": v for k, v in preset(name).items()}
+        notes = yaml_comments(path) if path.is_file() else {}
+        # the preset's comment says why this value; the dataclass's is the fallback
+        found = [(k, d, notes.get(k.removeprefix("controller."), m), a)
+                 for k, d, m, a in rows(CONTROLLERS[name][1], "controller.", {}, values)]
+        out += [f"### `controller={name}`", "", table(found), ""]
     values, notes, allowed = _yaml("reproduce"), yaml_comments(CONF / "reproduce.yaml"), ranges("reproduce")
     keys = [k for k in values if not k.startswith(("hydra.", "defaults"))]
     out += ["## `reproduce.py` keys", "", table(groups("reproduce", {}), group_header), "",

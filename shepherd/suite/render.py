@@ -2,8 +2,9 @@
 same command, docs/reference.md from the config schemas: :mod:`shepherd.suite.reference`).
 
 ``python reproduce.py render`` rewrites every block between ``<!-- suite:NAME:begin -->`` and
-``<!-- suite:NAME:end -->`` in README.md and docs/ (index, results, benchmarks) from ``results/paper/*.json``; a test renders
-them again and fails when the docs differ, so no number in a generated block is typed by hand.
+``<!-- suite:NAME:end -->`` in README.md and docs/ from ``results/paper/*.json`` (and the zoo of
+docs/controllers.md from the presets and the shipped policies' JSON); a test renders them again and
+fails when the docs differ, so no number in a generated block is typed by hand.
 """
 
 from __future__ import annotations
@@ -202,8 +203,11 @@ def render_blocks(text: str, blocks: dict[str, str]) -> str:
 
 
 def doc_blocks(results: dict[str, dict[str, Any]], specs: dict[str, Experiment]) -> dict[str, str]:
-    """Every generated block of the docs: ``summary`` and one ``<experiment>`` block each."""
-    blocks = {"summary": summary_table(results, specs)}
+    """Every generated block of the docs: ``summary``, one ``<experiment>`` block each, and the zoo
+    (``controllers``, ``policies``: :mod:`shepherd.suite.zoo`)."""
+    from shepherd.suite.zoo import controller_table, policy_table
+
+    blocks = {"summary": summary_table(results, specs), "controllers": controller_table(), "policies": policy_table()}
     for name, data in results.items():
         if data["status"] == "failed":
             continue

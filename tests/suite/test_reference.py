@@ -68,8 +68,11 @@ def test_algo_and_controller_tables(page):
     assert features == "obs / rho_0 plus angles around the goal (paper: raw)"
     assert _row(page, "algo.set_target_keys", "`algo=mappo` (selection)")[3] == "one of ['all', 'mean']"
     _, default, meaning, allowed = _row(page, "controller.decision_interval", "`controller=p2p`")
-    assert default == "`0.3`" and "(s)" in meaning and allowed == ""
-    assert _row(page, "controller.seed", "`controller=random_commit`")[2] == "of the draws"  # the docstring's text
+    # a controller's row is its preset's value and comment (conf/controller/p2p.yaml)
+    assert default == "`0.3`" and meaning.startswith("s, >= 0: time between target re-selections") and allowed == ""
+    assert _row(page, "controller.seed", "`controller=random_commit`")[2] == "integer >= 0: seed of the random choices"
+    _, default, meaning, _ = _row(page, "controller.herder_separation", "`controller=mappo_set`")
+    assert default == "`1.0`" and "| here 1.0:" in meaning.replace("\\|", "|")
 
 
 def test_level_table_lists_what_each_level_file_sets(page):

@@ -1,0 +1,109 @@
+"""The controller and policy zoo of docs/controllers.md, generated from ``conf/controller/*.yaml``
+and ``shepherd/pretrained/*.json`` (rendered by ``python reproduce.py render``, like the results).
+
+Each shipped policy's row says what it is, the command that made it, which heuristic (if any) its
+training used, and its validation figures from its own JSON. Which heuristic is read from the
+record: ``heuristic_free: true`` means none anywhere in its training; otherwise a P2P warm start
+(``warm_start``, or a fast-preset selector, whose default is one), a driver distilled from P2P's
+polar driving, P2P's choices while a driver trains in the herd (``algo=apg``), and the driver it
+was trained over, which carries its own.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+from shepherd.policy_io import PRETRAINED
+
+
+def load_policies(directory: Path = PRETRAINED) -> dict[str, dict[str, Any]]:
+    """Every shipped policy's JSON record, by name."""
+    return {p.stem: json.loads(p.read_text()) for p in sorted(directory.glob("*.json"))}
+
+
+def _command(record: dict[str, Any]) -> str:
+    made = record.get("made_by") or [record.get("training_command") or record.get("command") or ""]
+    first = made[0] if isinstance(made, list) else str(made)
+    return first if first.startswith("python") else f"python {first}"
+
+
+def heuristics(name: str, records: dict[str, dict[str, Any]], seen: frozenset = frozenset()) -> list[str]:
+    """What of a heuristic went into training policy ``name`` (empty: nothing)."""
+    record = records.get(name, {})
+    if record.get("heuristic_free") is True or name in seen:
+        return []
+    out, command = [], _command(record)
+    if str(record.get("preset", "")).startswith("distilled"):
+        out.append("distilled from P2P's polar driving")
+    if "warm_start" in record or (name.startswith("selection_") and record.get("preset") == "fast"):
+        out.append("warm start: behaviour cloning of P2P's choices")
+    if re.search(r"algo=apg(\s|$)", command):
+        out.append("P2P's choices while it trained in the herd, from driving_herd_bc")
+    driver = record.get("driver")
+    if driver and heuristics(driver, records, seen | {name}):
+        out.append(f"over {driver}")
+    return out
+
+
+def _validation(name: str, record: dict[str, Any]) -> str:
+    v = record.get("validation") or record.get("validation_p2p_selection_n2_m5") or {}
+    if not v:
+        return "–"
+    parts = [f"{100 * v['success_rate']:.1f}% of {v['episodes']}"]
+    t = (v.get("settling_time") or {}).get("median")
+    if t is not None:
+        parts.append(f"t* {t:.2f} s")
+    d = (v.get("path_length_final") or {}).get("median")
+    if d is not None:
+        parts.append(f"d_f {d:.1f} m")
+    return ", ".join(parts)
+
+
+def _validated_on(name: str) -> str:
+    if name.startswith("selection_"):
+        return "its hierarchy, N=2, M=5"
+    if name.startswith("driving_herd"):
+        return "P2P's choices over it, N=2, M=5"
+    return "level=driving"
+
+
+def policy_table(records: dict[str, dict[str, Any]] | None = None) -> str:
+    """One row per shipped policy file."""
+    records = load_policies() if records is None else records
+    lines = ["| policy | algorithm | heuristics in training | validation (validated on) | made by |", "|---|---|---|---|---|"]
+    for name, r in records.items():
+        used = heuristics(name, records)
+        algo = f"{r.get('algo', '?')} ({r.get('preset', '?')})"
+        lines.append(f"| `{name}` | {algo} | {'; '.join(used) or 'none'} | {_validation(name, r)} "
+                     f"({_validated_on(name)}) | `{_command(r)}` |")
+    return "\n".join(lines)
+
+
+def _summary(path: Path) -> str:
+    """The first sentence of a preset's header comment."""
+    text = " ".join(line[1:].strip() for line in path.read_text().splitlines() if line.startswith("#"))
+    text = text.split("defaults:")[0]
+    return re.split(r"(?<=\.)\s", text, maxsplit=1)[0]
+
+
+def controller_table() -> str:
+    """One row per controller with a preset: what it is and the policy it loads."""
+    from shepherd.controllers import CONTROLLERS, PRESETS
+
+    records = load_policies()
+    lines = ["| controller | what it is | policy it loads | heuristic-free |", "|---|---|---|---|"]
+    for name in sorted(CONTROLLERS):
+        path = PRESETS / f"{name}.yaml"
+        if not path.is_file():
+            continue
+        shipped = getattr(CONTROLLERS[name][0], "shipped", None)
+        if shipped is None:
+            policy, free = "none (a rule)", "yes"
+        else:
+            policy = f"`{shipped}`"
+            free = "yes" if not heuristics(shipped, records) else "no"
+        lines.append(f"| `{name}` | {_summary(path)} | {policy} | {free} |")
+    return "\n".join(lines)

@@ -1,0 +1,76 @@
+"""Every controller's preset, ``conf/controller/<name>.yaml``: its schema, every key stated and
+commented, the same values through Hydra and through a bare name, and those values reaching the
+controller that is built."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import pytest
+from omegaconf import OmegaConf
+
+from shepherd.config import ConfigError
+from shepherd.controllers import (CONTROLLERS, PRESETS, HierarchyParams, LamaParams, LearnedParams, P2PParams,
+                                  PiersonSchwagerParams, RandomCommitParams, make_controller, preset, schema_name)
+
+from shepherd.physics.simulator import ScenarioParams
+
+BUILT_IN = sorted(p.stem for p in PRESETS.glob("*.yaml"))
+
+
+def test_every_preset_file_is_a_registered_controller_and_back() -> None:
+    assert set(BUILT_IN) <= set(CONTROLLERS)
+    assert {"p2p", "lama", "pierson_schwager", "ppo", "dqn", "mappo", "dqn_ps", "mappo_set"} <= set(BUILT_IN)
+
+
+@pytest.mark.parametrize("name", BUILT_IN)
+def test_preset_names_its_schema_and_states_every_key_with_a_comment(name: str) -> None:
+    path = PRESETS / f"{name}.yaml"
+    raw = OmegaConf.to_container(OmegaConf.load(path))
+    params_cls = CONTROLLERS[name][1]
+    assert raw["defaults"] == [f"/controller_schema/{schema_name(params_cls)}@_here_", "_self_"]
+    assert raw["name"] == name
+    fields = [f.name for f in dataclasses.fields(params_cls)]
+    assert [k for k in raw if k not in ("defaults", "name")] == fields, "every key, in the schema's order"
+    commented = {m[1] for m in re.finditer(r"^(\w+):[^#\n]*#\s*\S", path.read_text(), re.M)}
+    assert set(fields) <= commented, f"keys without a comment: {sorted(set(fields) - commented)}"
+
+
+@pytest.mark.parametrize("name", BUILT_IN)
+def test_hydra_composes_the_preset_a_bare_name_reads(compose, name: str) -> None:
+    cfg = compose("evaluate", [f"controller={name}", f"controller@baseline={name}"])
+    assert OmegaConf.to_container(cfg.controller) == {**preset(name), "name": name}
+    assert OmegaConf.to_container(cfg.baseline) == OmegaConf.to_container(cfg.controller)
+
+
+@pytest.mark.parametrize("name, params_cls", [("p2p", P2PParams), ("lama", LamaParams),
+                                               ("pierson_schwager", PiersonSchwagerParams), ("ppo", LearnedParams),
+                                               ("dqn", LearnedParams), ("random_commit", RandomCommitParams),
+                                               ("dqn_ps", HierarchyParams)])
+def test_a_preset_that_only_names_its_schema_has_the_python_defaults(name: str, params_cls: type) -> None:
+    """The baselines' and drivers' presets state the dataclass defaults: the Python API (``P2PParams()``)
+    and ``controller=p2p`` run the same controller."""
+    assert preset(name) == {"name": name, **dataclasses.asdict(params_cls())}
+
+
+def _scenario(n: int = 2, m: int = 5) -> ScenarioParams:
+    return ScenarioParams(n_herders=n, n_targets=m)
+
+
+def test_a_bare_name_builds_its_preset_and_keys_override_it() -> None:
+    """``compare=[mappo_set]`` (a bare name) gets the preset's values, not the schema's defaults."""
+    ctrl = make_controller("mappo_set", _scenario())
+    assert ctrl.separation == 1.0 and ctrl.schedule.decision_steps == 5  # 0.05 s at dt = 0.01
+    assert ctrl.selector.net.sensing.targets == 10 and ctrl.selector.net.sensing.herders == 3
+    robust = make_controller("mappo_set_robust", _scenario())
+    assert robust.separation == 2.0 and robust.lookahead is not None and robust.lookahead.seconds == 0.25
+    over = make_controller({"name": "mappo_set", "herder_separation": 0.0, "sensed_targets": None}, _scenario())
+    assert over.separation == 0.0 and over.selector.net.sensing.targets == 0  # as the policy trained: all
+
+
+def test_sensing_keys_on_an_mlp_selector_are_refused_with_the_allowed_value() -> None:
+    with pytest.raises(ConfigError, match=r"controller\.sensed_targets .*MLP selector.*allowed null"):
+        make_controller({"name": "mappo", "sensed_targets": 3}, _scenario())
+    with pytest.raises(ConfigError, match=r"controller\.sensing_radius .*allowed null"):
+        make_controller({"name": "dqn_ps", "sensing_radius": 5.0}, _scenario())

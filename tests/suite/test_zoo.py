@@ -1,0 +1,45 @@
+"""The generated zoo of docs/controllers.md: which heuristic each policy's training used, read from
+records written by hand here (independent of the shipped files), and the shipped files' rows."""
+
+from __future__ import annotations
+
+from shepherd.suite import zoo
+
+RECORDS = {
+    "driving_ppo": {"algo": "ppo", "preset": "fast", "heuristic_free": True, "made_by": ["python train.py algo=ppo"]},
+    "driving_bc": {"algo": "ppo", "preset": "distilled from P2P polar driving",
+                   "made_by": ["python -m shepherd.experiment.imitation --out x.pt"]},
+    "driving_herd": {"algo": "apg", "preset": "herd", "made_by": ["python train.py level=herd_driving algo=apg env=training_herd"]},
+    "driving_scratch": {"algo": "apg", "preset": "scratch", "heuristic_free": True,
+                        "made_by": ["python train.py level=herd_driving algo=apg_scratch"]},
+    "selection_fast": {"algo": "mappo", "preset": "fast", "driver": "driving_herd",
+                       "made_by": ["python train.py level=selection algo=mappo"]},
+    "selection_commit": {"algo": "mappo", "preset": "scratch", "heuristic_free": False, "driver": "driving_herd",
+                         "made_by": ["python train.py level=selection algo=mappo_scratch algo.scratch=false"]},
+    "selection_free": {"algo": "mappo", "preset": "scratch", "heuristic_free": True, "driver": "driving_scratch",
+                       "made_by": ["python train.py level=selection algo=mappo_scratch"]},
+}
+
+
+def test_heuristics_are_read_from_each_record_and_its_driver() -> None:
+    h = lambda name: zoo.heuristics(name, RECORDS)
+    assert h("driving_ppo") == [] and h("driving_scratch") == [] and h("selection_free") == []
+    assert h("driving_bc") == ["distilled from P2P's polar driving"]
+    assert h("driving_herd") == ["P2P's choices while it trained in the herd, from driving_herd_bc"]
+    assert h("selection_fast") == ["warm start: behaviour cloning of P2P's choices", "over driving_herd"]
+    assert h("selection_commit") == ["over driving_herd"]  # a selector from scratch over a driver that is not
+
+
+def test_every_shipped_policy_has_a_row_with_its_command() -> None:
+    records = zoo.load_policies()
+    table = zoo.policy_table(records)
+    for name, record in records.items():
+        row = next(line for line in table.splitlines() if line.startswith(f"| `{name}` |"))
+        assert "`python " in row, f"{name}: its JSON names no command"
+    assert "| `selection_mappo_scratch` | mappo (scratch) | none |" in table
+
+
+def test_every_preset_has_a_row_naming_its_policy() -> None:
+    table = zoo.controller_table()
+    assert "| `mappo` | The shipped hierarchy" in table and "| `selection_mappo` | no |" in table
+    assert "| `p2p` | P2P: dynamic peer-to-peer" in table and "| none (a rule) | yes |" in table
