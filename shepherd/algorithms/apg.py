@@ -7,7 +7,9 @@ iteration rolls ``num_envs`` herds forward by one window with the driver acting 
 (targets chosen by P2P, as in ``level=herd_driving``), back-propagates the cost and takes one Adam
 step; the state is then detached and the rollout continues (truncated back-propagation through
 time). Episodes restart after ``episode_time`` seconds, staggered so that every phase of an
-episode (gathering, containment) is always in the batch.
+episode (gathering, containment) is always in the batch. Under a perturbed scenario
+(``env.perturbation.scale > 0``) each episode draws its own sigma, zeta and beta when it starts,
+as the collectors' envs do, so the driver is tuned over the distribution it will be deployed in.
 
 Cost per step, averaged over envs (units: m and m/s; ``c`` the goal centre at that time, so a
 moving goal is followed):
@@ -33,9 +35,10 @@ from torch import Tensor
 from shepherd.algorithms.base import GradientLearner, LearnerConfig, register_algorithm
 from shepherd.controllers import P2PController, p2p_targets
 from shepherd.models.driving import DrivingFeatures, DrivingPolicy, GaussianDrivingActor
-from shepherd.physics.dynamics import dynamics_step
+from shepherd.physics.dynamics import EnvPhysics, dynamics_step
 from shepherd.physics.goal import StaticGoal
 from shepherd.physics.initial import uniform_disk
+from shepherd.physics.perturbation import draw_physics
 from shepherd.tasks.commitment import CHOOSERS, Commitment
 from shepherd.policy_io import PolicyFileError, driving_arch, load_driving_policy, resolve_policy
 
@@ -103,6 +106,9 @@ class APG(GradientLearner):
         b, n, m = cfg.num_envs, scenario.n_herders, scenario.n_targets
         self.herders, self.targets, self.velocities = self._fresh(b)
         self.age = torch.randint(0, self.episode_steps, (b,), generator=self.generator, device=self.device)
+        # a perturbed scenario (env.perturbation.scale > 0): each episode draws its own sigma, zeta,
+        # beta [B] at its start, as the collectors' envs do; None = the nominal constants
+        self.env_physics = self._draw_physics(b)
         self.n, self.m = n, m
         self.selected = self._choose(*self._goal_frame(self.herders, self.targets))
 
@@ -119,6 +125,12 @@ class APG(GradientLearner):
         pts = uniform_disk((b, s.n_herders + s.n_targets), s.start_radius, self.generator, self.device)
         n = s.n_herders
         return pts[:, :n], pts[:, n:], torch.zeros(b, s.n_targets, 2, device=self.device)
+
+    def _draw_physics(self, b: int):
+        s = self.scenario
+        if not s.perturbation.active:
+            return None  # the nominal path draws nothing, so its random stream is unchanged
+        return draw_physics(s.physics, s.perturbation, b, self.generator, self.device)[0]
 
     def _center(self) -> Tensor:
         """Goal centre ``[B, 1, 2]`` (m) at each env's episode time."""
@@ -147,7 +159,7 @@ class APG(GradientLearner):
             chosen = t.gather(1, self.selected.unsqueeze(-1).expand(b, self.n, 2))
             u = self.actor_net.mean(torch.cat([h - c, chosen - c], dim=-1))
             noise = torch.randn(t.shape, generator=self.generator, device=self.device)
-            h, t, v = dynamics_step(h, t, v, u, noise, p)
+            h, t, v = dynamics_step(h, t, v, u, noise, p, self.env_physics)
             self.age = self.age + 1
             r = (t - self._center()).norm(dim=-1)
             excess = (r - rg).clamp_min(0.0).sum(-1).mean()
@@ -170,6 +182,11 @@ class APG(GradientLearner):
             fh, ft, fv = self._fresh(int(done.sum()))
             self.herders[done], self.targets[done], self.velocities[done] = fh, ft, fv
             self.age = torch.where(done, torch.zeros_like(self.age), self.age)
+            if self.env_physics is not None:  # the restarted episodes draw their own constants
+                values = [old.clone() for old in self.env_physics]
+                for old, new in zip(values, self._draw_physics(int(done.sum()))):
+                    old[done] = new
+                self.env_physics = EnvPhysics(*values)
             self.commitment.reset(done)
             fresh = self._choose(*self._goal_frame(self.herders, self.targets))  # random: every env, as each step
             self.selected = fresh if self.p2p is None else torch.where(done.unsqueeze(-1), fresh, self.selected)
@@ -182,7 +199,8 @@ class APG(GradientLearner):
         return {"actor": self.actor_net.state_dict(), "optimizer": self.optimizer.state_dict(),
                 "herders": self.herders, "targets": self.targets, "velocities": self.velocities,
                 "age": self.age, "selected": self.selected, "generator": self.generator.get_state(),
-                "lock": self.commitment.lock}
+                "lock": self.commitment.lock,
+                "env_physics": None if self.env_physics is None else dict(self.env_physics._asdict())}
 
     def load_state_dict(self, state: dict) -> None:
         self.actor_net.load_state_dict(state["actor"])
@@ -190,6 +208,8 @@ class APG(GradientLearner):
         self.herders, self.targets, self.velocities = state["herders"], state["targets"], state["velocities"]
         self.age, self.selected = state["age"], state["selected"]
         self.commitment.lock = state.get("lock")
+        if state.get("env_physics") is not None:
+            self.env_physics = EnvPhysics(**state["env_physics"])
         self.generator.set_state(state["generator"])
 
     def deployment_policy(self) -> DrivingPolicy:

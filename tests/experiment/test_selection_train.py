@@ -4,6 +4,8 @@ the herd-driving level's training (PPO and APG fine-tuning of the shipped driver
 
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import math
 from pathlib import Path
@@ -225,6 +227,31 @@ def test_apg_fine_tuning_smoke_lowers_the_window_cost(tmp_path: Path, compose) -
     assert load_driving_policy(tmp_path / "policy.pt").kind == "ppo"
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
     assert state["algo"]["herders"].shape == (8, 2, 2)
+
+
+def test_apg_under_perturbed_physics_draws_constants_per_episode_and_resumes_them() -> None:
+    """``env.perturbation.scale > 0`` reaches APG's own rollouts: each env holds its own sigma, zeta,
+    beta, a restarted episode draws fresh ones (the others keep theirs), and a checkpoint restores them."""
+    from shepherd.algorithms.apg import APG, APGConfig
+    from shepherd.physics.perturbation import Perturbation
+
+    base = ScenarioParams()
+    scenario = dataclasses.replace(base, physics=dataclasses.replace(base.physics, dt=0.05),
+                                   perturbation=Perturbation(scale=0.2))
+    cfg = APGConfig(num_envs=32, rollout_steps=10, episode_time=1.0)
+    algo = APG(cfg, scenario, generator=torch.Generator().manual_seed(0))
+    first = algo.env_physics
+    assert first is not None and first.zeta.shape == (32,) and float(first.zeta.std()) > 0.1 * base.physics.zeta
+    algo.age.fill_(algo.episode_steps - 10)  # every env restarts after this window ...
+    algo.age[:4] = 0  # ... but these four
+    algo.train_iteration()
+    kept, drawn = algo.env_physics.zeta[:4], algo.env_physics.zeta[4:]
+    assert torch.equal(kept, first.zeta[:4]) and not torch.equal(drawn, first.zeta[4:])
+    other = APG(cfg, scenario, generator=torch.Generator().manual_seed(1))
+    other.load_state_dict(algo.state_dict())
+    assert all(torch.equal(a, b) for a, b in zip(other.env_physics, algo.env_physics))
+    nominal = APG(APGConfig(num_envs=8), ScenarioParams(), generator=torch.Generator().manual_seed(0))
+    assert nominal.env_physics is None  # nominal physics: nothing is drawn, the random stream is unchanged
 
 
 @pytest.mark.slow  # evaluate.py in a subprocess
