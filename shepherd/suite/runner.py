@@ -40,7 +40,8 @@ def controller_overrides(controller: str) -> tuple[str, list[str]]:
 
     A registered name is used as it is. A policy file (a ``train.py`` run's ``policy.pt``) is
     evaluated by the controller its format and kind call for: a driver by ``ppo`` or ``dqn``
-    (P2P's choices over it, at the selection levels), a hierarchy by ``mappo`` or ``dqn_ps``.
+    (P2P's choices over it, at the selection levels), a hierarchy by ``mappo`` or ``dqn_ps``, and
+    a set-based (size-agnostic) MAPPO selector by ``mappo_set``, whose preset is made for one.
     """
     from shepherd.controllers import CONTROLLERS
 
@@ -58,6 +59,8 @@ def controller_overrides(controller: str) -> tuple[str, list[str]]:
         raise ConfigError(f"controller={controller!r} holds format={fmt!r}, kind={kind!r}: allowed a "
                           f"{DRIVING_FORMAT} (ppo, dqn) or {SELECTION_FORMAT} (mappo, dqn) policy file")
     name = names[(fmt, kind)]
+    if name == "mappo" and (blob.get("arch") or {}).get("network") == "set":
+        name = "mappo_set"
     return name, [f"controller.checkpoint={Path(path).resolve()}"]
 
 

@@ -121,7 +121,8 @@ def test_user_controller_replaces_ours_and_faces_p2p() -> None:
 
 
 @pytest.mark.parametrize("name, expected", [("driving_ppo", "ppo"), ("driving_dqn", "dqn"),
-                                            ("selection_mappo", "mappo"), ("selection_dqn_ps", "dqn_ps")])
+                                            ("selection_mappo", "mappo"), ("selection_dqn_ps", "dqn_ps"),
+                                            ("selection_mappo_set", "mappo_set")])
 def test_policy_file_picks_its_controller(name: str, expected: str) -> None:
     path = REPO / "shepherd" / "pretrained" / f"{name}.pt"
     got, overrides = runner.controller_overrides(str(path))
