@@ -5,7 +5,7 @@
     python reproduce.py controller=p2p             # any controller (a name or a policy .pt) against P2P
     python reproduce.py render                     # README.md and docs/ from results/paper
 
-Each experiment is one file of conf/experiment/ (docs/reproduce.md says how to add one).
+Each experiment is one file of conf/suite/experiment/ (docs/reproduce.md says how to add one).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from omegaconf import DictConfig
 # composed: they register the config group `controller`, and `controller=` is this app's own key.
 
 
-@hydra.main(config_path="conf", config_name="reproduce", version_base="1.3")
+@hydra.main(config_path="conf/suite", config_name="reproduce", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     from shepherd.experiment.hydra_setup import run_job
     from shepherd.suite.job import run

@@ -1,4 +1,4 @@
-"""The benchmark suite: every experiment of the paper as one config file (``conf/experiment/``),
+"""The benchmark suite: every experiment of the paper as one config file (``conf/suite/experiment/``),
 run by ``python reproduce.py`` in two tiers, written as one JSON per experiment and rendered into
 the docs (docs/reproduce.md).
 

@@ -23,11 +23,11 @@ from shepherd.suite.runner import finished, run_experiment, write_failure
 from shepherd.suite.spec import TIERS, Experiment, parse
 
 REPO = Path(__file__).resolve().parents[2]
-EXPERIMENTS = REPO / "conf" / "experiment"
+EXPERIMENTS = REPO / "conf" / "suite" / "experiment"
 
 
 def load_specs(names: list[str] | None = None) -> dict[str, Experiment]:
-    """The experiments of ``conf/experiment/`` (all, or ``names``), in their ``order``."""
+    """The experiments of ``conf/suite/experiment/`` (all, or ``names``), in their ``order``."""
     paths = sorted(EXPERIMENTS.glob("*.yaml"))
     specs = {p.stem: parse(p.stem, OmegaConf.load(p)) for p in paths}
     specs = dict(sorted(specs.items(), key=lambda kv: (kv[1].order, kv[0])))

@@ -259,13 +259,13 @@ def table(items: list[tuple[str, ...]], header: tuple[str, ...] = HEADER, code: 
     return "\n".join(lines + ["| " + " | ".join(cell(i, c) for i, c in enumerate(r)) + " |" for r in items])
 
 
-def groups(program: str, meanings: dict[str, str]) -> list[Row]:
-    """The config groups of conf/``program``.yaml's defaults list (``key=<option>``), with their options."""
+def groups(program: str, meanings: dict[str, str], conf: Path = CONF) -> list[Row]:
+    """The config groups of ``conf``/``program``.yaml's defaults list (``key=<option>``), with their options."""
     store = ConfigStore.instance().repo
     found = (re.match(r"^\s*-\s*([\w/]+)(?:@(\w+))?:\s*(\S+)\s*(?:#\s*(.*))?$", line)
-             for line in (CONF / f"{program}.yaml").read_text().splitlines())
+             for line in (conf / f"{program}.yaml").read_text().splitlines())
     return [(m[2] or m[1], m[3], meanings.get(m[2] or m[1]) or m[4] or "", "one of " + str(sorted(
-        {n.removesuffix(".yaml") for n in store.get(m[1], {})} | {p.stem for p in (CONF / m[1]).glob("*.yaml")})))
+        {n.removesuffix(".yaml") for n in store.get(m[1], {})} | {p.stem for p in (conf / m[1]).glob("*.yaml")})))
         for m in found if m]
 
 
@@ -326,9 +326,12 @@ def render() -> str:
         found = [(k, d, notes.get(k.removeprefix("controller."), m), a)
                  for k, d, m, a in rows(CONTROLLERS[name][1], "controller.", {}, values)]
         out += [f"### `controller={name}`", "", table(found), ""]
-    values, notes, allowed = _yaml("reproduce"), yaml_comments(CONF / "reproduce.yaml"), ranges("reproduce")
+    # reproduce.py's own config directory: conf/controller is not on its search path, so controller= is its key
+    suite = CONF / "suite"
+    values = _flat(OmegaConf.to_container(OmegaConf.load(suite / "reproduce.yaml"), resolve=False))
+    notes, allowed = yaml_comments(suite / "reproduce.yaml"), ranges("reproduce")
     keys = [k for k in values if not k.startswith(("hydra.", "defaults"))]
-    out += ["## `reproduce.py` keys", "", table(groups("reproduce", {}), group_header), "",
+    out += ["## `reproduce.py` keys", "", table(groups("reproduce", {}, suite), group_header), "",
             table([(k, fmt(values[k]), notes.get(k, ""), allowed.get(k, "")) for k in keys]), ""]
     return "\n".join(out)
 

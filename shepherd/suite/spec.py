@@ -1,4 +1,4 @@
-"""One experiment of the suite, as its config file ``conf/experiment/<name>.yaml`` gives it.
+"""One experiment of the suite, as its config file ``conf/suite/experiment/<name>.yaml`` gives it.
 
 An experiment is a list of ``evaluate.py`` overrides, the controllers it compares (the first is
 "ours", the second the baseline of the Mann-Whitney p), its seeds, the episodes of each tier, the
@@ -84,12 +84,12 @@ def _key(name: str, key: str) -> str:
 
 
 def parse(name: str, node: DictConfig | dict) -> Experiment:
-    """The :class:`Experiment` of ``conf/experiment/<name>.yaml``; a missing or bad key is a
+    """The :class:`Experiment` of ``conf/suite/experiment/<name>.yaml``; a missing or bad key is a
     :class:`ConfigError` naming it."""
     raw = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else dict(node)
     for key in ("title", "kind", "controllers", "seeds", "episodes", "metrics"):
         if key not in raw:
-            raise ConfigError(f"{_key(name, key)} is missing: allowed see conf/experiment/README.md")
+            raise ConfigError(f"{_key(name, key)} is missing: allowed see conf/suite/experiment/README.md")
     if raw["kind"] not in KINDS:
         raise ConfigError(f"{_key(name, 'kind')}={raw['kind']!r} is out of range: allowed one of {list(KINDS)}")
     episodes = dict(raw["episodes"])

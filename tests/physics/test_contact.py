@@ -253,7 +253,7 @@ def test_contact_law_reaches_the_simulator(compose) -> None:
 
 def test_contact_law_result_holds_the_issue_bars() -> None:
     """What the contact-law experiment must show, read from the suite's committed result
-    (``conf/experiment/contact_kernel_cap.yaml``): under kernel_cap the default hierarchy succeeds in
+    (``conf/suite/experiment/contact_kernel_cap.yaml``): under kernel_cap the default hierarchy succeeds in
     >= 99.5% of 1000 episodes, with t* and d_f medians below P2P's at p < 0.001."""
     import json
     from pathlib import Path

@@ -195,3 +195,12 @@ def test_reproduce_runs_an_experiment_and_resumes(run_script, tmp_path) -> None:
     assert "[hierarchy] started" in first.stdout
     again = run_script(*args)  # a finished experiment is not rerun
     assert again.returncode == 0 and "[hierarchy] finished already" in again.stdout
+
+
+@pytest.mark.parametrize("controller", ["p2p", "shepherd/pretrained/selection_mappo_set.pt"])
+def test_controller_is_the_suites_own_key_beside_the_controller_presets(run_script, controller: str) -> None:
+    """``python reproduce.py controller=<name or policy.pt>`` composes although conf/controller/ (the
+    presets' group, which evaluate.py composes) exists: reproduce.py reads conf/suite/ only."""
+    proc = run_script("reproduce.py", f"controller={controller}", "experiment=hierarchy", "--cfg", "job", timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert f"controller: {controller}" in proc.stdout

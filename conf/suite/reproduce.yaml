@@ -1,11 +1,11 @@
 # python reproduce.py                          every experiment of the paper, tier=quick (a reviewer's run, <= 15 min)
 # python reproduce.py tier=paper               the paper's 1000-episode protocol: resumable, results/paper/*.json
 # python reproduce.py controller=<name|policy.pt>   any controller against P2P on the same suite
-# python reproduce.py experiment=hierarchy,robust  some experiments only (conf/experiment/<name>.yaml)
+# python reproduce.py experiment=hierarchy,robust  some experiments only (conf/suite/experiment/<name>.yaml)
 # python reproduce.py render                   README.md and docs/ from results/paper
 # python reproduce.py hydra/launcher=slurm tier=paper   one SLURM job per experiment (docs/cluster.md)
 defaults:
-  - experiment: hierarchy        # swept over every file of conf/experiment (hydra.sweeper.params)
+  - experiment: hierarchy        # swept over every file of conf/suite/experiment (hydra.sweeper.params)
   - override hydra/launcher: local   # joblib, 2 experiments at a time (conf/hydra/launcher/local.yaml)
   - override hydra/job_logging: stderr
   - _self_
