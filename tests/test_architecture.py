@@ -118,9 +118,14 @@ def test_recipe_add_a_controller_runs_through_evaluate(compose, tmp_path):
             compose("evaluate", ["controller=toy", "controller.sped=3.0"])
         assert "not in 'ToyParamsConfig'" in str(bad.value.__cause__)  # Hydra checks the registered schema
     finally:
+        from shepherd.controllers import SCHEMAS
+
         CONTROLLERS.pop("toy")
+        SCHEMAS.pop("toy")
         ConfigStore.instance().repo["controller"].pop("toy.yaml")
+        ConfigStore.instance().repo["controller_schema"].pop("toy.yaml")
     assert "toy.yaml" not in ConfigStore.instance().repo["controller"]
+    assert "toy.yaml" not in ConfigStore.instance().repo["controller_schema"]
 
 
 def test_recipe_add_a_level_trains_and_evaluates(compose, tmp_path):

@@ -208,7 +208,10 @@ class APG(GradientLearner):
         self.herders, self.targets, self.velocities = state["herders"], state["targets"], state["velocities"]
         self.age, self.selected = state["age"], state["selected"]
         self.commitment.lock = state.get("lock")
-        if state.get("env_physics") is not None:
+        if (state.get("env_physics") is not None) != (self.env_physics is not None):
+            raise ValueError("the checkpoint's env.perturbation differs from this run's (perturbed physics on one "
+                             "side only): allowed the run's own config")
+        if self.env_physics is not None:
             self.env_physics = EnvPhysics(**state["env_physics"])
         self.generator.set_state(state["generator"])
 

@@ -167,8 +167,9 @@ def learned_hierarchy(shipped: str, kind: str, name: str | None = None) -> Calla
                       separation=float(params.herder_separation), lookahead=lookahead)
         asked = [key for key in SENSING_KEYS if getattr(params, key) is not None]
         if asked and not set_based:
-            raise ConfigError(f"controller.{asked[0]} sets a set-based selector's sensing; this one is an MLP "
-                              f"selector, which reads what the level observes (level.sensed_targets): allowed null")
+            raise ConfigError(f"controller.{asked[0]}={getattr(params, asked[0])!r} sets a set-based selector's sensing, "
+                              f"but controller.checkpoint={str(path)!r} holds an MLP selector, which reads what the "
+                              f"level observes (level.sensed_targets): allowed null (or controller=mappo for it)")
         if set_based:  # a set-based selector: any N, M, its own sensing
             sensing_override(selector.net, params)
             return SetHierarchicalController(scenario, selector, driver, **common)
@@ -184,6 +185,8 @@ def learned_hierarchy(shipped: str, kind: str, name: str | None = None) -> Calla
 
 # name -> (constructor, parameter dataclass)
 CONTROLLERS: dict[str, tuple[Callable[..., Controller], type]] = {}
+# schema name -> the parameter class stored under controller_schema/<name>
+SCHEMAS: dict[str, type] = {}
 # conf/controller/<name>.yaml: a controller's preset, every key with its unit, range and reason
 PRESETS = Path(__file__).resolve().parents[2] / "conf" / "controller"
 
@@ -208,9 +211,15 @@ def register_controller(name: str, ctor: Callable[..., Controller], params_cls: 
     ``controller_schema/<schema_name(params_cls)>``), else ``params_cls``'s defaults."""
     from hydra.core.config_store import ConfigStore
 
+    schema = schema_name(params_cls)
+    taken = SCHEMAS.setdefault(schema, params_cls)
+    if taken is not params_cls:
+        raise ValueError(f"controller {name!r}: its parameter class {params_cls.__module__}.{params_cls.__qualname__} "
+                         f"has the schema name {schema!r} of {taken.__module__}.{taken.__qualname__}: allowed a class "
+                         f"name of its own")
     CONTROLLERS[name] = (ctor, params_cls)
     store = ConfigStore.instance()
-    store.store(group="controller_schema", name=schema_name(params_cls), node=controller_schema(None, params_cls))
+    store.store(group="controller_schema", name=schema, node=controller_schema(None, params_cls))
     if not (PRESETS / f"{name}.yaml").is_file():  # a controller registered in code alone
         store.store(group="controller", name=name, node=controller_schema(name, params_cls))
 
@@ -251,6 +260,9 @@ for _name, _ctor, _params in (
         ("mappo_set_robust", learned_hierarchy("selection_mappo_set", "mappo", name="mappo_set_robust"),
          HierarchyParams),
         ("random_commit", random_commit, RandomCommitParams)):
+    if not (PRESETS / f"{_name}.yaml").is_file():  # a package installed without its conf/: every preset would be lost
+        raise ImportError(f"{PRESETS / f'{_name}.yaml'} is missing: shepherd runs from its repository (pip install -e .), "
+                          f"whose conf/controller/ holds every controller's preset")
     register_controller(_name, _ctor, _params)
 
 

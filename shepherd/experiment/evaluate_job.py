@@ -36,7 +36,8 @@ def controller_configs(cfg: DictConfig) -> dict[str, tuple[str, dict]]:
     """``name -> (config key, controller config)`` of every controller this run evaluates, in order.
 
     ``compare=[a,b,...]`` lists names: each is the composed ``controller`` or ``baseline`` when
-    that has the name (so their command-line overrides apply), else the controller's defaults.
+    that has the name (so their command-line overrides apply), else the controller's preset
+    (``conf/controller/<name>.yaml``).
     """
     composed = {}
     for key in ("baseline", "controller"):  # the controller wins a tie

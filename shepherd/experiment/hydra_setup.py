@@ -1,6 +1,6 @@
 """Everything Hydra must know before ``train.py`` or ``evaluate.py`` composes a config: the
-top-level schemas, every registered algorithm (``algo/<name>``) and controller
-(``controller/<name>``); and the one-line answer to a bad input that those scripts and every
+top-level schemas, every registered algorithm (``algo/<name>``) and controller schema
+(``controller_schema/<schema>``, under the presets of conf/controller/); and the one-line answer to a bad input that those scripts and every
 ``python -m`` entry point give (:func:`one_line_errors`, :class:`OneLineParser`)."""
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 import shepherd.algorithms  # noqa: F401  (registers algo/<name>)
-import shepherd.controllers  # noqa: F401  (registers controller/<name>)
+import shepherd.controllers  # noqa: F401  (registers controller_schema/<schema>)
 from shepherd.config import ConfigError, EvaluateConfig, TrainConfig
 from shepherd.policy_io import PolicyFileError, ShippedWriteError, WriteError, in_pretrained, unwritable_reason
 

@@ -38,6 +38,11 @@ LABELS = {"success_rate": "success", "criterion_rate": "paper's criterion", "tra
 MEAN_METRICS = {"jumps"}
 
 
+def _stat(metric: str) -> str:
+    """The statistic a table shows for ``metric``."""
+    return "mean" if metric in MEAN_METRICS else "median"
+
+
 def load_results(directory: Path = RESULTS) -> dict[str, dict[str, Any]]:
     """Every experiment JSON in ``directory``, by experiment name."""
     return {p.stem: json.loads(p.read_text()) for p in sorted(directory.glob("*.json"))}
@@ -82,7 +87,7 @@ def experiment_table(data: dict[str, Any]) -> str:
         for name in names:
             cells = []
             for m in metrics:
-                cell = format_metric(run["controllers"][name]["metrics"].get(m), "mean" if m in MEAN_METRICS else "median")
+                cell = format_metric(run["controllers"][name]["metrics"].get(m), _stat(m))
                 p = run["mann_whitney_p"].get(f"{names[0]}_vs_{name}", {}).get(m)
                 cells.append(cell + (f" (p {_p(p)})" if p is not None and "rate" not in
                                      run["controllers"][name]["metrics"].get(m, {}) else ""))
@@ -142,8 +147,7 @@ def _headline(data: dict[str, Any]) -> str:
         rates = [k for k in wanted if k.endswith("_rate") and k in m] or [k for k in m if k.endswith("_rate")]
         values = [k for k in wanted if not k.endswith("_rate") and k in m] or [k for k in m if not k.endswith("_rate")]
         keys = rates[:1] + values[:1]
-        parts.append(f"{name}: " + ", ".join(f"{LABELS.get(k, k)} {format_metric(m[k], 'mean' if k in MEAN_METRICS else 'median')}"
-                                             for k in keys))
+        parts.append(f"{name}: " + ", ".join(f"{LABELS.get(k, k)} {format_metric(m[k], _stat(k))}" for k in keys))
     return "; ".join(parts)
 
 

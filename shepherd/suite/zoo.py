@@ -83,27 +83,42 @@ def policy_table(records: dict[str, dict[str, Any]] | None = None) -> str:
 
 
 def _summary(path: Path) -> str:
-    """The first sentence of a preset's header comment."""
-    text = " ".join(line[1:].strip() for line in path.read_text().splitlines() if line.startswith("#"))
-    text = text.split("defaults:")[0]
-    return re.split(r"(?<=\.)\s", text, maxsplit=1)[0]
+    """The first sentence of a preset's header comment (up to a full stop before a capital)."""
+    lines = []
+    for line in path.read_text().splitlines():
+        if not line.startswith("#"):
+            break
+        lines.append(line[1:].strip())
+    return re.split(r"(?<=\.)\s+(?=[A-Z])", " ".join(lines), maxsplit=1)[0]
+
+
+def loaded_policies(name: str) -> list[str]:
+    """The shipped policies controller ``name``'s preset loads: its own (a selector or a driver), then
+    the drivers its preset sets (``driver`` at every level, ``scaling_driver`` at the scaling levels)."""
+    from shepherd.controllers import CONTROLLERS, preset
+
+    values = preset(name)
+    own = values.get("checkpoint") or getattr(CONTROLLERS[name][0], "shipped", None)
+    drivers = [values.get("driver"), values.get("scaling_driver")]
+    return list(dict.fromkeys(p for p in [own, *drivers] if p))
 
 
 def controller_table() -> str:
-    """One row per controller with a preset: what it is and the policy it loads."""
+    """One row per controller with a preset: what it is, the policies it loads, and whether any of
+    them had a heuristic in its training (a rule with no policy is a heuristic itself)."""
     from shepherd.controllers import CONTROLLERS, PRESETS
 
     records = load_policies()
-    lines = ["| controller | what it is | policy it loads | heuristic-free |", "|---|---|---|---|"]
+    lines = ["| controller | what it is | policies it loads | heuristic-free |", "|---|---|---|---|"]
     for name in sorted(CONTROLLERS):
         path = PRESETS / f"{name}.yaml"
         if not path.is_file():
             continue
-        shipped = getattr(CONTROLLERS[name][0], "shipped", None)
-        if shipped is None:
-            policy, free = "none (a rule)", "yes"
+        policies = loaded_policies(name)
+        if not policies:
+            loads, free = "none: a rule", "n/a (a rule)"
         else:
-            policy = f"`{shipped}`"
-            free = "yes" if not heuristics(shipped, records) else "no"
-        lines.append(f"| `{name}` | {_summary(path)} | {policy} | {free} |")
+            loads = ", ".join(f"`{p}`" for p in policies)
+            free = "yes" if not any(heuristics(p, records) for p in policies) else "no"
+        lines.append(f"| `{name}` | {_summary(path)} | {loads} | {free} |")
     return "\n".join(lines)

@@ -12,8 +12,8 @@ from omegaconf import OmegaConf
 
 from shepherd.config import ConfigError
 from shepherd.controllers import (CONTROLLERS, PRESETS, HierarchyParams, LamaParams, LearnedParams, P2PParams,
-                                  PiersonSchwagerParams, RandomCommitParams, make_controller, preset, schema_name)
-
+                                  PiersonSchwagerParams, RandomCommitParams, make_controller, preset,
+                                  register_controller, schema_name)
 from shepherd.physics.simulator import ScenarioParams
 
 BUILT_IN = sorted(p.stem for p in PRESETS.glob("*.yaml"))
@@ -33,7 +33,7 @@ def test_preset_names_its_schema_and_states_every_key_with_a_comment(name: str) 
     assert raw["name"] == name
     fields = [f.name for f in dataclasses.fields(params_cls)]
     assert [k for k in raw if k not in ("defaults", "name")] == fields, "every key, in the schema's order"
-    commented = {m[1] for m in re.finditer(r"^(\w+):[^#\n]*#\s*\S", path.read_text(), re.M)}
+    commented = {m[1] for m in re.finditer(r"^(\w+):[^#\n]*#\s*\S", path.read_text(), re.MULTILINE)}
     assert set(fields) <= commented, f"keys without a comment: {sorted(set(fields) - commented)}"
 
 
@@ -70,7 +70,31 @@ def test_a_bare_name_builds_its_preset_and_keys_override_it() -> None:
 
 
 def test_sensing_keys_on_an_mlp_selector_are_refused_with_the_allowed_value() -> None:
-    with pytest.raises(ConfigError, match=r"controller\.sensed_targets .*MLP selector.*allowed null"):
+    with pytest.raises(ConfigError, match=r"controller\.sensed_targets=3 sets .*MLP selector.*allowed null"):
         make_controller({"name": "mappo", "sensed_targets": 3}, _scenario())
-    with pytest.raises(ConfigError, match=r"controller\.sensing_radius .*allowed null"):
+    with pytest.raises(ConfigError, match=r"controller\.sensing_radius=5\.0 .*allowed null"):
         make_controller({"name": "dqn_ps", "sensing_radius": 5.0}, _scenario())
+    # a value the preset sets, under a checkpoint of the other kind: the value and the checkpoint are named
+    with pytest.raises(ConfigError, match=r"controller\.sensed_targets=10 .*checkpoint=.*selection_mappo\.pt.*"
+                                          r"allowed null \(or controller=mappo for it\)"):
+        make_controller({"name": "mappo_set", "checkpoint": "selection_mappo"}, _scenario())
+
+
+def test_composed_and_bare_name_build_the_same_parameters(compose) -> None:
+    """``controller=mappo_set_robust`` through Hydra and the bare name (``compare=[...]``) give the
+    controller the same values, checked on the built object rather than on the file."""
+    cfg = compose("evaluate", ["controller=mappo_set_robust"])
+    composed, bare = make_controller(cfg.controller, _scenario()), make_controller("mappo_set_robust", _scenario())
+    for ctrl in (composed, bare):
+        assert (ctrl.separation, ctrl.schedule.decision_steps, ctrl.lookahead.seconds) == (2.0, 5, 0.25)
+        assert (ctrl.selector.net.sensing.targets, ctrl.selector.net.sensing.herders) == (10, 3)
+
+
+def test_two_parameter_classes_may_not_share_a_schema_name() -> None:
+    @dataclasses.dataclass(frozen=True)
+    class LamaParams:
+        foo: float = 1.0
+
+    with pytest.raises(ValueError, match=r"schema name 'lama' of shepherd\.controllers\.heuristics\.LamaParams"):
+        register_controller("mylama", lambda scenario, params: None, LamaParams)
+    assert "mylama" not in CONTROLLERS

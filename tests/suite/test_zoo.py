@@ -33,13 +33,17 @@ def test_heuristics_are_read_from_each_record_and_its_driver() -> None:
 def test_every_shipped_policy_has_a_row_with_its_command() -> None:
     records = zoo.load_policies()
     table = zoo.policy_table(records)
-    for name, record in records.items():
+    for name in records:
         row = next(line for line in table.splitlines() if line.startswith(f"| `{name}` |"))
         assert "`python " in row, f"{name}: its JSON names no command"
     assert "| `selection_mappo_scratch` | mappo (scratch) | none |" in table
 
 
-def test_every_preset_has_a_row_naming_its_policy() -> None:
-    table = zoo.controller_table()
-    assert "| `mappo` | The shipped hierarchy" in table and "| `selection_mappo` | no |" in table
-    assert "| `p2p` | P2P: dynamic peer-to-peer" in table and "| none (a rule) | yes |" in table
+def test_every_preset_has_a_row_naming_its_policies() -> None:
+    rows = {line.split(" | ")[0].strip("| `"): line for line in zoo.controller_table().splitlines()[2:]}
+    assert rows["p2p"] == ("| `p2p` | P2P: dynamic peer-to-peer target selection with polar driving (Auletta et al. "
+                           "2022). | none: a rule | n/a (a rule) |")
+    # the drivers a preset sets count, and so does the driver a rule-free chooser loads
+    assert rows["mappo_robust"].endswith("| `selection_mappo`, `driving_herd_goal` | no |")
+    assert rows["random_commit"].endswith("| `driving_herd` | no |")
+    assert rows["mappo_scratch"].endswith("| `selection_mappo_scratch` | yes |")
