@@ -98,3 +98,17 @@ def test_two_parameter_classes_may_not_share_a_schema_name() -> None:
     with pytest.raises(ValueError, match=r"schema name 'lama' of shepherd\.controllers\.heuristics\.LamaParams"):
         register_controller("mylama", lambda scenario, params: None, LamaParams)
     assert "mylama" not in CONTROLLERS
+
+
+def test_the_hierarchy_presets_say_the_same_about_each_shared_key() -> None:
+    """Each hierarchy preset comments every key; the shared part of a comment (before a preset's own
+    ``| here ...`` reason) is one text, so that a key means the same in every file."""
+    hierarchy = [n for n in BUILT_IN if CONTROLLERS[n][1] is HierarchyParams]
+    assert len(hierarchy) >= 9
+    texts: dict[str, set[str]] = {}
+    for name in hierarchy:
+        for key, comment in re.findall(r"^(\w+):[^#\n]*#\s*(.*)$", (PRESETS / f"{name}.yaml").read_text(), re.M):
+            shared = comment.split(" | here ")[0]
+            texts.setdefault(key, set()).add(shared.replace(f"selection_{name}", "<shipped>"))
+    # the checkpoint's comment names each preset's own file; the rest are one text per key
+    assert {k: len(v) for k, v in texts.items() if len(v) > 1 and k != "checkpoint"} == {}
