@@ -267,28 +267,27 @@ for _name, _ctor, _params in (
 
 
 def controller_config(cfg: DictConfig | dict[str, Any] | str | None, key: str = "controller") -> dict[str, Any]:
-    """A controller's config as a plain dict: a composed node, a mapping, or just a name (its preset)."""
+    """A controller's whole config as a plain dict: its preset (``conf/controller/<name>.yaml``) under
+    what ``cfg`` gives, a composed node, a mapping of some keys, or just a name."""
     if isinstance(cfg, str):
         if cfg not in CONTROLLERS:
             raise ConfigError(f"{key}={cfg!r} is unknown: allowed one of {sorted(CONTROLLERS)}")
-        cfg = {**preset(cfg), "name": cfg}
+        cfg = {"name": cfg}
     if isinstance(cfg, DictConfig):
         cfg = OmegaConf.to_container(cfg, resolve=True)
     if not isinstance(cfg, dict) or "name" not in cfg:
         raise ConfigError(f"{key} must be a controller name or a mapping with a 'name' key, got {cfg!r}")
-    return dict(cfg)
+    return {**preset(cfg["name"]), **cfg}
 
 
 def make_controller(cfg: DictConfig | dict[str, Any] | str, scenario: ScenarioParams, key: str = "controller"
                     ) -> Controller:
     """Build the controller described by ``cfg`` (``{"name": ..., <params>}`` or just a name): the
-    preset ``conf/controller/<name>.yaml`` under the keys ``cfg`` gives."""
+    preset ``conf/controller/<name>.yaml`` under the keys ``cfg`` gives (:func:`controller_config`)."""
     values = controller_config(cfg, key)
     name = values.pop("name")
     if name not in CONTROLLERS:
         raise ConfigError(f"{key}.name={name!r} is unknown: allowed one of {sorted(CONTROLLERS)}")
-    values = {**preset(name), **values}
-    values.pop("name", None)
     ctor, params_cls = CONTROLLERS[name]
     fields = {f.name: f for f in dataclasses.fields(params_cls)}
     unknown = sorted(set(values) - set(fields))

@@ -53,15 +53,15 @@ def controller_overrides(controller: str) -> tuple[str, list[str]]:
     path = resolve_policy(controller, key="controller")
     blob = load_torch(path, key="controller")
     fmt, kind = (blob.get("format"), blob.get("kind")) if isinstance(blob, dict) else (None, None)
-    names = {(DRIVING_FORMAT, "ppo"): "ppo", (DRIVING_FORMAT, "dqn"): "dqn",
-             (SELECTION_FORMAT, "mappo"): "mappo", (SELECTION_FORMAT, "dqn"): "dqn_ps"}
-    if (fmt, kind) not in names:
-        raise ConfigError(f"controller={controller!r} holds format={fmt!r}, kind={kind!r}: allowed a "
-                          f"{DRIVING_FORMAT} (ppo, dqn) or {SELECTION_FORMAT} (mappo, dqn) policy file")
-    name = names[(fmt, kind)]
-    if name == "mappo" and (blob.get("arch") or {}).get("network") == "set":
-        name = "mappo_set"
-    return name, [f"controller.checkpoint={Path(path).resolve()}"]
+    network = ((blob.get("arch") or {}).get("network", "mlp")) if isinstance(blob, dict) else None
+    names = {(DRIVING_FORMAT, "ppo", "mlp"): "ppo", (DRIVING_FORMAT, "dqn", "mlp"): "dqn",
+             (SELECTION_FORMAT, "mappo", "mlp"): "mappo", (SELECTION_FORMAT, "mappo", "set"): "mappo_set",
+             (SELECTION_FORMAT, "dqn", "mlp"): "dqn_ps"}
+    if (fmt, kind, network) not in names:
+        raise ConfigError(f"controller={controller!r} holds format={fmt!r}, kind={kind!r}, network={network!r}: "
+                          f"allowed a {DRIVING_FORMAT} (ppo, dqn) or {SELECTION_FORMAT} (mappo, dqn; mappo also set) "
+                          f"policy file")
+    return names[(fmt, kind, network)], [f"controller.checkpoint={Path(path).resolve()}"]
 
 
 # ----------------------------------------------------------------------------- provenance
