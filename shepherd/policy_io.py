@@ -423,6 +423,8 @@ def _set_selector(blob: dict[str, Any], a: dict[str, Any], where: str) -> Select
              and radius >= 0, where, f"has arch.sensing_radius={radius!r}", "a finite number >= 0 (0: no limit)")
     keys = a.get("target_keys", "all")
     _require(keys in TARGET_KEYS, where, f"has arch.target_keys={keys!r}", f"one of {list(TARGET_KEYS)}")
+    _require(isinstance(a.get("velocities", False), bool), where, f"has arch.velocities={a.get('velocities')!r}",
+             "true or false")
     net = make_set_actor(a)
     _load_weights(net, blob["state_dict"], where)
     return SetSelectionPolicy(net.eval())

@@ -22,7 +22,8 @@ from torchrl.modules import ProbabilisticActor
 from shepherd.algorithms.base import GROUP, ClipPPOConfig, SelectionOptions, register_algorithm
 from shepherd.algorithms.ppo import ClipPPOLearner
 from shepherd.models.selection import CentralCritic, MaskedLogits, SelectionActor, SelectionPolicy
-from shepherd.models.set_selection import MASKED_LOGIT, Sensing, SetCritic, SetSelectionActor, SetSelectionPolicy
+from shepherd.models.set_selection import (MASKED_LOGIT, Sensing, SetCritic, SetSelectionActor, SetSelectionPolicy,
+                                           VelocityInput, load_position_only)
 from shepherd.policy_io import PolicyFileError, load_hierarchy, resolve_policy, selection_arch
 from shepherd.tasks.rewards import duplicate_choices
 
@@ -62,6 +63,10 @@ class MAPPOConfig(SelectionOptions, ClipPPOConfig):
     # "herder": a value per herder row; "team": one from herder 1's row for all (N x cheaper; exact
     # with a shared reward, k_dup = 0; models/set_selection.py, SetCritic)
     set_critic_pool: str = "herder"
+    # the actor's and critic's target tokens also read each target's velocity (the env's target_vel,
+    # m/s; models/set_selection.py, velocity_features); a position-only init_actor is loaded with
+    # those inputs' weights at zero, so training starts from what it did; arch=set only
+    set_velocities: bool = False
     sensed_targets: int = 0  # each herder senses its k nearest targets; 0 = all
     sensed_herders: int = 0  # ... and its k nearest other herders; 0 = all
     sensing_radius: float = 0.0  # ... and only those within this radius (m); 0 = no limit
@@ -79,9 +84,10 @@ class MAPPO(ClipPPOLearner):
             sensing = Sensing(cfg.sensed_targets, cfg.sensed_herders, float(cfg.sensing_radius))
             self.actor_net = SetSelectionActor(n, m, cfg.set_hidden, scale, cfg.set_dim, cfg.set_heads,
                                                cfg.set_layers, sensing, cfg.set_target_keys,
-                                               scenario.goal_radius).to(self.device)
+                                               scenario.goal_radius, cfg.set_velocities).to(self.device)
             self.critic_net = SetCritic(cfg.set_critic_hidden, scale, cfg.set_dim, cfg.set_heads,
-                                        scenario.goal_radius, cfg.set_critic_pool).to(self.device)
+                                        scenario.goal_radius, cfg.set_critic_pool,
+                                        cfg.set_velocities).to(self.device)
         else:
             self.actor_net = SelectionActor(n, m, cfg.hidden, scale, cfg.features).to(self.device)
             self.critic_net = CentralCritic(n, m, cfg.critic_hidden, scale, cfg.critic_input,
@@ -89,27 +95,41 @@ class MAPPO(ClipPPOLearner):
         if cfg.init_actor:
             self._load_actor(cfg.init_actor)
         obs, logits = (GROUP, "observation"), (GROUP, "logits")
+        velocities = cfg.arch == "set" and cfg.set_velocities
         # with commitment the env's action mask pins a committed herder's choice (tasks/commitment.py)
-        logit_module = TensorDictModule(MaskedLogits(self.actor_net), in_keys=[obs, (GROUP, "action_mask")],
-                                        out_keys=[logits]) if cfg.commit else \
-            TensorDictModule(self.actor_net, in_keys=[obs], out_keys=[logits])
+        if cfg.commit:
+            logit_module = TensorDictModule(MaskedLogits(self.actor_net), in_keys=[obs, (GROUP, "action_mask")],
+                                            out_keys=[logits])
+        elif velocities:  # the env's raw target velocities [B, M, 2], the same for every herder row
+            logit_module = TensorDictModule(VelocityInput(self.actor_net), in_keys=[obs, "target_vel"],
+                                            out_keys=[logits])
+        else:
+            logit_module = TensorDictModule(self.actor_net, in_keys=[obs], out_keys=[logits])
         self.actor = ProbabilisticActor(
             logit_module,
             in_keys={"logits": logits}, out_keys=[(GROUP, "action")], distribution_class=Categorical,
             return_log_prob=True, log_prob_key=(GROUP, "action_log_prob"))
         critic_in = [obs, (GROUP, "action_mask")] if cfg.commit and cfg.arch != "set" else [obs]
-        self.critic = TensorDictModule(self.critic_net, in_keys=critic_in, out_keys=[(GROUP, "state_value")])
+        critic_net = VelocityInput(self.critic_net) if velocities else self.critic_net
+        self.critic = TensorDictModule(critic_net, in_keys=[obs, "target_vel"] if velocities else critic_in,
+                                       out_keys=[(GROUP, "state_value")])
         self._wire(cfg)
         if cfg.commit:  # the loss re-evaluates log-probabilities under the same masks
             self.loss_keys.append((GROUP, "action_mask"))
+        if velocities:  # ... and from the same velocities
+            self.loss_keys.append("target_vel")
 
     def _load_actor(self, name: str) -> None:
         """Copy the selector weights of hierarchy ``name`` into the actor (one-line errors on a mismatch)."""
         selector, _ = load_hierarchy(resolve_policy(name, key="algo.init_actor", prefix="selection_"))
         if selector.kind != "mappo":
             raise PolicyFileError(f"algo.init_actor={name!r} holds a {selector.kind} selector: allowed a mappo one")
+        source_reads_velocities = bool(getattr(selector.net, "velocities", False))
         try:
-            self.actor_net.load_state_dict(selector.net.state_dict())
+            if getattr(self.actor_net, "velocities", False) and not source_reads_velocities:
+                load_position_only(self.actor_net, selector.net.state_dict())  # velocity inputs at zero
+            else:
+                self.actor_net.load_state_dict(selector.net.state_dict())
         except RuntimeError:
             raise PolicyFileError(f"algo.init_actor={name!r}: its selector's layers do not match this run's "
                                   f"algo.arch/hidden/features and level sizes (allowed: a hierarchy trained "

@@ -169,5 +169,7 @@ class SetHierarchicalController(HierarchicalController):
         selector.net.goal_radius = float(scenario.goal_radius)
 
     def choose(self, herders: Tensor, targets: Tensor, td: TensorDictBase) -> Tensor:
-        """Every herder's target, global indices ``[B, N]``, from the full observations it builds."""
-        return self.selector(self._observations(herders, targets))
+        """Every herder's target, global indices ``[B, N]``, from the full observations it builds
+        (and, for a selector trained with velocities, the env's ``target_vel``, m/s)."""
+        velocities = td.get("target_vel") if self.selector.net.velocities else None
+        return self.selector(self._observations(herders, targets), velocities=velocities)

@@ -147,7 +147,12 @@ def _check_set_arch(a: Any) -> None:
     if a.arch not in SELECTION_ARCHS:
         raise ConfigError(f"algo.arch={a.arch!r} is unknown: allowed one of {list(SELECTION_ARCHS)}")
     if a.arch != "set":
+        if getattr(a, "set_velocities", False):
+            raise ConfigError(f"algo.set_velocities=true needs algo.arch=set (got algo.arch={a.arch!r}): "
+                              f"allowed false with arch=mlp")
         return
+    if getattr(a, "set_velocities", False) and a.commit:
+        raise ConfigError("algo.set_velocities=true with algo.commit=true is not implemented: allowed one of them")
     for key in ("set_dim", "set_heads", "set_layers"):
         if not isinstance(getattr(a, key), int) or getattr(a, key) < 1:
             raise ConfigError(f"algo.{key}={getattr(a, key)!r} is out of range: allowed an integer >= 1")

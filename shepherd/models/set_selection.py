@@ -42,6 +42,10 @@ from shepherd.models.selection import MASKED_LOGIT, SelectionPolicy
 from shepherd.physics.angles import atan2, wrap_angle
 
 ENTITY_FEATURES = 8  # per-entity input width of entity_features
+VELOCITY_FEATURES = 3  # per-target input width of velocity_features
+# m/s per unit of the velocity features: about a free target's stationary speed per axis at nominal
+# physics, sigma / sqrt(2 zeta) = 1.06 m/s, so the features are of order one as the others are
+VELOCITY_SCALE = 1.0
 # what a target token attends to besides self and the sensed herders: every sensed target ("all",
 # O(k^2) per herder) or their masked mean as one key ("mean", O(k): P2P-like rules need no more)
 TARGET_KEYS = ("all", "mean")
@@ -108,6 +112,24 @@ def entity_features(own: Tensor, points: Tensor, scale: float, goal_radius: floa
                       rel.norm(dim=-1, keepdim=True) / scale, gap.unsqueeze(-1), (r - goal_radius) / scale], dim=-1)
 
 
+def velocity_features(own: Tensor, points: Tensor, velocity: Tensor, scale: float = VELOCITY_SCALE) -> Tensor:
+    """Per-target velocity features ``[..., K, 3]`` of targets at goal-centred ``points [..., K, 2]`` (m)
+    moving at ``velocity [..., K, 2]`` (m/s), seen by a herder at ``own [..., 2]``: the velocity in
+    the herder's rotated frame (as :func:`entity_features` rotates positions, 2) and its radial
+    component, positive when the target moves away from the goal centre (1), each over ``scale``
+    (m/s). A target leaving the goal shows here before its position has crossed the rim, which is
+    what the position-only selector could not see in the low-damping tail of ``env=robust``."""
+    r_own = own.norm(dim=-1, keepdim=True)
+    safe = r_own > 1e-9
+    c = torch.where(safe, own[..., :1] / r_own.clamp_min(1e-9), torch.ones_like(r_own)).unsqueeze(-2)
+    s = torch.where(safe, own[..., 1:] / r_own.clamp_min(1e-9), torch.zeros_like(r_own)).unsqueeze(-2)
+    rotated = torch.cat([c * velocity[..., :1] + s * velocity[..., 1:], c * velocity[..., 1:] - s * velocity[..., :1]],
+                        dim=-1)
+    r = points.norm(dim=-1, keepdim=True)
+    radial = (points * velocity).sum(dim=-1, keepdim=True) / r.clamp_min(1e-9)
+    return torch.cat([rotated, radial], dim=-1) / scale
+
+
 def k_nearest(dist: Tensor, valid: Tensor, k: int) -> tuple[Tensor, Tensor]:
     """Indices ``[..., k]`` of the ``k`` smallest ``dist [..., K]`` among ``valid`` entries, nearest
     first, and whether each is valid. The same ``topk(largest=False, sorted=True)`` search as
@@ -149,18 +171,55 @@ def _row_masks(obs: Tensor, target_mask: Tensor | None, herder_mask: Tensor | No
 
 
 class EntityEncoder(nn.Module):
-    """One small MLP per entity kind (self, herder, target): features -> ``dim`` tokens."""
+    """One small MLP per entity kind (self, herder, target): features -> ``dim`` tokens.
 
-    def __init__(self, dim: int):
+    ``velocities``: the target tokens also read :func:`velocity_features`. Their input weights
+    start at zero, so that a network given velocities begins as the position-only one it is
+    warm-started from (:meth:`load_position_only`) and learns what the velocities add."""
+
+    def __init__(self, dim: int, velocities: bool = False):
         super().__init__()
-        self.own, self.herder, self.target = (mlp(ENTITY_FEATURES, dim, [dim]) for _ in range(3))
+        self.velocities = bool(velocities)
+        self.own, self.herder = (mlp(ENTITY_FEATURES, dim, [dim]) for _ in range(2))
+        self.target = mlp(ENTITY_FEATURES + VELOCITY_FEATURES * self.velocities, dim, [dim])
+        if self.velocities:
+            with torch.no_grad():
+                self.target[0].weight[:, ENTITY_FEATURES:].zero_()
 
-    def forward(self, own: Tensor, others: Tensor, targets: Tensor, scale: float, goal_radius: float = 0.0
-                ) -> tuple[Tensor, Tensor, Tensor]:
-        """Tokens of self ``[..., 1, d]``, of ``others [..., K, 2]`` and of ``targets [..., K', 2]`` (m)."""
+    def forward(self, own: Tensor, others: Tensor, targets: Tensor, scale: float, goal_radius: float = 0.0,
+                velocity: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor]:
+        """Tokens of self ``[..., 1, d]``, of ``others [..., K, 2]`` and of ``targets [..., K', 2]`` (m);
+        ``velocity [..., K', 2]`` (m/s) of the targets when the encoder reads velocities (None: at rest)."""
+        t_feat = entity_features(own, targets, scale, goal_radius)
+        if self.velocities:
+            v = velocity_features(own, targets, velocity) if velocity is not None else \
+                t_feat.new_zeros(*t_feat.shape[:-1], VELOCITY_FEATURES)
+            t_feat = torch.cat([t_feat, v], dim=-1)
         return (self.own(entity_features(own, own.unsqueeze(-2), scale, goal_radius)),
                 self.herder(entity_features(own, others, scale, goal_radius)),
-                self.target(entity_features(own, targets, scale, goal_radius)))
+                self.target(t_feat))
+
+
+def row_velocities(velocity: Tensor | None, obs: Tensor) -> Tensor | None:
+    """Target velocities per herder row, ``[..., N, M, 2]`` (m/s), from the env's ``target_vel
+    [..., M, 2]`` (the same for every row) or from per-row ``[..., N, M, 2]``."""
+    if velocity is None:
+        return None
+    if velocity.dim() == obs.dim():  # [..., M, 2]: every herder sees every target's velocity
+        velocity = velocity.unsqueeze(-3)
+    return velocity.expand(*obs.shape[:-1], *velocity.shape[-2:])
+
+
+def load_position_only(net: nn.Module, state_dict: dict[str, Tensor]) -> None:
+    """Load a position-only network's ``state_dict`` into ``net``, whose encoders read velocities:
+    the target encoders' velocity columns are set to zero, so ``net`` computes what the source did
+    (at any velocity). Raises ``RuntimeError`` (as ``load_state_dict``) when the layers do not match."""
+    own = net.state_dict()
+    padded = dict(state_dict)
+    for key, w in state_dict.items():
+        if key.endswith("encoder.target.0.weight") and key in own and own[key].shape[-1] == w.shape[-1] + VELOCITY_FEATURES:
+            padded[key] = torch.cat([w, w.new_zeros(w.shape[0], VELOCITY_FEATURES)], dim=-1)
+    net.load_state_dict(padded)
 
 
 class MaskedAttention(nn.Module):
@@ -212,7 +271,7 @@ class SetSelectionActor(nn.Module):
 
     def __init__(self, n_herders: int, n_targets: int, hidden: Sequence[int], scale: float, dim: int = 64,
                  heads: int = 4, layers: int = 2, sensing: Sensing | None = None, target_keys: str = "all",
-                 goal_radius: float = 0.0):
+                 goal_radius: float = 0.0, velocities: bool = False):
         super().__init__()
         # not a weight: the goal radius of the scenario it runs in (m), set again by whoever deploys it
         self.goal_radius = float(goal_radius)
@@ -222,7 +281,8 @@ class SetSelectionActor(nn.Module):
         self.n_herders, self.n_targets, self.hidden, self.scale = n_herders, n_targets, list(hidden), float(scale)
         self.dim, self.heads, self.layers = int(dim), int(heads), int(layers)
         self.sensing = sensing or Sensing()
-        self.encoder = EntityEncoder(self.dim)
+        self.velocities = bool(velocities)  # the target tokens read velocity_features too
+        self.encoder = EntityEncoder(self.dim, self.velocities)
         self.blocks = nn.ModuleList(MaskedAttention(self.dim, self.heads) for _ in range(self.layers))
         self.score = mlp(2 * self.dim, 1, self.hidden)
 
@@ -256,13 +316,20 @@ class SetSelectionActor(nn.Module):
             h_ok = h_ok & (d_h <= sense.radius)
         return own, others, h_ok, targets, t_ok, t_idx, t_valid
 
-    def forward(self, obs: Tensor, target_mask: Tensor | None = None, herder_mask: Tensor | None = None) -> Tensor:
+    def forward(self, obs: Tensor, target_mask: Tensor | None = None, herder_mask: Tensor | None = None,
+                velocities: Tensor | None = None) -> Tensor:
         """Logits ``[..., N, M]`` over the global targets; unsensed and padded ones are masked (:func:`masked_logits`).
-        Rows of padded herders (``herder_mask`` False) are computed but mean nothing."""
+        Rows of padded herders (``herder_mask`` False) are computed but mean nothing. ``velocities``:
+        the targets' ``[..., M, 2]`` (m/s, the env's ``target_vel``), read when the actor was built
+        with ``velocities=True`` (None: at rest) and ignored otherwise."""
         own, others, h_ok, targets, t_ok, t_idx, t_valid = self.sense(obs, target_mask, herder_mask)
         lead = own.shape[:-1]  # [..., N]: every herder row is one independent set problem
         flat = lambda x: x.reshape(lead.numel(), *x.shape[len(lead):])  # noqa: E731  (explicit: N-1 may be 0)
-        own_tok, h_tok, t_tok = self.encoder(flat(own), flat(others), flat(targets), self.scale, self.goal_radius)
+        vel = row_velocities(velocities, obs) if self.velocities else None
+        if vel is not None and t_idx.shape[-1] < vel.shape[-2]:  # the k nearest, as sense() gathered the targets
+            vel = _gather(vel, t_idx)
+        own_tok, h_tok, t_tok = self.encoder(flat(own), flat(others), flat(targets), self.scale, self.goal_radius,
+                                             None if vel is None else flat(vel))
         h_ok, t_ok = flat(h_ok), flat(t_ok)
         always = torch.ones_like(t_ok[..., :1])
         for block in self.blocks:
@@ -287,7 +354,8 @@ class SetSelectionActor(nn.Module):
                 "scale": self.scale, "features": "set", "dim": self.dim, "heads": self.heads, "layers": self.layers,
                 "sensed_targets": self.sensing.targets, "sensed_herders": self.sensing.herders,
                 "sensing_radius": float(self.sensing.radius), "target_keys": self.target_keys,
-                "goal_radius": self.goal_radius, "entity_features": ENTITY_FEATURES}
+                "goal_radius": self.goal_radius, "entity_features": ENTITY_FEATURES,
+                **({"velocities": True} if self.velocities else {})}
 
 
 class SetCritic(nn.Module):
@@ -308,25 +376,31 @@ class SetCritic(nn.Module):
     POOLS = ("herder", "team")
 
     def __init__(self, hidden: Sequence[int], scale: float, dim: int = 64, heads: int = 4, goal_radius: float = 0.0,
-                 pool: str = "herder"):
+                 pool: str = "herder", velocities: bool = False):
         super().__init__()
         if pool not in self.POOLS:
             raise ValueError(f"set_critic_pool={pool!r} is unknown: allowed one of {list(self.POOLS)}")
         self.scale, self.goal_radius, self.team = float(scale), float(goal_radius), pool == "team"
-        self.encoder = EntityEncoder(dim)
+        self.velocities = bool(velocities)
+        self.encoder = EntityEncoder(dim, self.velocities)
         self.pool = MaskedAttention(dim, heads)
         self.head = mlp(3 * dim, 1, list(hidden))
 
-    def forward(self, obs: Tensor, target_mask: Tensor | None = None, herder_mask: Tensor | None = None) -> Tensor:
+    def forward(self, obs: Tensor, target_mask: Tensor | None = None, herder_mask: Tensor | None = None,
+                velocities: Tensor | None = None) -> Tensor:
+        """``velocities``: the targets' ``[..., M, 2]`` (m/s), read when built with ``velocities=True``."""
         own, others, targets = split_observation(obs)
         t_valid, h_valid = _row_masks(obs, target_mask, herder_mask)
+        vel = row_velocities(velocities, obs) if self.velocities else None
         n = own.shape[-2]
         if self.team:  # herder 1's row only: the team's value, given to every herder below
             own, t_valid, h_valid = own[..., :1, :], t_valid[..., :1, :], h_valid[..., :1, :]  # [..., 1, *]
             others, targets = others[..., :1, :, :], targets[..., :1, :, :]  # [..., 1, K, 2]
+            vel = None if vel is None else vel[..., :1, :, :]
         lead = own.shape[:-1]
         flat = lambda x: x.reshape(lead.numel(), *x.shape[len(lead):])  # noqa: E731  (explicit: N-1 may be 0)
-        own_tok, h_tok, t_tok = self.encoder(flat(own), flat(others), flat(targets), self.scale, self.goal_radius)
+        own_tok, h_tok, t_tok = self.encoder(flat(own), flat(others), flat(targets), self.scale, self.goal_radius,
+                                             None if vel is None else flat(vel))
         h_ok, t_ok = flat(h_valid), flat(t_valid)
         ctx = torch.cat([own_tok, h_tok, t_tok], dim=-2)
         pooled = self.pool(own_tok, ctx, torch.cat([torch.ones_like(t_ok[..., :1]), h_ok, t_ok], dim=-1))
@@ -341,7 +415,7 @@ def make_set_actor(arch: dict[str, Any]) -> SetSelectionActor:
                       float(arch.get("sensing_radius", 0.0)))
     return SetSelectionActor(arch["n_herders"], arch["n_targets"], arch["hidden"], arch["scale"], arch["dim"],
                              arch["heads"], arch["layers"], sensing, arch.get("target_keys", "all"),
-                             float(arch.get("goal_radius", 0.0)))
+                             float(arch.get("goal_radius", 0.0)), bool(arch.get("velocities", False)))
 
 
 
@@ -354,10 +428,25 @@ class SetSelectionPolicy(SelectionPolicy):
     def __init__(self, net: SetSelectionActor):
         super().__init__("mappo", net)
 
-    def forward(self, obs: Tensor, target_mask: Tensor | None = None, herder_mask: Tensor | None = None) -> Tensor:
-        return self.net(obs, target_mask, herder_mask).argmax(dim=-1)
+    def forward(self, obs: Tensor, target_mask: Tensor | None = None, herder_mask: Tensor | None = None,
+                velocities: Tensor | None = None) -> Tensor:
+        return self.net(obs, target_mask, herder_mask, velocities).argmax(dim=-1)
 
 
-__all__ = ["MASKED_LOGIT", "TARGET_KEYS", "Sensing", "split_observation", "entity_features", "k_nearest", "EntityEncoder",
+class VelocityInput(nn.Module):
+    """``(obs, target_vel) -> net(obs, velocities=target_vel)``: a set network that reads velocities
+    as a TensorDictModule's positional inputs, whose second slot is otherwise ``target_mask``."""
+
+    def __init__(self, net: nn.Module):
+        super().__init__()
+        self.net = net
+
+    def forward(self, obs: Tensor, velocities: Tensor) -> Tensor:
+        return self.net(obs, velocities=velocities)
+
+
+__all__ = ["MASKED_LOGIT", "TARGET_KEYS", "VELOCITY_FEATURES", "VELOCITY_SCALE", "Sensing", "split_observation",
+           "entity_features", "velocity_features", "row_velocities", "load_position_only", "VelocityInput",
+           "k_nearest", "EntityEncoder",
            "MaskedAttention",
            "masked_mean", "masked_logits", "SetSelectionActor", "SetCritic", "SetSelectionPolicy", "make_set_actor"]
