@@ -51,6 +51,7 @@ CASES: dict[str, tuple[str, dict, int, int]] = {
     "driving_herd": ("herd_driving", {"name": "ppo", "checkpoint": "driving_herd"}, 1000, 10),
     "driving_herd_bc": ("herd_driving", {"name": "ppo", "checkpoint": "driving_herd_bc"}, 1000, 10),
     "driving_herd_goal": ("herd_driving", {"name": "ppo", "checkpoint": "driving_herd_goal"}, 1000, 10),
+    "driving_herd_robust": ("herd_driving", {"name": "ppo", "checkpoint": "driving_herd_robust"}, 1000, 10),
     "driving_herd_scratch": ("herd_driving", {"name": "random_commit", "checkpoint": "driving_herd_scratch"}, 1000, 10),
     "selection_mappo": ("selection", {"name": "mappo"}, 1000, 10),
     "selection_dqn_ps": ("selection", {"name": "dqn_ps"}, 1000, 10),
