@@ -128,12 +128,19 @@ class HierarchicalController(ScheduledController):
         """Every herder's target, global indices ``[B, N]``, from the env's observation (with a
         lookahead: from one built of ``targets``, which are then the shifted ones)."""
         if self.lookahead is not None:
-            return self.selector(self._observations(herders, targets))
-        choice = self.selector(td.get(("herders", "observation")))
+            return self._select(self._observations(herders, targets), td)
+        choice = self._select(td.get(("herders", "observation")), td)
         sensed = td.get(("herders", "target_index"), None)
         if sensed is not None:  # topological sensing: slot among the sensed targets -> global index
             choice = sensed.gather(-1, choice.unsqueeze(-1)).squeeze(-1)
         return choice
+
+    def _select(self, obs: Tensor, td: TensorDictBase) -> Tensor:
+        """The selector's choices for ``obs``; a set selector trained with velocities also reads the
+        env's ``target_vel [B, M, 2]`` (m/s)."""
+        if getattr(self.selector.net, "velocities", False):
+            return self.selector(obs, velocities=td.get("target_vel"))
+        return self.selector(obs)
 
     @torch.no_grad()
     def act(self, herders: Tensor, targets: Tensor, center: Tensor, td: TensorDictBase) -> tuple[Tensor, Tensor]:
@@ -169,7 +176,5 @@ class SetHierarchicalController(HierarchicalController):
         selector.net.goal_radius = float(scenario.goal_radius)
 
     def choose(self, herders: Tensor, targets: Tensor, td: TensorDictBase) -> Tensor:
-        """Every herder's target, global indices ``[B, N]``, from the full observations it builds
-        (and, for a selector trained with velocities, the env's ``target_vel``, m/s)."""
-        velocities = td.get("target_vel") if self.selector.net.velocities else None
-        return self.selector(self._observations(herders, targets), velocities=velocities)
+        """Every herder's target, global indices ``[B, N]``, from the full observations it builds."""
+        return self._select(self._observations(herders, targets), td)
