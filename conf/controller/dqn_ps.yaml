@@ -6,8 +6,8 @@ defaults:
 name: dqn_ps
 checkpoint: null        # a selection policy .pt written by train.py level=selection, or a shipped name; null = selection_dqn_ps
 decision_interval: 0.0  # s, >= 0: time between target selections; 0 = every step, the paper's validation protocol
-driver: null            # a driving policy (shipped name or .pt) run under the selector at every level; null = the one stored with it
-scaling_driver: null    # the driver at the scaling levels only (those that set level.sensed_targets), unless driver is set; null = the stored one
+driver: null            # a driving policy (shipped name or .pt) run under the selector, at the scaling levels too unless scaling_driver is set; null = the one stored with it
+scaling_driver: null    # the driver at the scaling levels (those that set level.sensed_targets), where it replaces driver; null = as driver
 driver_aim: null        # in (0, 1]: the fraction of rho_G a goal-aware driver (driving_herd_goal) parks at; null = by the goal's crowding
 herder_separation: 0.0  # m, >= 0: no herder moves towards another nearer than this (tasks/separation.py); 0 = off, as the paper
 lookahead: 0.0          # s, in [0, 2]: once gathered, the selector sees every target shifted by this much of its velocity; 0 = off, as the paper

@@ -49,10 +49,10 @@ class HierarchyParams:
     checkpoint: str | None = None
     decision_interval: float = 0.0  # seconds between selections; 0 = every step, as the paper's validation
     # a driving policy (shipped name or .pt) to run under the selector instead of the one stored
-    # with it, at every level
+    # with it, at the scaling levels too unless ``scaling_driver`` is set
     driver: str | None = None
-    # the driver at the scaling levels only (level=scaling, level=scaling_10x100: those that set
-    # level.sensed_targets), unless ``driver`` is set; None = the stored one there too
+    # the driver at the scaling levels (level=scaling, level=scaling_10x100: those that set
+    # level.sensed_targets), where it replaces ``driver``; None = as ``driver``
     scaling_driver: str | None = None
     # the fraction of rho_G in (0, 1] a goal-aware driver that records its distilled aim
     # (driving_herd_goal) parks at; None = by the goal's crowding (controllers/aim.py). Other
@@ -145,10 +145,10 @@ def learned_hierarchy(shipped: str, kind: str, name: str | None = None) -> Calla
             raise ConfigError(f"controller.checkpoint: {err}") from None
         if selector.kind != kind:
             raise ConfigError(f"controller.checkpoint={str(path)!r} holds a {selector.kind} selection policy, not {kind}")
-        if params.driver:
-            driver = _other_driver(params.driver)
-        elif scenario.sensed_targets and params.scaling_driver:
+        if scenario.sensed_targets and params.scaling_driver:
             driver = _other_driver(params.scaling_driver, key="controller.scaling_driver")
+        elif params.driver:
+            driver = _other_driver(params.driver)
         steps = max(1, round(params.decision_interval / scenario.physics.dt))
         try:
             told = driver_goal_radius(driver, scenario.n_targets, scenario.goal_radius, params.driver_aim)
@@ -162,7 +162,7 @@ def learned_hierarchy(shipped: str, kind: str, name: str | None = None) -> Calla
         if lookahead and scenario.sensed_targets and not set_based:
             raise ConfigError(f"controller.lookahead={lookahead} needs a selector that reads the targets itself; under "
                               f"topological sensing (level.sensed_targets) this one reads the env's view: use "
-                              f"controller=mappo_set, or controller.lookahead=0")
+                              f"controller=mappo (a set-based selector), or controller.lookahead=0")
         common = dict(decision_steps=steps, name=name or shipped.removeprefix("selection_"), driver_goal_radius=told,
                       separation=float(params.herder_separation), lookahead=lookahead)
         asked = [key for key in SENSING_KEYS if getattr(params, key) is not None]
@@ -253,12 +253,7 @@ for _name, _ctor, _params in (
         ("dqn_ps", learned_hierarchy("selection_dqn_ps", "dqn"), HierarchyParams),
         ("mappo_paper", learned_hierarchy("selection_mappo_paper", "mappo"), HierarchyParams),
         ("dqn_ps_paper", learned_hierarchy("selection_dqn_ps_paper", "dqn"), HierarchyParams),
-        ("mappo_commit", learned_hierarchy("selection_mappo_commit", "mappo"), HierarchyParams),
         ("mappo_scratch", learned_hierarchy("selection_mappo_scratch", "mappo"), HierarchyParams),
-        ("mappo_set", learned_hierarchy("selection_mappo_set", "mappo"), HierarchyParams),
-        ("mappo_robust", learned_hierarchy("selection_mappo", "mappo", name="mappo_robust"), HierarchyParams),
-        ("mappo_set_robust", learned_hierarchy("selection_mappo_set", "mappo", name="mappo_set_robust"),
-         HierarchyParams),
         ("random_commit", random_commit, RandomCommitParams)):
     if not (PRESETS / f"{_name}.yaml").is_file():  # a package installed without its conf/: every preset would be lost
         raise ImportError(f"{PRESETS / f'{_name}.yaml'} is missing: shepherd runs from its repository (pip install -e .), "

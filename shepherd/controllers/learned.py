@@ -81,7 +81,7 @@ class HierarchicalController(ScheduledController):
                  driver_goal_radius: float | None = None, separation: float = 0.0, lookahead: float = 0.0):
         if sensed_targets is not None and lookahead:
             raise ValueError(f"lookahead={lookahead} shifts the targets the selector reads, and under topological "
-                             f"sensing it reads the env's view of them: use a set-based selector (controller=mappo_set)")
+                             f"sensing it reads the env's view of them: use a set-based selector (controller=mappo)")
         if sensed_targets is not None:
             if selector.n_herders != 2 or selector.n_targets != sensed_targets:
                 raise ValueError(f"topological sensing of the nearest herder and {sensed_targets} targets needs a "
