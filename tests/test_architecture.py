@@ -177,7 +177,7 @@ SHIPPED = sorted((PACKAGE / "pretrained").glob("*.json"))
 
 @pytest.mark.parametrize("meta_path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_every_shipped_policy_names_commands_that_exist_and_compose(meta_path, compose):
-    from shepherd.experiment import export, imitation
+    from shepherd.experiment import export, imitation, pair
     from shepherd.experiment.builders import algo_config
 
     meta = json.loads(meta_path.read_text())
@@ -202,9 +202,37 @@ def test_every_shipped_policy_names_commands_that_exist_and_compose(meta_path, c
             assert args.out == Path("shepherd/pretrained") / meta_path.with_suffix(".pt").name
         elif argv[1:3] == ["-m", "shepherd.experiment.imitation"]:
             assert imitation.parser().parse_args(argv[3:]).out == str(meta_path.with_suffix(".pt").relative_to(REPO))
+        elif argv[1:3] == ["-m", "shepherd.experiment.pair"]:
+            _check_pair_command(pair.parser().parse_args(argv[3:]), meta_path, meta, commands, command)
         else:
             pytest.fail(f"{meta_path.name}: unknown command {command!r}")
     assert "scratch/" not in meta_path.read_text()
+
+
+def _check_pair_command(args, meta_path: Path, meta: dict, commands: list[str], command: str) -> None:
+    """``python -m shepherd.experiment.pair``: it writes this shipped file (on purpose), from shipped
+    files the record names, and the file holds that selector's weights over that driver; the
+    selector's own training command comes before it."""
+    from shepherd.policy_io import load_driving_policy, load_hierarchy, resolve_policy
+
+    here = meta_path.with_suffix(".pt")
+    assert args.out == Path("shepherd/pretrained") / here.name and args.overwrite_shipped, command
+    assert args.episodes >= 1, command
+    selector_path = resolve_policy(args.selector, key="--selector", prefix="selection_")
+    driver_path = resolve_policy(args.driver, key="--driver", prefix="driving_")
+    assert selector_path.parent == driver_path.parent == here.parent, command  # shipped names, not run dirs
+    assert (selector_path.stem, driver_path.stem) == (meta["selector"], meta["driver"]), command
+    assert selector_path != here, command
+    source_meta = json.loads(selector_path.with_suffix(".json").read_text())
+    assert commands.index(command) == len(commands) - 1 and commands[:-1] == source_meta["made_by"][:1], command
+    assert meta["selector_driver"] == source_meta["driver"], command
+    paired, paired_driver = load_hierarchy(here)
+    source = load_hierarchy(selector_path)[0].state_dict()
+    assert paired.state_dict().keys() == source.keys(), command
+    assert all(torch.equal(paired.state_dict()[k], v) for k, v in source.items()), command
+    driver = load_driving_policy(driver_path).state_dict()
+    assert paired_driver.state_dict().keys() == driver.keys(), command
+    assert all(torch.equal(paired_driver.state_dict()[k], v) for k, v in driver.items()), command
 
 
 def test_nothing_writes_under_pretrained_unless_asked(tmp_path, shipped_copy):

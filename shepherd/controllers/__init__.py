@@ -165,11 +165,16 @@ def learned_hierarchy(shipped: str, kind: str, name: str | None = None) -> Calla
                               f"controller=mappo (a set-based selector), or controller.lookahead=0")
         common = dict(decision_steps=steps, name=name or shipped.removeprefix("selection_"), driver_goal_radius=told,
                       separation=float(params.herder_separation), lookahead=lookahead)
-        asked = [key for key in SENSING_KEYS if getattr(params, key) is not None]
+        # a preset's sensing is for the set-based selector it ships; an MLP file evaluated under that
+        # preset (a user's train.py level=selection run) reads what the level observes instead, and
+        # only a sensing value other than the preset's is a request it cannot honour
+        own = preset(common["name"])
+        asked = [key for key in SENSING_KEYS if getattr(params, key) is not None and getattr(params, key) != own.get(key)]
         if asked and not set_based:
             raise ConfigError(f"controller.{asked[0]}={getattr(params, asked[0])!r} sets a set-based selector's sensing, "
                               f"but controller.checkpoint={str(path)!r} holds an MLP selector, which reads what the "
-                              f"level observes (level.sensed_targets): allowed null (or controller=mappo for it)")
+                              f"level observes (level.sensed_targets): allowed null or the preset's "
+                              f"{own.get(asked[0])!r}")
         if set_based:  # a set-based selector: any N, M, its own sensing
             sensing_override(selector.net, params)
             return SetHierarchicalController(scenario, selector, driver, **common)

@@ -76,6 +76,8 @@ def pair(selector: str, driver: str, out: Path, episodes: int = 1000, seed: int 
         raise ConfigError(f"--out={str(out)!r} cannot be written ({reason}): allowed a path in a writable directory")
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ConfigError(f"--episodes={episodes!r} is out of range: allowed an integer >= 1")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= 2**32 - 1:
+        raise ConfigError(f"--seed={seed!r} is out of range: allowed an integer in [0, {2**32 - 1}]")
     try:
         sel_path = resolve_policy(selector, key="--selector", prefix="selection_")
         drv_path = resolve_policy(driver, key="--driver", prefix="driving_")

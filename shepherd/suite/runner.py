@@ -39,9 +39,10 @@ def controller_overrides(controller: str) -> tuple[str, list[str]]:
     """``(name, evaluate.py overrides)`` for ``controller=<name or policy .pt>``.
 
     A registered name is used as it is. A policy file (a ``train.py`` run's ``policy.pt``) is
-    evaluated by the controller its format and kind call for: a driver by ``ppo`` or ``dqn``
-    (P2P's choices over it, at the selection levels), a hierarchy by ``mappo`` or ``dqn_ps``, and
-    a set-based (size-agnostic) MAPPO selector by ``mappo_set``, whose preset is made for one.
+    evaluated by the controller its format, kind and network call for: a driver by ``ppo`` or
+    ``dqn`` (P2P's choices over it, at the selection levels); a MAPPO hierarchy, set-based or
+    fixed-size (MLP), by ``mappo``, the shipped hierarchy's preset (whose sensing keys an MLP
+    selector leaves to the level); a DQN one by ``dqn_ps``.
     """
     from shepherd.controllers import CONTROLLERS
 
@@ -55,7 +56,7 @@ def controller_overrides(controller: str) -> tuple[str, list[str]]:
     fmt, kind = (blob.get("format"), blob.get("kind")) if isinstance(blob, dict) else (None, None)
     network = ((blob.get("arch") or {}).get("network", "mlp")) if isinstance(blob, dict) else None
     names = {(DRIVING_FORMAT, "ppo", "mlp"): "ppo", (DRIVING_FORMAT, "dqn", "mlp"): "dqn",
-             (SELECTION_FORMAT, "mappo", "mlp"): "mappo", (SELECTION_FORMAT, "mappo", "set"): "mappo_set",
+             (SELECTION_FORMAT, "mappo", "mlp"): "mappo", (SELECTION_FORMAT, "mappo", "set"): "mappo",
              (SELECTION_FORMAT, "dqn", "mlp"): "dqn_ps"}
     if (fmt, kind, network) not in names:
         raise ConfigError(f"controller={controller!r} holds format={fmt!r}, kind={kind!r}, network={network!r}: "

@@ -86,13 +86,15 @@ def test_a_wider_radius_moves_the_shipped_drivers_aim(goal_driver) -> None:
 
 
 def test_the_set_hierarchy_aims_by_crowding_at_the_scaling_levels() -> None:
+    """controller=mappo (the set selector) drives with driving_herd_goal at the scaling levels."""
     packed = ScenarioParams(n_herders=5, n_targets=50, goal_radius=5.0, sensed_targets=5)
     sparse = dataclasses.replace(packed, goal_radius=10.0)
-    assert make_controller("mappo_set", packed).driver_goal_radius == pytest.approx(5.0 / 0.7)
-    assert make_controller("mappo_set", sparse).driver_goal_radius == 10.0
-    fixed = make_controller({"name": "mappo_set", "driver_aim": 0.9}, sparse)
+    assert make_controller("mappo", packed).driver_goal_radius == pytest.approx(5.0 / 0.7)
+    assert make_controller("mappo", sparse).driver_goal_radius == 10.0
+    fixed = make_controller({"name": "mappo", "driver_aim": 0.9}, sparse)
     assert fixed.driver_goal_radius == pytest.approx(10.0 * 0.9 / 0.7)
-    # at 2x5 the set hierarchy drives with its stored driver, which records no aim: told rho_G
-    assert make_controller("mappo_set", ScenarioParams()).driver_goal_radius == 5.0
+    # at 2x5 the set hierarchy drives with its stored driver (driving_herd_robust), which records
+    # no aim: told rho_G
+    assert make_controller("mappo", ScenarioParams()).driver_goal_radius == 5.0
     with pytest.raises(ConfigError, match="controller.driver_aim=0.9 needs a goal-aware driver"):
-        make_controller({"name": "mappo_set", "driver_aim": 0.9}, ScenarioParams())
+        make_controller({"name": "mappo", "driver_aim": 0.9}, ScenarioParams())

@@ -11,8 +11,7 @@ from shepherd.physics import PhysicsParams, ScenarioParams
 
 def test_registry_names_every_controller() -> None:
     assert set(CONTROLLERS) == {"p2p", "lama", "pierson_schwager", "ppo", "dqn", "mappo", "dqn_ps", "mappo_paper",
-                                "dqn_ps_paper", "mappo_commit", "mappo_scratch", "mappo_set", "random_commit",
-                                "mappo_robust", "mappo_set_robust"}
+                                "dqn_ps_paper", "mappo_scratch", "random_commit"}
 
 
 def test_p2p_holds_its_selection_for_decision_interval() -> None:
@@ -68,14 +67,14 @@ def test_controller_driver_runs_a_hierarchys_selector_over_another_driver() -> N
                                                  stored.selector.net.state_dict().values()))
     for bad, why in (("selection_mappo", "not a shepherd.driving.v1 file"), ("no_such_driver", "neither a file")):
         with pytest.raises(ConfigError, match=f"^controller.driver=.*{why}"):
-            make_controller({"name": "mappo_set", "driver": bad}, scenario)
+            make_controller({"name": "mappo", "driver": bad}, scenario)
 
 
 def test_topological_hierarchy_runs_over_its_scaling_driver_only_at_scale() -> None:
-    """controller=mappo under topological sensing (level=scaling's sensed_targets) runs over
-    controller.scaling_driver (the distilled driving_herd_bc by default); at N=2, M=5, with
-    scaling_driver=null, or with controller.driver set, it does not; a bad name is a one-line
-    error naming controller.scaling_driver."""
+    """An MLP hierarchy (controller=mappo_scratch, N=2, M=5) under topological sensing (level=scaling's
+    sensed_targets) runs over controller.scaling_driver, which replaces controller.driver there; at
+    N=2, M=5 it runs over controller.driver or the stored driver, and with scaling_driver=null over
+    those at scale too; a bad name is a one-line error naming controller.scaling_driver."""
     import pytest
 
     from shepherd.config import ConfigError
@@ -87,22 +86,29 @@ def test_topological_hierarchy_runs_over_its_scaling_driver_only_at_scale() -> N
 
     def same(ctrl, name: str) -> bool:
         want, got = weights(name), ctrl.driver.state_dict()
-        return all(torch.equal(got[k], want[k]) for k in want)
+        return want.keys() == got.keys() and all(torch.equal(got[k], want[k]) for k in want)
 
-    scale = ScenarioParams(n_herders=5, n_targets=50, sensed_targets=5)
-    assert not same(make_controller("mappo", scale), "driving_herd") and same(make_controller("mappo", scale),
-                                                                              "driving_herd_bc")
-    assert same(make_controller("mappo", ScenarioParams()), "driving_herd")  # 2x5: the stored driver
-    assert same(make_controller({"name": "mappo", "scaling_driver": None}, scale), "driving_herd")
-    assert same(make_controller({"name": "mappo", "driver": "driving_herd_scratch"}, scale), "driving_herd_scratch")
+    scale, small = ScenarioParams(n_herders=5, n_targets=50, sensed_targets=5), ScenarioParams()
+    bc = {"name": "mappo_scratch", "scaling_driver": "driving_herd_bc"}
+    assert make_controller("mappo_scratch", scale).selector.net.__class__.__name__ != "SetSelectionNet"
+    assert same(make_controller("mappo_scratch", scale), "driving_herd_scratch")  # its preset: scaling_driver null
+    at_scale = make_controller(bc, scale)
+    assert same(at_scale, "driving_herd_bc") and not same(at_scale, "driving_herd_scratch")
+    assert same(make_controller(bc, small), "driving_herd_scratch")  # 2x5: the stored driver
+    both = {**bc, "driver": "driving_herd"}
+    assert same(make_controller(both, scale), "driving_herd_bc")  # scaling_driver replaces driver at scale
+    assert same(make_controller(both, small), "driving_herd")  # and driver drives everywhere else
+    assert same(make_controller({**both, "scaling_driver": None}, scale), "driving_herd")  # null: as driver
     with pytest.raises(ConfigError, match="^controller.scaling_driver=.*neither a file"):
-        make_controller({"name": "mappo", "scaling_driver": "no_such_driver"}, scale)
+        make_controller({"name": "mappo_scratch", "scaling_driver": "no_such_driver"}, scale)
+    make_controller({"name": "mappo_scratch", "scaling_driver": "no_such_driver"}, small)  # not read at 2x5
 
 
 def test_set_hierarchy_drives_with_the_goal_aware_driver_only_at_the_scaling_levels() -> None:
-    """controller=mappo_set at a scaling level (level.sensed_targets set) runs over
-    controller.scaling_driver, driving_herd_goal, told the scenario's goal radius; at N=2, M=5,
-    with scaling_driver=null, or with controller.driver set, it keeps the stored driver or that one."""
+    """controller=mappo (the set selector) at a scaling level (level.sensed_targets set) runs over
+    controller.scaling_driver, driving_herd_goal, told the scenario's goal radius, even with
+    controller.driver set; at N=2, M=5 it keeps the stored driver (driving_herd_robust) or
+    controller.driver, and with scaling_driver=null those drive at scale too."""
     from shepherd.controllers import make_controller
     from shepherd.policy_io import load_driving_policy, shipped_policy_path
 
@@ -111,41 +117,49 @@ def test_set_hierarchy_drives_with_the_goal_aware_driver_only_at_the_scaling_lev
         return want.keys() == got.keys() and all(torch.equal(got[k], want[k]) for k in want)
 
     scale = ScenarioParams(n_herders=10, n_targets=100, start_radius=35.36, goal_radius=14.14, sensed_targets=5)
-    ctrl = make_controller("mappo_set", scale)
+    ctrl = make_controller("mappo", scale)
     assert same(ctrl, "driving_herd_goal") and ctrl.driver.goal_aware
-    assert same(make_controller("mappo_set", ScenarioParams()), "driving_herd_scratch")  # 2x5: the stored driver
-    assert same(make_controller({"name": "mappo_set", "scaling_driver": None}, scale), "driving_herd_scratch")
-    assert same(make_controller({"name": "mappo_set", "driver": "driving_herd_bc"}, scale), "driving_herd_bc")
+    assert same(make_controller("mappo", ScenarioParams()), "driving_herd_robust")  # 2x5: the stored driver
+    assert not same(make_controller("mappo", ScenarioParams()), "driving_herd_goal")
+    assert same(make_controller({"name": "mappo", "scaling_driver": None}, scale), "driving_herd_robust")
+    assert same(make_controller({"name": "mappo", "driver": "driving_herd_bc"}, scale), "driving_herd_goal")
+    assert same(make_controller({"name": "mappo", "driver": "driving_herd_bc"}, ScenarioParams()), "driving_herd_bc")
+    assert same(make_controller({"name": "mappo", "driver": "driving_herd_bc", "scaling_driver": None}, scale),
+                "driving_herd_bc")
     # the driver reads the scenario's radius: its velocities at the same (H, T) differ between goals
     h, t = torch.tensor([[0.0, -12.0]]), torch.tensor([[0.0, -11.0]])
     assert not torch.allclose(ctrl.driver(h, t, 14.14), ctrl.driver(h, t, 5.0))
 
 
-def test_robust_preset_is_the_shipped_selector_over_the_goal_driver_with_separation() -> None:
-    """controller=mappo_robust: selection_mappo's weights, driving_herd_goal under them, herders kept
-    2 m apart; controller=mappo keeps its stored APG driver and no separation; a negative distance
-    is refused with the key and the range."""
+def test_default_preset_is_the_set_selector_paired_with_the_robust_driver_with_separation() -> None:
+    """controller=mappo: selection_mappo_set's selector weights (shepherd.experiment.pair) over
+    driving_herd_robust, herders kept 1 m apart, deciding every 0.05 s; controller.driver and
+    controller.herder_separation swap the driver under the same weights and change the distance;
+    the MLP presets keep no separation; a negative distance is refused with the key and the range."""
     from shepherd.config import ConfigError
     from shepherd.controllers import make_controller
     from shepherd.policy_io import load_driving_policy, load_hierarchy, shipped_policy_path
 
-    robust, plain = make_controller("mappo_robust", ScenarioParams()), make_controller("mappo", ScenarioParams())
-    assert robust.name == "mappo_robust" and plain.name == "mappo"
-    assert (robust.separation, plain.separation) == (2.0, 0.0)
-    want = load_hierarchy(shipped_policy_path("selection_mappo"))[0].state_dict()
-    assert all(torch.equal(robust.selector.state_dict()[k], v) for k, v in want.items())
-    goal = load_driving_policy(shipped_policy_path("driving_herd_goal")).state_dict()
-    assert all(torch.equal(robust.driver.state_dict()[k], v) for k, v in goal.items())
+    plain = make_controller("mappo", ScenarioParams())
+    assert plain.name == "mappo" and plain.separation == 1.0
+    assert plain.schedule.decision_steps == 5  # 0.05 s at dt = 0.01
+    trained, trained_driver = load_hierarchy(shipped_policy_path("selection_mappo_set"))
+    want = trained.state_dict()
+    assert want.keys() == plain.selector.state_dict().keys()
+    assert all(torch.equal(plain.selector.state_dict()[k], v) for k, v in want.items())
+    robust = load_driving_policy(shipped_policy_path("driving_herd_robust")).state_dict()
+    assert all(torch.equal(plain.driver.state_dict()[k], v) for k, v in robust.items())
+    # paired: not the driver the selector trained over (driving_herd_scratch)
+    assert not all(torch.equal(trained_driver.state_dict()[k], v) for k, v in robust.items())
     assert not plain.driver.goal_aware
-    assert make_controller("mappo_set", ScenarioParams()).separation == 1.0
-    set_robust, set_plain = make_controller("mappo_set_robust", ScenarioParams()), make_controller("mappo_set",
-                                                                                                 ScenarioParams())
-    assert (set_robust.name, set_robust.separation) == ("mappo_set_robust", 2.0)
-    assert set_robust.schedule.decision_steps == set_plain.schedule.decision_steps == 5  # 0.05 s at dt = 0.01
-    want = load_hierarchy(shipped_policy_path("selection_mappo_set"))[0].state_dict()
-    assert all(torch.equal(set_robust.selector.state_dict()[k], v) for k, v in want.items())
-    assert all(torch.equal(set_robust.driver.state_dict()[k], v) for k, v in goal.items())
-    assert not set_plain.driver.goal_aware  # mappo_set's stored driver at N=2, M=5
+    goal_cfg = {"name": "mappo", "driver": "driving_herd_goal", "herder_separation": 2.0}
+    over_goal = make_controller(goal_cfg, ScenarioParams())
+    assert over_goal.separation == 2.0 and over_goal.driver.goal_aware
+    goal = load_driving_policy(shipped_policy_path("driving_herd_goal")).state_dict()
+    assert all(torch.equal(over_goal.driver.state_dict()[k], v) for k, v in goal.items())
+    assert all(torch.equal(over_goal.selector.state_dict()[k], v) for k, v in want.items())
+    assert make_controller("mappo_scratch", ScenarioParams()).separation == 0.0
+    assert make_controller("dqn_ps", ScenarioParams()).separation == 0.0
     try:
         make_controller({"name": "mappo", "herder_separation": -1.0}, ScenarioParams())
     except ConfigError as err:
@@ -165,7 +179,8 @@ def test_hierarchy_filters_its_drivers_velocities_through_the_separation() -> No
     from shepherd.tasks.base import herder_observations, observation_permutation
 
     sc = ScenarioParams()
-    ctrl = make_controller("mappo_robust", sc)
+    # an MLP selector (it reads the env's observation) over the goal-aware driver, herders 2 m apart
+    ctrl = make_controller({"name": "mappo_scratch", "driver": "driving_herd_goal", "herder_separation": 2.0}, sc)
     g = torch.Generator().manual_seed(0)
     targets = torch.randn(64, 5, 2, generator=g) * 10
     herders = targets[:, :1] + torch.randn(64, 2, 2, generator=g) * 0.8  # both near target 0, often < 2 m apart

@@ -54,10 +54,11 @@ def test_lookahead_refuses_values_outside_0_to_2_seconds_by_key(bad: float) -> N
 
 
 def test_set_hierarchy_selects_from_the_shifted_targets_and_drives_the_real_ones() -> None:
-    """controller=mappo_set_robust looks 0.25 s ahead: at its second step its choice is the selector's
-    on the observation of the shifted targets, and the velocity is the driver's for the targets
-    where they are; controller.lookahead=0 turns it off; a value out of range is one line naming
-    the key; the 2x5 MLP selector under topological sensing refuses it."""
+    """controller=mappo (the set selector) with controller.lookahead=0.25 looks 0.25 s ahead: at its
+    second step its choice is the selector's on the observation of the shifted targets, and the
+    velocity is the driver's for the targets where they are (through its 1 m separation); no preset
+    looks ahead; a value out of range is one line naming the key; the 2x5 MLP selector under
+    topological sensing refuses it, the set selector takes it there."""
     from shepherd.config import ConfigError
     from shepherd.controllers import make_controller
     from shepherd.tasks import drive_selected
@@ -65,10 +66,13 @@ def test_set_hierarchy_selects_from_the_shifted_targets_and_drives_the_real_ones
     from shepherd.tasks.separation import separate
 
     sc = ScenarioParams()
-    assert make_controller("mappo_set_robust", sc).lookahead.seconds == TAU
-    assert make_controller({"name": "mappo_set_robust", "lookahead": 0}, sc).lookahead is None
-    assert make_controller("mappo_set", sc).lookahead is None and make_controller("mappo", sc).lookahead is None
-    ctrl = make_controller({"name": "mappo_set_robust", "decision_interval": 0.0}, sc)  # decides every step
+    ahead = {"name": "mappo", "lookahead": TAU}
+    assert make_controller(ahead, sc).lookahead.seconds == TAU
+    assert make_controller({**ahead, "lookahead": 0}, sc).lookahead is None
+    for name in ("mappo", "mappo_scratch", "dqn_ps"):
+        assert make_controller(name, sc).lookahead is None, name
+    ctrl = make_controller({**ahead, "decision_interval": 0.0}, sc)  # decides every step
+    assert ctrl.separation == 1.0
     g = torch.Generator().manual_seed(3)
     t0 = torch.randn(256, 5, 2, generator=g) * 1.5
     t0 = t0 * (4.0 / t0.norm(dim=-1, keepdim=True).clamp_min(4.0))  # every target inside the 5 m goal
@@ -84,17 +88,18 @@ def test_set_hierarchy_selects_from_the_shifted_targets_and_drives_the_real_ones
     unshifted = ctrl.selector(herder_observations(herders, t1, observation_permutation(2, herders.device)))
     assert not torch.equal(sel, unshifted)  # the shift changes some choices
     raw = drive_selected(ctrl.driver, herders, t1, sel, ctrl.driver_goal_radius)
-    torch.testing.assert_close(u, separate(herders, raw, 2.0, sc.physics.v_h))
+    torch.testing.assert_close(u, separate(herders, raw, 1.0, sc.physics.v_h))
     with pytest.raises(ConfigError, match=r"^controller\.lookahead=3\.0 is out of range: allowed 0 to 2"):
-        make_controller({"name": "mappo_set_robust", "lookahead": 3}, sc)
+        make_controller({**ahead, "lookahead": 3}, sc)
     scale = ScenarioParams(n_herders=5, n_targets=50, sensed_targets=5)
     with pytest.raises(ConfigError, match=r"^controller\.lookahead=0\.25 needs a selector that reads the targets"):
-        make_controller({"name": "mappo", "lookahead": TAU}, scale)
-    assert make_controller({"name": "mappo_set_robust"}, scale).lookahead.seconds == TAU
+        make_controller({"name": "mappo_scratch", "lookahead": TAU}, scale)
+    assert make_controller(ahead, scale).lookahead.seconds == TAU
 
 
-def test_mlp_hierarchy_with_a_lookahead_reads_the_observation_it_builds() -> None:
-    """At its first step (no velocity yet) controller=mappo with a lookahead chooses exactly as
+@pytest.mark.parametrize("name", ["mappo_scratch", "dqn_ps"])
+def test_mlp_hierarchy_with_a_lookahead_reads_the_observation_it_builds(name: str) -> None:
+    """At its first step (no velocity yet) an MLP hierarchy with a lookahead chooses exactly as
     without one, from the observation it builds instead of the env's: the two layouts agree."""
     from tensordict import TensorDict
 
@@ -106,7 +111,8 @@ def test_mlp_hierarchy_with_a_lookahead_reads_the_observation_it_builds() -> Non
     targets, herders = torch.randn(128, 5, 2, generator=g) * 3, torch.randn(128, 2, 2, generator=g) * 8
     obs = herder_observations(herders, targets, observation_permutation(2, herders.device))
     td = TensorDict({("herders", "observation"): obs}, batch_size=[128])
-    plain, ahead = make_controller("mappo", sc), make_controller({"name": "mappo", "lookahead": TAU}, sc)
+    plain, ahead = make_controller(name, sc), make_controller({"name": name, "lookahead": TAU}, sc)
+    assert not getattr(plain.selector.net, "size_agnostic", False)  # an MLP: without a lookahead it reads td
     for c in (plain, ahead):
         c.reset()
     _, want = plain.act(herders, targets, torch.zeros(128, 2), td)

@@ -21,7 +21,10 @@ BUILT_IN = sorted(p.stem for p in PRESETS.glob("*.yaml"))
 
 def test_every_preset_file_is_a_registered_controller_and_back() -> None:
     assert set(BUILT_IN) <= set(CONTROLLERS)
-    assert {"p2p", "lama", "pierson_schwager", "ppo", "dqn", "mappo", "dqn_ps", "mappo_set"} <= set(BUILT_IN)
+    assert {"p2p", "lama", "pierson_schwager", "ppo", "dqn", "mappo", "dqn_ps", "mappo_scratch"} <= set(BUILT_IN)
+    # the retired presets left with their files: neither a preset nor a registered controller
+    retired = {"mappo_set", "mappo_robust", "mappo_set_robust", "mappo_commit"}
+    assert not retired & (set(BUILT_IN) | set(CONTROLLERS))
 
 
 @pytest.mark.parametrize("name", BUILT_IN)
@@ -59,34 +62,48 @@ def _scenario(n: int = 2, m: int = 5) -> ScenarioParams:
 
 
 def test_a_bare_name_builds_its_preset_and_keys_override_it() -> None:
-    """``compare=[mappo_set]`` (a bare name) gets the preset's values, not the schema's defaults."""
-    ctrl = make_controller("mappo_set", _scenario())
+    """``compare=[mappo]`` (a bare name) gets the preset's values, not the schema's defaults."""
+    defaults = HierarchyParams()
+    assert (defaults.herder_separation, defaults.decision_interval, defaults.sensed_targets) == (0.0, 0.0, None)
+    ctrl = make_controller("mappo", _scenario())
     assert ctrl.separation == 1.0 and ctrl.schedule.decision_steps == 5  # 0.05 s at dt = 0.01
     assert ctrl.selector.net.sensing.targets == 10 and ctrl.selector.net.sensing.herders == 3
-    robust = make_controller("mappo_set_robust", _scenario())
+    assert ctrl.lookahead is None
+    robust = make_controller({"name": "mappo", "herder_separation": 2.0, "lookahead": 0.25}, _scenario())
     assert robust.separation == 2.0 and robust.lookahead is not None and robust.lookahead.seconds == 0.25
-    over = make_controller({"name": "mappo_set", "herder_separation": 0.0, "sensed_targets": None}, _scenario())
+    assert robust.schedule.decision_steps == 5 and robust.selector.net.sensing.targets == 10  # the rest: the preset
+    over = make_controller({"name": "mappo", "herder_separation": 0.0, "sensed_targets": None}, _scenario())
     assert over.separation == 0.0 and over.selector.net.sensing.targets == 0  # as the policy trained: all
+    assert over.selector.net.sensing.herders == 3
 
 
 def test_sensing_keys_on_an_mlp_selector_are_refused_with_the_allowed_value() -> None:
     with pytest.raises(ConfigError, match=r"controller\.sensed_targets=3 sets .*MLP selector.*allowed null"):
-        make_controller({"name": "mappo", "sensed_targets": 3}, _scenario())
+        make_controller({"name": "mappo_scratch", "sensed_targets": 3}, _scenario())
     with pytest.raises(ConfigError, match=r"controller\.sensing_radius=5\.0 .*allowed null"):
         make_controller({"name": "dqn_ps", "sensing_radius": 5.0}, _scenario())
-    # a value the preset sets, under a checkpoint of the other kind: the value and the checkpoint are named
-    with pytest.raises(ConfigError, match=r"controller\.sensed_targets=10 .*checkpoint=.*selection_mappo\.pt.*"
-                                          r"allowed null \(or controller=mappo for it\)"):
-        make_controller({"name": "mappo_set", "checkpoint": "selection_mappo"}, _scenario())
+    # under the mappo preset an MLP file (a user's train.py level=selection run) leaves the preset's
+    # sensing to the level and runs with its other keys; a sensing value of one's own is refused,
+    # naming the value, the checkpoint and the preset's value
+    mlp = make_controller({"name": "mappo", "checkpoint": "selection_mappo_scratch"}, _scenario())
+    assert not getattr(mlp.selector.net, "size_agnostic", False) and mlp.separation == 1.0
+    with pytest.raises(ConfigError, match=r"controller\.sensed_targets=4 .*checkpoint=.*selection_mappo_scratch\.pt"
+                                          r".*allowed null or the preset's 10$"):
+        make_controller({"name": "mappo", "checkpoint": "selection_mappo_scratch", "sensed_targets": 4}, _scenario())
 
 
-def test_composed_and_bare_name_build_the_same_parameters(compose) -> None:
-    """``controller=mappo_set_robust`` through Hydra and the bare name (``compare=[...]``) give the
-    controller the same values, checked on the built object rather than on the file."""
-    cfg = compose("evaluate", ["controller=mappo_set_robust"])
-    composed, bare = make_controller(cfg.controller, _scenario()), make_controller("mappo_set_robust", _scenario())
+@pytest.mark.parametrize("overrides", [{}, {"lookahead": 0.25, "herder_separation": 2.0}], ids=["preset", "keys"])
+def test_composed_and_bare_name_build_the_same_parameters(compose, overrides: dict) -> None:
+    """``controller=mappo`` (and keys over it) through Hydra and the bare name or mapping
+    (``compare=[...]``) give the controller the same values, checked on the built object rather
+    than on the file."""
+    cfg = compose("evaluate", ["controller=mappo"] + [f"controller.{k}={v}" for k, v in overrides.items()])
+    composed = make_controller(cfg.controller, _scenario())
+    bare = make_controller({"name": "mappo", **overrides} if overrides else "mappo", _scenario())
+    want = (overrides.get("herder_separation", 1.0), 5, overrides.get("lookahead"))
     for ctrl in (composed, bare):
-        assert (ctrl.separation, ctrl.schedule.decision_steps, ctrl.lookahead.seconds) == (2.0, 5, 0.25)
+        seconds = None if ctrl.lookahead is None else ctrl.lookahead.seconds
+        assert (ctrl.separation, ctrl.schedule.decision_steps, seconds) == want
         assert (ctrl.selector.net.sensing.targets, ctrl.selector.net.sensing.herders) == (10, 3)
 
 
@@ -104,7 +121,7 @@ def test_the_hierarchy_presets_say_the_same_about_each_shared_key() -> None:
     """Each hierarchy preset comments every key; the shared part of a comment (before a preset's own
     ``| here ...`` reason) is one text, so that a key means the same in every file."""
     hierarchy = [n for n in BUILT_IN if CONTROLLERS[n][1] is HierarchyParams]
-    assert len(hierarchy) >= 9
+    assert set(hierarchy) == {"mappo", "dqn_ps", "mappo_paper", "dqn_ps_paper", "mappo_scratch"}
     texts: dict[str, set[str]] = {}
     for name in hierarchy:
         for key, comment in re.findall(r"^(\w+):[^#\n]*#\s*(.*)$", (PRESETS / f"{name}.yaml").read_text(), re.M):

@@ -133,7 +133,7 @@ CASES: dict[str, Case] = {
     "eval-episodes-negative": E("episodes=-5", needles=("episodes", "-5", "an integer >= 1")),
     "eval-batch-size-zero": E("batch_size=0", needles=("batch_size", "0", "an integer >= 1 or null")),
     "eval-workers-zero": E("workers=0", needles=("workers", "0", "an integer >= 1 or null")),
-    "eval-lookahead-too-long": E("level=selection", "controller=mappo_set_robust", "controller.lookahead=5",
+    "eval-lookahead-too-long": E("level=selection", "controller=mappo", "controller.lookahead=5",
                                  needles=("controller.lookahead", "5", "0 to 2")),
     "eval-run-dir-under-a-file": E("hydra.run.dir={text}/run", needles=("hydra.run.dir", "text.pt", "is a file"),
                                    subprocess=True),
@@ -369,7 +369,7 @@ class ModuleCase:
 
 EXPORT, IMITATION, ROBOTARIUM = "shepherd.experiment.export", "shepherd.experiment.imitation", "shepherd.robotarium"
 STATISTICS, FIGURES = "shepherd.experiment.statistics", "shepherd.experiment.figures"
-REFERENCE = "shepherd.suite.reference"
+REFERENCE, PAIR = "shepherd.suite.reference", "shepherd.experiment.pair"
 ROBOT_RUN = ("--seeds", "1", "--horizon", "1", "--no-progress", "--figures", "none", "--no-trajectories")
 MODULE_CASES: dict[str, ModuleCase] = {
     # ---- export: a missing run directory, a bad number, a refused write
@@ -394,6 +394,44 @@ MODULE_CASES: dict[str, ModuleCase] = {
     "export-refused-write": ModuleCase(EXPORT, ("{ppo_run}", "--out", "{shipped}/driving_ppo.pt", "--which", "best"),
                                        ("--out=", "driving_ppo.pt", "under shepherd/pretrained",
                                         "allowed a path outside it", "--overwrite-shipped"), kind="output error"),
+    # ---- pair: a missing or wrong-format policy file, a bad number, a refused write
+    "pair-selector-missing": ModuleCase(PAIR, ("--selector", "/nonexistent/x.pt", "--driver", "driving_herd",
+                                               "--out", "{tmp}/x.pt"),
+                                        ("--selector='/nonexistent/x.pt'", "neither a file nor a shipped policy",
+                                         "allowed a path or one of", "selection_mappo_set"), subprocess=True),
+    "pair-driver-as-selector": ModuleCase(PAIR, ("--selector", "driving_herd", "--driver", "driving_herd",
+                                                 "--out", "{tmp}/x.pt"),
+                                          ("--selector=", "driving_herd.pt", "lacks the field(s) ['driver']",
+                                           "allowed a file with")),
+    "pair-selector-as-driver": ModuleCase(PAIR, ("--selector", "selection_mappo_set", "--driver", "selection_mappo",
+                                                 "--out", "{tmp}/x.pt"),
+                                          ("--driver=", "selection_mappo.pt", "kind='mappo'",
+                                           "allowed one of ['ppo', 'dqn']")),
+    "pair-selector-text": ModuleCase(PAIR, ("--selector", "{text}", "--driver", "driving_herd", "--out", "{tmp}/x.pt"),
+                                     ("--selector=", "text.pt", "not a readable torch file", "allowed")),
+    "pair-driver-missing": ModuleCase(PAIR, ("--selector", "selection_mappo_set", "--driver", "no_such_driver",
+                                             "--out", "{tmp}/x.pt"),
+                                      ("--driver='no_such_driver'", "allowed a path or one of", "driving_herd_robust")),
+    "pair-episodes-zero": ModuleCase(PAIR, ("--selector", "selection_mappo_set", "--driver", "driving_herd",
+                                            "--out", "{tmp}/x.pt", "--episodes", "0"),
+                                     ("--episodes=0", "allowed an integer >= 1")),
+    "pair-seed-negative": ModuleCase(PAIR, ("--selector", "selection_mappo_set", "--driver", "driving_herd",
+                                            "--out", "{tmp}/x.pt", "--seed", "-1"),
+                                     ("--seed=-1", "allowed an integer in [0, 4294967295]")),
+    "pair-episodes-not-a-number": ModuleCase(PAIR, ("--selector", "selection_mappo_set", "--driver", "driving_herd",
+                                                    "--out", "{tmp}/x.pt", "--episodes", "many"),
+                                             ("--episodes", "invalid int value: 'many'", "--episodes EPISODES"),
+                                             kind="argument error"),
+    "pair-selector-argument-missing": ModuleCase(PAIR, ("--driver", "driving_herd", "--out", "{tmp}/x.pt"),
+                                                 ("required: --selector", "--selector SELECTOR"),
+                                                 kind="argument error"),
+    "pair-out-under-a-file": ModuleCase(PAIR, ("--selector", "selection_mappo_set", "--driver", "driving_herd",
+                                               "--out", "{text}/x.pt"),
+                                        ("--out=", "text.pt", "is a file", "allowed a path in a writable directory")),
+    "pair-refused-write": ModuleCase(PAIR, ("--selector", "selection_mappo_set", "--driver", "driving_herd",
+                                            "--out", "{shipped}/selection_mappo.pt"),
+                                     ("--out=", "selection_mappo.pt", "under shepherd/pretrained",
+                                      "allowed a path outside it", "--overwrite-shipped"), kind="output error"),
     # ---- imitation
     "imitation-out-missing": ModuleCase(IMITATION, (), ("required: --out", "--out OUT"), kind="argument error",
                                         subprocess=True),
@@ -468,13 +506,13 @@ def _check_module(case: ModuleCase, code: int, stderr: str, tmp: Path) -> None:
 
 
 def test_every_entry_point_has_each_kind_of_bad_input() -> None:
-    """Every ``python -m`` entry point under shepherd/ has cases here; the three that write policies
+    """Every ``python -m`` entry point under shepherd/ has cases here; the four that write policies
     or runs have a missing path, a bad number and a refused write."""
     package = Path(__file__).resolve().parents[2] / "shepherd"
     entry = {".".join(p.relative_to(package.parent).with_suffix("").parts).removesuffix(".__main__")
              for p in package.rglob("*.py") if 'if __name__ == "__main__":' in p.read_text()}
     assert entry == {c.module for c in MODULE_CASES.values()}, entry
-    for module in (EXPORT, IMITATION, ROBOTARIUM):
+    for module in (EXPORT, IMITATION, ROBOTARIUM, PAIR):
         kinds = {c.kind for c in MODULE_CASES.values() if c.module == module}
         assert kinds == {"config error", "argument error", "output error"}, (module, kinds)
     assert sum(c.subprocess for c in MODULE_CASES.values()) >= 4

@@ -30,8 +30,8 @@ SPLITS = ((None, 1), (12, 1), (5, 1), (None, 2), (5, 3))
     ("mappo", ((None, 1), (5, 2))),
     pytest.param("p2p", SPLITS, marks=pytest.mark.slow),
     pytest.param("mappo", SPLITS, marks=pytest.mark.slow),
-    pytest.param("mappo_set_robust", SPLITS, marks=pytest.mark.slow),  # the lookahead's per-env state
-], ids=["p2p-three-splits", "mappo-two-splits", "p2p", "mappo", "mappo_set_robust"])
+    pytest.param({"name": "mappo", "lookahead": 0.25}, SPLITS, marks=pytest.mark.slow),  # the lookahead's per-env state
+], ids=["p2p-three-splits", "mappo-two-splits", "p2p", "mappo", "mappo-lookahead"])
 def test_per_episode_metrics_do_not_depend_on_the_batch_size_or_the_workers(name, splits):
     """Batches of 20, 12 and 5 episodes, in this process or in 2 or 3 forked workers, give every
     episode the same metrics, and the same saved trajectories."""

@@ -5,7 +5,7 @@ Compiling the physics (``ShepherdSim(compile_physics=True)``) fuses its arithmet
 bits (docs/benchmarks.md). On the main job's episodes (N=2, M=5, each run to its end) the
 compiled and eager runs take every decision alike: the same success, episode length, t_g and t*
 (to the step), and path lengths within 1e-5 relative. At the scaling commands of docs/scaling.md
-(``level=scaling controller=mappo_set env.compile=true``, N=5, M=50) the same holds over the first
+(``level=scaling controller=mappo env.compile=true``, N=5, M=50) the same holds over the first
 10 s; over 30 s two of the 50 targets end on the other side of the goal's edge (the herd's choices
 amplify the last bits), so that case is cut at 10 s. Checked by hand that the comparison is tight
 enough to matter: eager against ``env.physics.sigma=3.0001`` (3e-5 relative) fails it.
@@ -58,7 +58,7 @@ def assert_same_episodes(eager, compiled) -> None:
 @pytest.mark.slow  # torch.compile, then 4 episodes of each controller twice
 @pytest.mark.parametrize("overrides", [
     pytest.param(["episodes=4"], id="main_job"),
-    pytest.param(["level=scaling", "controller=mappo_set", "episodes=2", "level.horizon=10"], id="scaling_set"),
+    pytest.param(["level=scaling", "controller=mappo", "episodes=2", "level.horizon=10"], id="scaling_set"),
 ])
 def test_compiled_physics_gives_the_eager_results(overrides, compose, compile_calls, tmp_path: Path) -> None:
     eager = run(compose("evaluate", [*overrides, *QUIET, "env.compile=false"]), tmp_path / "eager")

@@ -494,9 +494,10 @@ def test_infinite_config_values_do_not_break_the_run(tmp_path, overrides, run_jo
 def test_recompute_jumps_from_trajectories(tmp_path, run_job, columns, read_json):
     """A jump is a herder step longer than sqrt(2) v_H dt (its bounded control's reach): count them
     from the saved positions and compare with episodes.csv and metrics.json. The learned herders
-    of seed 4 make some (herder-herder contacts within r_c, pushed by the capped repulsion)."""
-    out = run_job(tmp_path / "jumps", "level=selection", "controller=mappo", "level.horizon=20", "episodes=8",
-                  "seed=4", "save_trajectories=true", *QUIET)
+    of seed 4, without the shipped hierarchy's herder separation, make some (herder-herder contacts
+    within r_c, pushed by the capped repulsion)."""
+    out = run_job(tmp_path / "jumps", "level=selection", "controller=mappo", "controller.herder_separation=0",
+                  "level.horizon=20", "episodes=8", "seed=4", "save_trajectories=true", *QUIET)
     traj = load_npz(out / "trajectories.npz")
     _, cols = columns(out / "episodes.csv")
     dt, v_h = float(traj["dt"]), 12.0
@@ -517,8 +518,10 @@ def test_diagnostics_recomputed_from_trajectories(tmp_path, run_job, columns, re
     """``diagnostics=true`` adds, per episode, the jumps split by what the herder had within r_c
     before the step (another herder, and of those one that pursued the same target; else a target;
     else neither) and the number of times a target left the goal disk. Recompute all four from the saved positions with plain numpy; the other
-    columns must be those of the same run without diagnostics."""
-    common = ("level=selection", "controller=mappo", "level.horizon=20", "episodes=8", "seed=4", *QUIET)
+    columns must be those of the same run without diagnostics. The shipped hierarchy runs without
+    its herder separation, so that its herders meet."""
+    common = ("level=selection", "controller=mappo", "controller.herder_separation=0", "level.horizon=20",
+              "episodes=8", "seed=4", *QUIET)
     out = run_job(tmp_path / "diag", *common, "save_trajectories=true", "diagnostics=true")
     plain = run_job(tmp_path / "plain", *common)
     traj = load_npz(out / "trajectories.npz")

@@ -172,24 +172,45 @@ def test_warm_start_learns_p2p_choices() -> None:
     assert agreement(actor, obs, labels) > max(0.7, before + 0.2)
 
 
-@pytest.mark.parametrize("name", ["mappo", "dqn_ps", "mappo_commit", "mappo_scratch", "mappo_set"])
-def test_shipped_selection_policies_load_and_act(name: str) -> None:
-    ctrl = make_controller(name, ScenarioParams())
+# (controller, shipped file): each preset's own file, and selection_mappo_set (the default's trained
+# selector over its training driver), which has no preset and loads through controller.checkpoint
+SHIPPED_SELECTION = [("mappo", "selection_mappo"), ("dqn_ps", "selection_dqn_ps"),
+                     ("mappo_scratch", "selection_mappo_scratch"), ("mappo", "selection_mappo_set")]
+
+
+@pytest.mark.parametrize("name, shipped", SHIPPED_SELECTION, ids=[f for _, f in SHIPPED_SELECTION])
+def test_shipped_selection_policies_load_and_act(name: str, shipped: str) -> None:
+    ctrl = make_controller({"name": name, "checkpoint": shipped}, ScenarioParams())
     assert isinstance(ctrl, HierarchicalController) and ctrl.name == name
-    assert (ctrl.commitment is not None) == (name in ("mappo_commit", "mappo_scratch")), "only committed selectors commit"
+    want = load_hierarchy(shipped_policy_path(shipped))[0].state_dict()
+    assert all(torch.equal(ctrl.selector.state_dict()[k], v) for k, v in want.items()), "the file's own weights"
+    assert (ctrl.commitment is not None) == (shipped == "selection_mappo_scratch"), "only committed selectors commit"
     env = ShepherdEnv(ScenarioParams(), 3, seed=0)
     td = ctrl(env.reset())
     u, sel = td[("herders", "action")], td[("herders", "selected")]
     assert u.shape == (3, 2, 2) and torch.isfinite(u).all() and u.abs().max() <= 12.0 + 1e-5
     assert sel.shape == (3, 2) and sel.min() >= 0 and sel.max() < 5
-    meta = json.loads(shipped_policy_path(f"selection_{name}").with_suffix(".json").read_text())
+    meta = json.loads(shipped_policy_path(shipped).with_suffix(".json").read_text())
     assert meta["validation"]["success_rate"] >= 0.99 and "made_by" in meta
     assert math.isfinite(meta["validation"]["settling_time"]["median"])
 
 
-def test_hierarchy_controller_refuses_the_driving_level() -> None:
-    with pytest.raises(ConfigError, match="level=selection"):
-        make_controller("mappo", ScenarioParams(n_herders=1, n_targets=1, horizon=60.0))
+@pytest.mark.parametrize("name", ["mappo_scratch", "dqn_ps"])
+def test_hierarchy_controller_refuses_the_driving_level(name: str) -> None:
+    """An MLP selector (trained for N=2, M=5) refuses another size and names level=selection."""
+    with pytest.raises(ConfigError, match=r"trained for N=2, M=5; this scenario has N=1, M=1 \(use level=selection\)"):
+        make_controller(name, ScenarioParams(n_herders=1, n_targets=1, horizon=60.0))
+
+
+def test_the_set_hierarchy_runs_at_the_driving_level() -> None:
+    """controller=mappo (size-agnostic) builds and acts at N=1, M=1, where an MLP selector refuses."""
+    from shepherd.controllers import SetHierarchicalController
+
+    scenario = ScenarioParams(n_herders=1, n_targets=1, horizon=60.0)
+    ctrl = make_controller("mappo", scenario)
+    assert isinstance(ctrl, SetHierarchicalController)
+    sel = ctrl(ShepherdEnv(scenario, 2, seed=0).reset())[("herders", "selected")]
+    assert sel.tolist() == [[0], [0]]
 
 
 HERD_TINY = ["level=herd_driving", "env=training_herd", "progress=false", "validation.episodes=3",
@@ -385,13 +406,15 @@ def test_a_split_run_gives_the_same_counters_and_curve_as_an_unbroken_one(tmp_pa
 
 
 def test_the_shipped_set_selector_runs_with_the_same_weights_at_every_size() -> None:
-    """controller=mappo_set: one file, at N=2, M=5 and at the large-herd sizes, told each goal radius."""
+    """controller=mappo: one file, at N=2, M=5 and at the large-herd sizes, told each goal radius."""
     from shepherd.controllers import SetHierarchicalController
 
+    want = load_hierarchy(shipped_policy_path("selection_mappo"))[0].state_dict()
     for n, m, r0, rg in ((2, 5, 25.0, 5.0), (5, 50, 25.0, 7.5), (10, 100, 35.36, 14.14)):
         scenario = ScenarioParams(n_herders=n, n_targets=m, start_radius=r0, goal_radius=rg)
-        ctrl = make_controller("mappo_set", scenario)
+        ctrl = make_controller("mappo", scenario)
         assert isinstance(ctrl, SetHierarchicalController) and ctrl.schedule.decision_steps == 5  # 0.05 s
+        assert all(torch.equal(ctrl.selector.state_dict()[k], v) for k, v in want.items()), (n, m)
         assert ctrl.selector.net.goal_radius == rg
         td = ctrl(ShepherdEnv(scenario, 2, seed=0).reset())
         sel = td[("herders", "selected")]
@@ -406,19 +429,19 @@ def test_controller_keys_override_the_set_selectors_sensing_and_bad_values_name_
     herders, targets = torch.rand(8, 5, 2, generator=gen) * 40 - 20, torch.rand(8, 50, 2, generator=gen) * 40 - 20
     nearest = torch.cdist(herders, targets).argmin(-1)  # [B, N]
 
-    sensing = make_controller("mappo_set", scenario).selector.net.sensing
+    sensing = make_controller("mappo", scenario).selector.net.sensing
     assert (sensing.targets, sensing.herders) == (10, 3)  # the controller's default
-    as_trained = make_controller({"name": "mappo_set", "sensed_targets": None, "sensed_herders": None}, scenario)
+    as_trained = make_controller({"name": "mappo", "sensed_targets": None, "sensed_herders": None}, scenario)
     assert as_trained.selector.net.sensing.targets == 0  # the policy's own: every target
     assert not torch.equal(as_trained.choose(herders, targets, None), nearest)
-    one = make_controller({"name": "mappo_set", "sensed_targets": 1, "sensing_radius": 100.0}, scenario)
+    one = make_controller({"name": "mappo", "sensed_targets": 1, "sensing_radius": 100.0}, scenario)
     assert (one.selector.net.sensing.targets, one.selector.net.sensing.radius) == (1, 100.0)
     assert torch.equal(one.choose(herders, targets, None), nearest)
     # at N=2, M=5 the default (10 targets, 3 herders) senses everything: the choices as trained
     small = ScenarioParams()
     h2, t5 = torch.rand(64, 2, 2, generator=gen) * 40 - 20, torch.rand(64, 5, 2, generator=gen) * 40 - 20
-    as_trained_2x5 = make_controller({"name": "mappo_set", "sensed_targets": None, "sensed_herders": None}, small)
-    assert torch.equal(make_controller("mappo_set", small).choose(h2, t5, None), as_trained_2x5.choose(h2, t5, None))
+    as_trained_2x5 = make_controller({"name": "mappo", "sensed_targets": None, "sensed_herders": None}, small)
+    assert torch.equal(make_controller("mappo", small).choose(h2, t5, None), as_trained_2x5.choose(h2, t5, None))
     for key, bad in (("sensed_targets", -1), ("sensed_herders", 2.5), ("sensing_radius", float("inf"))):
         with pytest.raises(ConfigError, match=f"^controller.{key}=.* out of range"):
-            make_controller({"name": "mappo_set", key: bad}, scenario)
+            make_controller({"name": "mappo", key: bad}, scenario)

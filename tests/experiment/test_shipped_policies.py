@@ -55,9 +55,9 @@ CASES: dict[str, tuple[str, dict, int, int]] = {
     "driving_herd_scratch": ("herd_driving", {"name": "random_commit", "checkpoint": "driving_herd_scratch"}, 1000, 10),
     "selection_mappo": ("selection", {"name": "mappo"}, 1000, 10),
     "selection_dqn_ps": ("selection", {"name": "dqn_ps"}, 1000, 10),
-    "selection_mappo_commit": ("selection", {"name": "mappo_commit"}, 1000, 10),
     "selection_mappo_scratch": ("selection", {"name": "mappo_scratch"}, 1000, 10),
-    "selection_mappo_set": ("selection", {"name": "mappo_set"}, 1000, 10),
+    # the default's selector over the driver it trained with (controller=mappo deploys it over another)
+    "selection_mappo_set": ("selection", {"name": "mappo", "checkpoint": "selection_mappo_set"}, 1000, 10),
     "selection_mappo_paper": ("selection", {"name": "mappo_paper"}, 1000, 10),
     "selection_dqn_ps_paper": ("selection", {"name": "dqn_ps_paper"}, 1000, 10),
 }

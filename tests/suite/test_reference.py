@@ -71,7 +71,7 @@ def test_algo_and_controller_tables(page):
     # a controller's row is its preset's value and comment (conf/controller/p2p.yaml)
     assert default == "`0.3`" and meaning.startswith("s, >= 0: time between target re-selections") and allowed == ""
     assert _row(page, "controller.seed", "`controller=random_commit`")[2] == "integer >= 0: seed of the random choices"
-    _, default, meaning, _ = _row(page, "controller.herder_separation", "`controller=mappo_set`")
+    _, default, meaning, _ = _row(page, "controller.herder_separation", "`controller=mappo`")
     assert default == "`1.0`" and "| here 1.0:" in meaning.replace("\\|", "|")
 
 

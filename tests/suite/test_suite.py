@@ -122,12 +122,19 @@ def test_user_controller_replaces_ours_and_faces_p2p() -> None:
 
 @pytest.mark.parametrize("name, expected", [("driving_ppo", "ppo"), ("driving_dqn", "dqn"),
                                             ("selection_mappo", "mappo"), ("selection_dqn_ps", "dqn_ps"),
-                                            ("selection_mappo_set", "mappo_set")])
+                                            ("selection_mappo_set", "mappo"),
+                                            ("selection_mappo_scratch", "mappo"),
+                                            ("selection_mappo_paper", "mappo")])
 def test_policy_file_picks_its_controller(name: str, expected: str) -> None:
     path = REPO / "shepherd" / "pretrained" / f"{name}.pt"
     got, overrides = runner.controller_overrides(str(path))
     assert got == expected and overrides == [f"controller.checkpoint={path.resolve()}"]
     assert runner.controller_overrides("p2p") == ("p2p", [])
+    # and that controller's preset runs the file (an MLP selector leaves the preset's sensing to the level)
+    from shepherd.controllers import make_controller
+    from shepherd.physics import ScenarioParams
+
+    make_controller({"name": got, "checkpoint": str(path)}, ScenarioParams())
 
 
 def test_unknown_controller_is_refused() -> None:

@@ -43,7 +43,11 @@ def test_every_preset_has_a_row_naming_its_policies() -> None:
     rows = {line.split(" | ")[0].strip("| `"): line for line in zoo.controller_table().splitlines()[2:]}
     assert rows["p2p"] == ("| `p2p` | P2P: dynamic peer-to-peer target selection with polar driving (Auletta et al. "
                            "2022). | none: a rule | n/a (a rule) |")
-    # the drivers a preset sets count, and so does the driver a rule-free chooser loads
-    assert rows["mappo_robust"].endswith("| `selection_mappo`, `driving_herd_goal` | no |")
+    from shepherd.controllers import PRESETS
+
+    assert set(rows) == {p.stem for p in PRESETS.glob("*.yaml")}
+    # the driver stored with a hierarchy and the drivers a preset sets count (controller=mappo: its
+    # stored driving_herd_robust and its scaling_driver), and so does the driver a rule-free chooser loads
+    assert rows["mappo"].endswith("| `selection_mappo`, `driving_herd_robust`, `driving_herd_goal` | no |")
     assert rows["random_commit"].endswith("| `driving_herd` | no |")
-    assert rows["mappo_scratch"].endswith("| `selection_mappo_scratch` | yes |")
+    assert rows["mappo_scratch"].endswith("| `selection_mappo_scratch`, `driving_herd_scratch` | yes |")

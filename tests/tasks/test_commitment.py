@@ -99,6 +99,17 @@ def test_selection_env_with_commitment_overrides_a_committed_herders_action(ship
     assert torch.equal(pursued[held], lock[held])
 
 
+class _Fixed:
+    """A selector that always chooses ``choice``, with the network of ``policy`` (what the
+    controller reads of it, e.g. whether it takes velocities)."""
+
+    def __init__(self, policy: SelectionPolicy, choice: list[list[int]]):
+        self.net, self.choice = policy.net, torch.tensor(choice)
+
+    def __call__(self, obs: torch.Tensor, **kw) -> torch.Tensor:
+        return self.choice
+
+
 def test_hierarchy_file_records_commitment_and_the_controller_commits(tmp_path: Path, shipped_driver) -> None:
     driver = shipped_driver("driving_ppo")
     actor = SelectionActor(2, 5, [16], 25.0, "raw")
@@ -113,9 +124,9 @@ def test_hierarchy_file_records_commitment_and_the_controller_commits(tmp_path: 
     herders = torch.zeros(1, 2, 2)
     targets = torch.tensor([[[10.0, 0.0], [0.0, 12.0], [-9.0, 0.0], [0.0, -8.0], [1.0, 1.0]]])
     td = TensorDict({"herders": TensorDict({"observation": torch.zeros(1, 2, 14)}, batch_size=(1, 2))}, batch_size=(1,))
-    ctrl.selector = lambda obs: torch.tensor([[0, 1]])  # both pick targets outside the goal: both commit
+    ctrl.selector = _Fixed(selector, [[0, 1]])  # both pick targets outside the goal: both commit
     assert ctrl._decide(herders, targets, td).tolist() == [[0, 1]]
-    ctrl.selector = lambda obs: torch.tensor([[4, 4]])  # whatever the selector now prefers...
+    ctrl.selector = _Fixed(selector, [[4, 4]])  # whatever the selector now prefers...
     assert ctrl._decide(herders, targets, td).tolist() == [[0, 1]], "...the committed herders keep their targets"
     ctrl.reset(None)
     assert ctrl._decide(herders, targets, td).tolist() == [[4, 4]], "after a reset both are free again"

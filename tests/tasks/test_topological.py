@@ -44,10 +44,15 @@ def test_observation_is_the_two_by_five_layout_of_the_nearest_agents():
             assert torch.all(dist[1:] >= dist[:-1])
 
 
-def test_the_shipped_selector_chooses_among_the_sensed_targets():
+@pytest.mark.parametrize("shipped", ["selection_mappo_scratch", "selection_dqn_ps"])
+def test_the_shipped_selector_chooses_among_the_sensed_targets(shipped: str):
+    """A shipped 2x5 MLP selector (the set selector builds its own view instead) under topological
+    sensing picks a slot among the env's sensed targets, which the controller maps to the global one."""
     sc = ScenarioParams(n_herders=5, n_targets=50, sensed_targets=5)
     env = ShepherdEnv(sc, 3, task=TopologicalTask(sc, k=5), seed=1)
-    selector, driver = load_hierarchy(shipped_policy_path("selection_mappo"))
+    selector, driver = load_hierarchy(shipped_policy_path(shipped))
+    assert not getattr(selector.net, "size_agnostic", False)
+    assert (selector.n_herders, selector.n_targets) == (2, 5)
     ctrl = HierarchicalController(sc, selector, driver, sensed_targets=5)
     td = ctrl(env.reset())
     chosen, sensed = td["herders", "selected"], td["herders", "target_index"]
