@@ -3,7 +3,7 @@ print, over its failed episodes, the fraction of time every target was inside th
 the nearest herder was when a target left it, and how often some herder had that target selected.
 
     python evaluate.py env.physics.sigma=4.0 env.physics.zeta=2.1 env.physics.beta=42 episodes=100 seed=7 \\
-        baseline=null controller=mappo_set_robust controller.lookahead=0 save_trajectories=true video=false \\
+        baseline=null controller=mappo save_trajectories=true video=false \\
         plots=false hydra.run.dir=outputs/tail_B
     python benchmarks/tail_exits.py outputs/tail_B
 

@@ -1,4 +1,4 @@
-# The size-agnostic selector (controller=mappo_set, docs/scaling.md): the set-based actor
+# The size-agnostic selector of the default hierarchy (controller=mappo, docs/scaling.md): the set-based actor
 # and critic, one set of weights for any N herders and M targets. A P2P warm start over N=2, M=5 and
 # five large-herd sizes and goal radii (rho_0 scaled with sqrt(M) as the scaling presets do, rho_G
 # down to where neither controller holds every target), then MAPPO at N=2, M=5 over

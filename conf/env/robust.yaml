@@ -3,7 +3,6 @@
 # (independently; floored at 5% of nominal). evaluate.py draws them from (seed, episode index), so
 # every controller sees the same perturbed episodes; the draws go into episodes.csv.
 # python evaluate.py env=robust                              the shipped hierarchy (mappo) against P2P
-# python evaluate.py env=robust controller=mappo_set_robust  the preset measured most robust here (docs/results.md)
 defaults:
   - validation
   - _self_

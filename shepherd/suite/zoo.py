@@ -25,9 +25,11 @@ def load_policies(directory: Path = PRETRAINED) -> dict[str, dict[str, Any]]:
 
 
 def _command(record: dict[str, Any]) -> str:
+    """The commands of the recipe that made a policy, in order, less the export to shepherd/pretrained."""
     made = record.get("made_by") or [record.get("training_command") or record.get("command") or ""]
-    first = made[0] if isinstance(made, list) else str(made)
-    return first if first.startswith("python") else f"python {first}"
+    made = made if isinstance(made, list) else [str(made)]
+    steps = [c if c.startswith("python") else f"python {c}" for c in made if "shepherd.experiment.export" not in c]
+    return "`, then `".join(steps or made[:1])
 
 
 def heuristics(name: str, records: dict[str, dict[str, Any]], seen: frozenset = frozenset()) -> list[str]:
@@ -52,6 +54,13 @@ def _validation(name: str, record: dict[str, Any]) -> str:
     v = record.get("validation") or record.get("validation_p2p_selection_n2_m5") or {}
     if not v:
         return "–"
+    text = _figures(v)
+    robust = record.get("validation_robust")
+    return f"{text}; under env=robust {_figures(robust)}" if robust else text
+
+
+def _figures(v: dict[str, Any]) -> str:
+    """``success of episodes, t* median, d_f median`` of one validation record."""
     parts = [f"{100 * v['success_rate']:.1f}% of {v['episodes']}"]
     t = (v.get("settling_time") or {}).get("median")
     if t is not None:
@@ -92,14 +101,17 @@ def _summary(path: Path) -> str:
     return re.split(r"(?<=\.)\s+(?=[A-Z])", " ".join(lines), maxsplit=1)[0]
 
 
-def loaded_policies(name: str) -> list[str]:
-    """The shipped policies controller ``name``'s preset loads: its own (a selector or a driver), then
-    the drivers its preset sets (``driver`` at every level, ``scaling_driver`` at the scaling levels)."""
+def loaded_policies(name: str, records: dict[str, dict[str, Any]] | None = None) -> list[str]:
+    """The shipped policies controller ``name``'s preset loads: its own (a selector or a driver), the
+    driver a hierarchy file stores (its record's ``driver``) unless the preset's ``driver`` replaces it,
+    then ``scaling_driver`` (at the scaling levels)."""
     from shepherd.controllers import CONTROLLERS, preset
 
+    records = load_policies() if records is None else records
     values = preset(name)
     own = values.get("checkpoint") or getattr(CONTROLLERS[name][0], "shipped", None)
-    drivers = [values.get("driver"), values.get("scaling_driver")]
+    stored = (records.get(own) or {}).get("driver") if own else None
+    drivers = [values.get("driver") or stored, values.get("scaling_driver")]
     return list(dict.fromkeys(p for p in [own, *drivers] if p))
 
 
@@ -114,7 +126,7 @@ def controller_table() -> str:
         path = PRESETS / f"{name}.yaml"
         if not path.is_file():
             continue
-        policies = loaded_policies(name)
+        policies = loaded_policies(name, records)
         if not policies:
             loads, free = "none: a rule", "n/a (a rule)"
         else:

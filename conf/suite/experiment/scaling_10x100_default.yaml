@@ -1,4 +1,4 @@
-# Scaling by topological sensing (docs/scaling.md): N x M = 10x100, goal radius rho_G = 14.14 m.
+# Scaling to large herds (docs/scaling.md): N x M = 10x100, goal radius rho_G = 14.14 m.
 order: 73
 title: "Scaling 10x100, rho_G 14.14 m"
 paper_ref: "Sec. 5.2: at 5x50 the mean target distance falls below rho_G and chi reaches 1 (the paper's criterion)"

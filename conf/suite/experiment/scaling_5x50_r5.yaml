@@ -1,4 +1,4 @@
-# Scaling by topological sensing (docs/scaling.md): N x M = 5x50, goal radius rho_G = 5 m.
+# Scaling to large herds (docs/scaling.md): N x M = 5x50, goal radius rho_G = 5 m.
 order: 72
 title: "Scaling 5x50, rho_G 5 m"
 paper_ref: "Sec. 5.2: at 5x50 the mean target distance falls below rho_G and chi reaches 1 (the paper's criterion)"
