@@ -224,8 +224,8 @@ def _check_pair_command(args, meta_path: Path, meta: dict, commands: list[str], 
     assert (selector_path.stem, driver_path.stem) == (meta["selector"], meta["driver"]), command
     assert selector_path != here, command
     source_meta = json.loads(selector_path.with_suffix(".json").read_text())
-    assert commands.index(command) == len(commands) - 1 and commands[:-1] == source_meta["made_by"][:1], command
-    assert meta["selector_driver"] == source_meta["driver"], command
+    assert commands.index(command) == len(commands) - 1 and commands[:-1] == source_meta["made_by"], command
+    assert meta["selector_training"]["driver"] == source_meta["driver"], command
     paired, paired_driver = load_hierarchy(here)
     source = load_hierarchy(selector_path)[0].state_dict()
     assert paired.state_dict().keys() == source.keys(), command

@@ -139,7 +139,12 @@ class HierarchicalController(ScheduledController):
         """The selector's choices for ``obs``; a set selector trained with velocities also reads the
         env's ``target_vel [B, M, 2]`` (m/s)."""
         if getattr(self.selector.net, "velocities", False):
-            return self.selector(obs, velocities=td.get("target_vel"))
+            velocities = td.get("target_vel")
+            if velocities is None:  # at rest would be a silent, wrong input
+                raise ValueError("this selector reads the targets' velocities (its arch has velocities=true), and "
+                                 "the state it was given has no target_vel: allowed a caller that passes the env's "
+                                 "raw state (evaluate.py, train.py, the TorchRL env)")
+            return self.selector(obs, velocities=velocities)
         return self.selector(obs)
 
     @torch.no_grad()

@@ -367,7 +367,10 @@ def _contacts(herders: Tensor, targets: Tensor, r_c: float, selected: Tensor | N
 
 class _Observations:
     """The task's observations of the current state, keyed as the env's TensorDict
-    (``("herders", "observation")`` ...), computed on first read: heuristics never read them."""
+    (``("herders", "observation")`` ...), computed on first read: heuristics never read them.
+    The env's raw-state keys (``target_vel`` ...) are there too, read from the simulator."""
+
+    RAW = {"herder_pos": "herders", "target_pos": "targets", "target_vel": "velocities", "goal_center": "center"}
 
     def __init__(self, task: Task, sim: ShepherdSim):
         self.task, self.sim, self._values = task, sim, None
@@ -378,6 +381,8 @@ class _Observations:
         return self._values
 
     def get(self, key, default=None):
+        if key in self.RAW:  # the raw state: no observation is computed for it
+            return getattr(self.sim, self.RAW[key])
         return self._all().get(key, default)
 
     def __getitem__(self, key):

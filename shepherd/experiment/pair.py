@@ -65,9 +65,10 @@ def _validate(selector, driver, env: str, episodes: int, seed: int) -> dict[str,
 
 
 def pair(selector: str, driver: str, out: Path, episodes: int = 1000, seed: int = 1000,
-         overwrite_shipped: bool = False) -> dict[str, Any]:
+         overwrite_shipped: bool = False, command: str | None = None) -> dict[str, Any]:
     """Write ``out`` (and ``out.json``): the selector of hierarchy ``selector`` over the driver
-    ``driver`` (shipped names or ``.pt`` paths), validated as the module docstring says."""
+    ``driver`` (shipped names or ``.pt`` paths), validated as the module docstring says.
+    ``command``: the command line to record (default: this process's arguments)."""
     out = Path(out)
     refuse_shipped(out, overwrite_shipped)
     refuse_shipped(out.with_suffix(".json"), overwrite_shipped)
@@ -86,22 +87,30 @@ def pair(selector: str, driver: str, out: Path, episodes: int = 1000, seed: int 
     sel_blob, drv_blob = load_torch(sel_path, key="--selector"), load_torch(drv_path, key="--driver")
     policy, _ = selection_from_blob(sel_blob, f"--selector={str(sel_path)!r}")
     driving = driving_from_blob(drv_blob, f"--driver={str(drv_path)!r}")
+    if not getattr(policy.net, "size_agnostic", False) and (policy.n_herders, policy.n_targets) != (2, 5):
+        raise ConfigError(f"--selector={str(sel_path)!r} holds a fixed-size selector for N={policy.n_herders}, "
+                          f"M={policy.n_targets}, and pair validates at N=2, M=5: allowed a set-based selector or "
+                          f"one trained for N=2, M=5")
     info = run_info(OmegaConf.create({}))  # the commit before this writes anything (a write would mark it dirty)
     validations = {key: _validate(policy, driving, env, episodes, seed) for key, env in SETTINGS.items()}
     save_hierarchy(policy, sel_blob["arch"], drv_blob, out, overwrite_shipped=overwrite_shipped)
-    source = _record(sel_path)
-    command = "python -m shepherd.experiment.pair " + " ".join(sys.argv[1:])
-    meta = {k: v for k, v in source.items() if k in ("algo", "preset", "arch", "heuristic_free", "frames",
-                                                      "wall_time_s", "seed", "warm_start")}
+    source, driver_record = _record(sel_path), _record(drv_path)
+    command = command or "python -m shepherd.experiment.pair " + " ".join(sys.argv[1:])
+    # the selector's own training, as its record has it (over the driver it trained with)
+    training = {k: v for k, v in source.items() if k in ("frames", "wall_time_s", "seed", "warm_start", "driver")}
+    meta = {k: v for k, v in source.items() if k in ("algo", "preset", "arch")}
     meta.update({
         "driver": drv_path.stem if drv_path.parent.name == "pretrained" else str(drv_path),
         "selector": sel_path.stem if sel_path.parent.name == "pretrained" else str(sel_path),
-        "selector_driver": source.get("driver"),
-        "made_by": [*(source.get("made_by") or [])[:1], command],
+        "selector_training": training,
+        # heuristic-free only if no heuristic went into either part
+        "heuristic_free": source.get("heuristic_free") is True and driver_record.get("heuristic_free") is True,
+        "made_by": [*(source.get("made_by") or []), command],
         "git_commit": info["git_commit"], "started_utc": info["started_utc"], "versions": info["versions"],
         **validations,
-        "validation_note": f"level=selection (N=2, M=5), a decision every step, seed {seed}: 'validation' on "
-                           f"validation physics, 'validation_robust' under env=robust",
+        "validation_note": f"level=selection (N=2, M=5), seed {seed}, the paper's protocol: a decision every step, "
+                           f"no herder separation and no preset's keys ('validation' on validation physics, "
+                           f"'validation_robust' under env=robust); a preset deploying the file may differ",
     })
     write_json(out.with_suffix(".json"), json_safe(meta), overwrite_shipped=overwrite_shipped)
     return meta
@@ -122,7 +131,8 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> None:
     args = parser().parse_args(argv)
     with one_line_errors(f"--out={str(args.out)!r}"):
-        meta = pair(args.selector, args.driver, args.out, args.episodes, args.seed, args.overwrite_shipped)
+        meta = pair(args.selector, args.driver, args.out, args.episodes, args.seed, args.overwrite_shipped,
+                    command="python -m shepherd.experiment.pair " + " ".join(sys.argv[1:] if argv is None else argv))
     for key in SETTINGS:
         v = meta[key]
         print(f"{key}: {100 * v['success_rate']:.1f}% of {v['episodes']} episodes, "

@@ -30,6 +30,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from shepherd.config import ConfigError
 from shepherd.controllers import Controller, make_controller
 from shepherd.envs.levels import get_level
 from shepherd.metrics import cooperation_series, episode_metrics
@@ -98,6 +99,11 @@ class PolicyFrameController:
         if p.checkpoint is not None:
             cfg["checkpoint"] = p.checkpoint
         self.controller: Controller = make_controller(cfg, self.scenario)
+        selector = getattr(self.controller, "selector", None)
+        if getattr(getattr(selector, "net", None), "velocities", False):
+            raise ConfigError(f"checkpoint={p.checkpoint!r} holds a selector that reads the targets' velocities, "
+                              f"which this transfer (robot positions only) does not estimate: allowed a selector "
+                              f"trained without algo.set_velocities")
         self.task = get_level(level).eval_task(self.scenario)
         self.sim = ShepherdSim(self.scenario, 1)
         self.controller.reset(None)

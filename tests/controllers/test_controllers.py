@@ -90,7 +90,7 @@ def test_topological_hierarchy_runs_over_its_scaling_driver_only_at_scale() -> N
 
     scale, small = ScenarioParams(n_herders=5, n_targets=50, sensed_targets=5), ScenarioParams()
     bc = {"name": "mappo_scratch", "scaling_driver": "driving_herd_bc"}
-    assert make_controller("mappo_scratch", scale).selector.net.__class__.__name__ != "SetSelectionNet"
+    assert not getattr(make_controller("mappo_scratch", scale).selector.net, "size_agnostic", False)  # an MLP selector
     assert same(make_controller("mappo_scratch", scale), "driving_herd_scratch")  # its preset: scaling_driver null
     at_scale = make_controller(bc, scale)
     assert same(at_scale, "driving_herd_bc") and not same(at_scale, "driving_herd_scratch")

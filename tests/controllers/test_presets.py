@@ -22,7 +22,7 @@ BUILT_IN = sorted(p.stem for p in PRESETS.glob("*.yaml"))
 def test_every_preset_file_is_a_registered_controller_and_back() -> None:
     assert set(BUILT_IN) <= set(CONTROLLERS)
     assert {"p2p", "lama", "pierson_schwager", "ppo", "dqn", "mappo", "dqn_ps", "mappo_scratch"} <= set(BUILT_IN)
-    # the retired presets left with their files: neither a preset nor a registered controller
+    # names that are neither a preset nor a registered controller
     retired = {"mappo_set", "mappo_robust", "mappo_set_robust", "mappo_commit"}
     assert not retired & (set(BUILT_IN) | set(CONTROLLERS))
 

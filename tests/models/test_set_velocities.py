@@ -171,3 +171,36 @@ def test_mappo_reads_target_vel_and_loads_a_position_only_actor(compose) -> None
     torch.testing.assert_close(learner.actor_net(obs, velocities=v), shipped.net(obs), rtol=0, atol=1e-5)
     assert "target_vel" in learner.loss_keys
     assert learner.policy_arch()["velocities"] is True
+
+
+def test_the_evaluator_gives_a_velocity_selector_the_simulators_velocities() -> None:
+    """evaluate.py's rollout (not only a TensorDict caller) passes target_vel: the selector sees the
+    simulator's velocities at every decision, and they are not all zero once targets move."""
+    from shepherd.controllers import SetHierarchicalController
+    from shepherd.experiment.evaluation import evaluate_controller
+    from shepherd.physics import ScenarioParams
+    from shepherd.policy_io import load_driving_policy, shipped_policy_path
+
+    net = _actor(True).float()
+    _randomise_velocity_weights(net)
+    seen: list[torch.Tensor | None] = []
+    forward = net.forward
+    net.forward = lambda obs, tm=None, hm=None, velocities=None: (seen.append(velocities), forward(obs, tm, hm, velocities))[1]
+    scenario = ScenarioParams(n_herders=2, n_targets=5, horizon=0.2)
+    ctrl = SetHierarchicalController(scenario, SetSelectionPolicy(net),
+                                     load_driving_policy(shipped_policy_path("driving_herd")))
+    evaluate_controller(ctrl, scenario, 3, 0, progress=False, workers=1)
+    assert seen and all(v is not None and v.shape[-2:] == (5, 2) for v in seen)  # the batch is padded
+    assert any(bool(v.abs().sum() > 0) for v in seen)
+
+
+def test_a_velocity_selector_without_velocities_is_refused_not_run_at_rest() -> None:
+    from shepherd.controllers import SetHierarchicalController
+    from shepherd.physics import ScenarioParams
+    from shepherd.policy_io import load_driving_policy, shipped_policy_path
+
+    ctrl = SetHierarchicalController(ScenarioParams(), SetSelectionPolicy(_actor(True).float()),
+                                     load_driving_policy(shipped_policy_path("driving_herd")))
+    h, t, _ = (x.float() for x in _state(2, 2, 5))
+    with pytest.raises(ValueError, match=r"reads the targets' velocities .*no target_vel: allowed a caller"):
+        ctrl.act(h, t, torch.zeros(2, 2), {})
