@@ -199,7 +199,11 @@ def test_every_shipped_policy_names_commands_that_exist_and_compose(meta_path, c
                 assert list(cfg.algo[key]) == meta["arch"]["hidden"], command
         elif argv[1:3] == ["-m", "shepherd.experiment.export"]:
             args = export.parser().parse_args(argv[3:])
-            assert args.out == Path("shepherd/pretrained") / meta_path.with_suffix(".pt").name
+            # this file, or, in a recipe that pairs it with another driver, the selector file pair reads
+            pairs = [pair.parser().parse_args(shlex.split(c)[3:]) for c in commands if "shepherd.experiment.pair" in c]
+            wanted = {Path("shepherd/pretrained") / meta_path.with_suffix(".pt").name,
+                      *(Path("shepherd/pretrained") / f"{p.selector}.pt" for p in pairs)}
+            assert args.out in wanted, command
         elif argv[1:3] == ["-m", "shepherd.experiment.imitation"]:
             assert imitation.parser().parse_args(argv[3:]).out == str(meta_path.with_suffix(".pt").relative_to(REPO))
         elif argv[1:3] == ["-m", "shepherd.experiment.pair"]:
@@ -225,6 +229,7 @@ def _check_pair_command(args, meta_path: Path, meta: dict, commands: list[str], 
     assert selector_path != here, command
     source_meta = json.loads(selector_path.with_suffix(".json").read_text())
     assert commands.index(command) == len(commands) - 1 and commands[:-1] == source_meta["made_by"], command
+    assert meta["selector_training"]["frames"] == source_meta["frames"], command
     assert meta["selector_training"]["driver"] == source_meta["driver"], command
     paired, paired_driver = load_hierarchy(here)
     source = load_hierarchy(selector_path)[0].state_dict()

@@ -15,6 +15,6 @@ scaling_driver: driving_herd_goal  # the driver at the scaling levels (those tha
 driver_aim: null                   # in (0, 1]: the fraction of rho_G a goal-aware driver (driving_herd_goal) parks at; null = by the goal's crowding
 herder_separation: 1.0             # m, >= 0: no herder moves towards another nearer than this (tasks/separation.py); 0 = off, as the paper | here 1.0: stops two herders fighting over one push point among many targets
 lookahead: 0.0                     # s, in [0, 2]: once gathered, the selector sees every target shifted by this much of its velocity; 0 = off, as the paper
-sensed_targets: 10                 # integer >= 0: a set-based selector's k nearest targets (0: all); null = as it trained. An MLP selector takes null only | here 10: the nearest targets; at N=2, M=5 that is every target, so results there are the policy's as trained
+sensed_targets: 10                 # integer >= 0: a set-based selector's k nearest targets (0: all); null = as it trained. An MLP selector reads what the level observes and takes null or the preset's value | here 10: the nearest targets; at N=2, M=5 that is every target, so results there are the policy's as trained
 sensed_herders: 3                  # integer >= 0: a set-based selector's k nearest other herders (0: all); null = as it trained | here 3: the nearest other herders
 sensing_radius: null               # m, >= 0: a set-based selector senses only entities this near (0: no limit); null = as it trained
