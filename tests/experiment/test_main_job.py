@@ -43,7 +43,8 @@ def check_the_documented_ordering(run_dir: Path, read_csv, read_json) -> None:
     for key in ("settling_time", "gathering_time", "path_length_final"):  # every one documented lower for MAPPO
         mappo, p2p = np.median(column("mappo", key)), np.median(column("p2p", key))
         assert mappo < p2p, f"{key}: median {mappo:.2f} for the hierarchy against {p2p:.2f} for P2P"
-        assert comparison["summaries"]["mappo"][key]["median"] == pytest.approx(mappo, rel=1e-6)
+        # episodes.csv writes 6 significant digits (report.py, ``:.6g``): each value within 5e-6 of itself
+        assert comparison["summaries"]["mappo"][key]["median"] == pytest.approx(mappo, rel=5e-6)
     # t*: the documented gap (0.59 of P2P's median), not a tie broken by noise
     t_mappo, t_p2p = np.median(column("mappo", "settling_time")), np.median(column("p2p", "settling_time"))
     assert t_mappo <= 0.75 * t_p2p, f"t* median {t_mappo:.2f} s against P2P's {t_p2p:.2f} s"
