@@ -10,6 +10,7 @@ against each other controller, and the verdicts against the paper.
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import os
 import platform
@@ -267,7 +268,8 @@ def run_experiment(exp: Experiment, tier: str, work: Path, result: Path, *, cont
     commit, dirty = git_state()
     data = {"experiment": exp.name, "title": exp.title, "tier": tier, "command": command,
             "commit": commit, "uncommitted_changes": dirty, "machine": machine(),
-            "config": config_key(exp, tier, controller), "paper_ref": exp.paper_ref,
+            "config": config_key(exp, tier, controller), "inputs": controller_inputs(exp, controller),
+            "paper_ref": exp.paper_ref,
             "runs": runs, "paper_verdicts": paper, "claim_verdicts": claims, "status": status(paper, claims),
             "wall_time_s": round(time.perf_counter() - start, 1)}
     write_json(result, data)
@@ -292,13 +294,44 @@ def config_key(exp: Experiment, tier: str, controller: str | None) -> dict[str, 
             "paper": exp.paper, "claims": [c.__dict__ for c in exp.claims]}
 
 
+def controller_inputs(exp: Experiment, controller: str | None) -> dict[str, Any]:
+    """What the experiment's controllers are made of: each one's preset values
+    (``conf/controller/<name>.yaml``) and the SHA-256 of every policy file it loads (a shipped one,
+    or the user's ``controller=<policy.pt>``). A changed default or policy file makes a result stale."""
+    from shepherd.controllers import preset
+    from shepherd.experiment.run_info import json_safe
+    from shepherd.policy_io import shipped_policy_path
+    from shepherd.suite.zoo import loaded_policies
+
+    digest = lambda path: hashlib.sha256(Path(path).read_bytes()).hexdigest()  # noqa: E731
+    extra = []
+    if controller is not None:
+        name, extra = controller_overrides(controller)
+        exp = exp.with_controller(name)
+    out: dict[str, Any] = {}
+    for i, name in enumerate(exp.controllers):
+        files = {p: digest(shipped_policy_path(p)) for p in loaded_policies(name) if shipped_policy_path(p).is_file()}
+        if i == 0 and extra:  # the user's file replaces the preset's own (and the driver stored in it)
+            path = extra[0].split("=", 1)[1]
+            values = preset(name)
+            files = {path: digest(path), **{p: digest(shipped_policy_path(p)) for p in
+                                            (values.get("driver"), values.get("scaling_driver"))
+                                            if p and shipped_policy_path(p).is_file()}}
+        out[name] = {"preset": preset(name), "policies": files}
+    return json.loads(json.dumps(json_safe(out)))  # as written: inf (a valid preset value) as a string
+
+
 def finished(result: Path, exp: Experiment, tier: str, controller: str | None) -> bool:
-    """Whether ``result`` holds this very measurement already."""
+    """Whether ``result`` holds this very measurement already: the same experiment config, and
+    controllers made of the same presets and policy files (its ``inputs``; a result written
+    without that record is judged on its config alone)."""
     if not result.is_file():
         return False
     try:
         data = json.loads(result.read_text())
     except (OSError, ValueError):
         return False
-    return data.get("status") != "failed" and data.get("config") == json.loads(json.dumps(config_key(exp, tier, controller)))
+    return (data.get("status") != "failed"
+            and data.get("config") == json.loads(json.dumps(config_key(exp, tier, controller)))
+            and data.get("inputs", None) in (None, controller_inputs(exp, controller)))
 

@@ -211,3 +211,35 @@ def test_controller_is_the_suites_own_key_beside_the_controller_presets(run_scri
     proc = run_script("reproduce.py", f"controller={controller}", "experiment=hierarchy", "--cfg", "job", timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert f"controller: {controller}" in proc.stdout
+
+
+def test_a_result_made_with_another_preset_or_policy_file_is_stale(tmp_path: Path, monkeypatch) -> None:
+    """``finished``: the same config is not enough when a controller's preset values or one of its
+    policy files changed since the result was written (a new default must be measured again); a
+    result written without that record is judged on its config alone."""
+    from shepherd.suite.job import load_specs
+
+    exp = load_specs(["hierarchy"])["hierarchy"]
+    inputs = runner.controller_inputs(exp, None)
+    assert set(inputs) == {"mappo", "p2p", "lama"}
+    assert {"selection_mappo", "driving_herd_robust", "driving_herd_goal"} <= set(inputs["mappo"]["policies"])
+    result = tmp_path / "hierarchy.json"
+
+    def write(**extra) -> None:
+        result.write_text(json.dumps({"status": "reproduced", "config": runner.config_key(exp, "quick", None), **extra}))
+
+    write(inputs=inputs)
+    assert runner.finished(result, exp, "quick", None)
+    write()  # no record of its inputs
+    assert runner.finished(result, exp, "quick", None)
+    changed = json.loads(json.dumps(inputs))
+    changed["mappo"]["preset"]["herder_separation"] = 2.0
+    write(inputs=changed)
+    assert not runner.finished(result, exp, "quick", None)
+    changed = json.loads(json.dumps(inputs))
+    changed["mappo"]["policies"]["selection_mappo"] = "0" * 64  # another file under the same name
+    write(inputs=changed)
+    assert not runner.finished(result, exp, "quick", None)
+    # a user's policy file is hashed in the place of the preset's own
+    mine = runner.controller_inputs(exp, str(REPO / "shepherd" / "pretrained" / "selection_mappo_set.pt"))
+    assert str((REPO / "shepherd" / "pretrained" / "selection_mappo_set.pt").resolve()) in mine["mappo"]["policies"]
