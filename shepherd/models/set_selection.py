@@ -30,7 +30,7 @@ j's value is a pooling over all entities seen from herder j, ``-> V [..., N, 1]`
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -81,6 +81,21 @@ def split_observation(obs: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     return pts[..., 0, :], pts[..., 1:n, :], pts[..., n:, :]
 
 
+def herder_frame(own: Tensor) -> Callable[[Tensor], Tensor]:
+    """The rotation by minus the angle of the herder at goal-centred ``own [..., 2]`` (m), applied to
+    vectors ``[..., K, 2]``: in that frame the herder lies on the +x axis. A herder on the goal
+    centre keeps the world frame."""
+    r_own = own.norm(dim=-1, keepdim=True)
+    safe = r_own > 1e-9
+    c = torch.where(safe, own[..., :1] / r_own.clamp_min(1e-9), torch.ones_like(r_own)).unsqueeze(-2)
+    s = torch.where(safe, own[..., 1:] / r_own.clamp_min(1e-9), torch.zeros_like(r_own)).unsqueeze(-2)
+
+    def rotate(v: Tensor) -> Tensor:
+        return torch.cat([c * v[..., :1] + s * v[..., 1:], c * v[..., 1:] - s * v[..., :1]], dim=-1)
+
+    return rotate
+
+
 def entity_features(own: Tensor, points: Tensor, scale: float, goal_radius: float = 0.0) -> Tensor:
     """Per-entity features of goal-centred ``points [..., K, 2]`` seen by a herder at ``own [..., 2]`` (m).
 
@@ -93,15 +108,7 @@ def entity_features(own: Tensor, points: Tensor, scale: float, goal_radius: floa
     outside the goal's edge, ``|p| - goal_radius`` (over ``scale`` like every length): a target is
     inside where it is <= 0, at any goal radius, so one network can serve every rho_G it is told.
     """
-    r_own = own.norm(dim=-1, keepdim=True)
-    # cos/sin of the herder's angle around the goal; a herder on the goal centre keeps the world frame
-    safe = r_own > 1e-9
-    c = torch.where(safe, own[..., :1] / r_own.clamp_min(1e-9), torch.ones_like(r_own)).unsqueeze(-2)
-    s = torch.where(safe, own[..., 1:] / r_own.clamp_min(1e-9), torch.zeros_like(r_own)).unsqueeze(-2)
-
-    def rotate(v: Tensor) -> Tensor:  # by minus the herder's angle
-        return torch.cat([c * v[..., :1] + s * v[..., 1:], c * v[..., 1:] - s * v[..., :1]], dim=-1)
-
+    rotate = herder_frame(own)
     rel = points - own.unsqueeze(-2)
     # every angle in one call, as selection.py does (shepherd's atan2 is batch-layout independent)
     every = torch.cat([own.unsqueeze(-2), points], dim=-2)
@@ -119,15 +126,9 @@ def velocity_features(own: Tensor, points: Tensor, velocity: Tensor, scale: floa
     component, positive when the target moves away from the goal centre (1), each over ``scale``
     (m/s). A target leaving the goal shows here before its position has crossed the rim, which is
     what the position-only selector could not see in the low-damping tail of ``env=robust``."""
-    r_own = own.norm(dim=-1, keepdim=True)
-    safe = r_own > 1e-9
-    c = torch.where(safe, own[..., :1] / r_own.clamp_min(1e-9), torch.ones_like(r_own)).unsqueeze(-2)
-    s = torch.where(safe, own[..., 1:] / r_own.clamp_min(1e-9), torch.zeros_like(r_own)).unsqueeze(-2)
-    rotated = torch.cat([c * velocity[..., :1] + s * velocity[..., 1:], c * velocity[..., 1:] - s * velocity[..., :1]],
-                        dim=-1)
     r = points.norm(dim=-1, keepdim=True)
     radial = (points * velocity).sum(dim=-1, keepdim=True) / r.clamp_min(1e-9)
-    return torch.cat([rotated, radial], dim=-1) / scale
+    return torch.cat([herder_frame(own)(velocity), radial], dim=-1) / scale
 
 
 def k_nearest(dist: Tensor, valid: Tensor, k: int) -> tuple[Tensor, Tensor]:

@@ -310,14 +310,9 @@ def controller_inputs(exp: Experiment, controller: str | None) -> dict[str, Any]
         exp = exp.with_controller(name)
     out: dict[str, Any] = {}
     for i, name in enumerate(exp.controllers):
-        files = {p: digest(shipped_policy_path(p)) for p in loaded_policies(name) if shipped_policy_path(p).is_file()}
-        if i == 0 and extra:  # the user's file replaces the preset's own (and the driver stored in it)
-            path = extra[0].split("=", 1)[1]
-            values = preset(name)
-            files = {path: digest(path), **{p: digest(shipped_policy_path(p)) for p in
-                                            (values.get("driver"), values.get("scaling_driver"))
-                                            if p and shipped_policy_path(p).is_file()}}
-        out[name] = {"preset": preset(name), "policies": files}
+        mine = extra[0].split("=", 1)[1] if i == 0 and extra else None  # the user's file replaces the preset's own
+        paths = {p: Path(p) if p == mine else shipped_policy_path(p) for p in loaded_policies(name, own=mine)}
+        out[name] = {"preset": preset(name), "policies": {p: digest(path) for p, path in paths.items() if path.is_file()}}
     return json.loads(json.dumps(json_safe(out)))  # as written: inf (a valid preset value) as a string
 
 

@@ -101,15 +101,17 @@ def _summary(path: Path) -> str:
     return re.split(r"(?<=\.)\s+(?=[A-Z])", " ".join(lines), maxsplit=1)[0]
 
 
-def loaded_policies(name: str, records: dict[str, dict[str, Any]] | None = None) -> list[str]:
-    """The shipped policies controller ``name``'s preset loads: its own (a selector or a driver), the
-    driver a hierarchy file stores (its record's ``driver``) unless the preset's ``driver`` replaces it,
-    then ``scaling_driver`` (at the scaling levels)."""
+def loaded_policies(name: str, records: dict[str, dict[str, Any]] | None = None, own: str | None = None
+                    ) -> list[str]:
+    """The policies controller ``name``'s preset loads: its own (a selector or a driver; ``own``, a
+    shipped name or a path, replaces the preset's), the driver a shipped hierarchy file stores (its
+    record's ``driver``) unless the preset's ``driver`` replaces it, then ``scaling_driver`` (at the
+    scaling levels)."""
     from shepherd.controllers import CONTROLLERS, preset
 
     records = load_policies() if records is None else records
     values = preset(name)
-    own = values.get("checkpoint") or getattr(CONTROLLERS[name][0], "shipped", None)
+    own = own or values.get("checkpoint") or getattr(CONTROLLERS[name][0], "shipped", None)
     stored = (records.get(own) or {}).get("driver") if own else None
     drivers = [values.get("driver") or stored, values.get("scaling_driver")]
     return list(dict.fromkeys(p for p in [own, *drivers] if p))
