@@ -413,6 +413,11 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     episode stepped past its end in between has its records cut at its own length, as the
     metrics read them. ``on_sync(steps)`` (optional) is told, at each sync and at the end, how
     many of the horizon's steps are done (all of them once every episode has ended).
+
+    Between two syncs the batch's rows do not change, so each step's records are only collected
+    (:class:`_Window`) and written into the per-episode arrays at the sync, a few tensor ops for
+    the whole window instead of a dozen indexed writes per step (at small batches every op is
+    dispatch overhead, and the long tail of a batch is small batches).
     """
     sim = batch.sim
     s = sim.scenario
@@ -433,39 +438,58 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
         exits = torch.zeros(b, dtype=torch.long, device=dev)
         was_inside = inside_goal(sim.targets, sim.center, s.goal_radius)
     if series:
-        _record_series(series, sim, rows, 0)
-    pos = {"herders": [], "targets": [], "centers": []}
+        for key, value in zip(SERIES, _series_values(sim)):
+            series[key][:, 0] = value
+    # positions: "all" keeps every row's, "first" row 0's while episode 0 is in the batch (it is
+    # the first row until it is dropped, as the kept rows stay in order); both are held at an
+    # episode's last state afterwards (_held)
+    first_present = keep_positions == "first"
+    pos: dict[str, list[Tensor]] = {"herders": [], "targets": [], "centers": []}
     last = {"herders": sim.herders.clone(), "targets": sim.targets.clone(), "centers": sim.center.clone()}
     if keep_positions:
         _append_positions(pos, last, keep_positions)
     bar = tqdm(total=k_max, desc=desc, disable=not progress, unit="step", leave=False, mininterval=0.5)
+    window = _Window()
     k = 0
     for k in range(k_max):
         selected, step_length, step_jumps = batch.advance()
-        if selected is not None:  # -1 after an episode's end (it may be stepped on until the batch drops it)
-            selected_all[rows, k] = torch.where(done[rows].unsqueeze(-1), -1, selected)
-        increments[rows, k] = step_length
-        inside[rows, k + 1] = sim.chi_now >= s.chi_star
+        window.add(selected=selected, increment=step_length, inside=sim.chi_now >= s.chi_star, jumps=step_jumps,
+                   ended=sim.terminated | sim.truncated)
         if series:
-            _record_series(series, sim, rows, k + 1)
-        jumps[rows] += torch.where(done[rows], 0, step_jumps)  # steps after an episode's end do not count
+            window.add(**dict(zip(SERIES, _series_values(sim))))
         if diagnostics:
-            contact_jumps[rows] += torch.where(done[rows].unsqueeze(-1), 0, batch.contact_jumps)
             now_inside = inside_goal(sim.targets, sim.center, s.goal_radius)
-            exits[rows] += torch.where(done[rows], 0, (was_inside[rows] & ~now_inside).sum(dim=-1))
+            window.add(contact_jumps=batch.contact_jumps, exits=(was_inside[rows] & ~now_inside).sum(dim=-1))
             was_inside[rows] = now_inside
-        ended = sim.terminated | sim.truncated
-        newly = ended & ~done[rows]
-        lengths[rows] = torch.where(newly, k + 1, lengths[rows])
-        done[rows] |= ended
-        if keep_positions:
-            # running episodes and those that ended at this step; one that ended earlier keeps the
-            # positions of its last state, even while it is still stepped until the batch drops it
-            live = (~done[rows] | newly).nonzero().squeeze(-1)
-            moving = rows[live]
+        if keep_positions == "all":
             for key, value in (("herders", sim.herders), ("targets", sim.targets), ("centers", sim.center)):
-                last[key][moving] = value[live]
+                last[key][rows] = value
             _append_positions(pos, last, keep_positions)
+        elif first_present:
+            for key, value in (("herders", sim.herders), ("targets", sim.targets), ("centers", sim.center)):
+                pos[key].append(value[:1].clone())
+        if (k + 1) % sync_every == 0 or k + 1 == k_max:
+            # the window's records, into the episodes' rows: an episode's first ended step sets its
+            # length, and its steps from its length on keep no choice (-1) and count no jump
+            w = window.take()
+            k0 = k + 1 - w["ended"].shape[1]
+            ended = w["ended"].any(dim=-1)
+            newly = ended & ~done[rows]
+            first_end = k0 + 1 + w["ended"].to(torch.int8).argmax(dim=-1)
+            lengths[rows] = torch.where(newly, first_end, lengths[rows])
+            done[rows] |= ended
+            counted = torch.arange(k0, k + 1, device=dev) < lengths[rows].unsqueeze(-1)  # [B', w]
+            if selected is not None:
+                selected_all[rows, k0: k + 1] = torch.where(counted.unsqueeze(-1), w["selected"], -1)
+            increments[rows, k0: k + 1] = w["increment"]
+            inside[rows, k0 + 1: k + 2] = w["inside"]
+            jumps[rows] += torch.where(counted, w["jumps"], 0).sum(dim=-1)
+            if series:
+                for key in SERIES:
+                    series[key][rows, k0 + 1: k + 2] = w[key]
+            if diagnostics:
+                contact_jumps[rows] += torch.where(counted.unsqueeze(-1), w["contact_jumps"], 0).sum(dim=-2)
+                exits[rows] += torch.where(counted, w["exits"], 0).sum(dim=-1)
         if (k + 1) % sync_every == 0:
             running = ~done[rows]
             count = int(running.sum())
@@ -481,6 +505,7 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
                 index = order[: max(count, MIN_BATCH)].sort().values
                 batch.keep(index)
                 rows = rows[index]
+                first_present = first_present and int(index[0]) == 0
     bar.close()
     if on_sync is not None:
         on_sync(k_max)
@@ -489,7 +514,8 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     rec = {"inside": inside[:e, : steps + 1], "increments": increments[:e, :steps], "lengths": lengths[:e],
            "cooperation": cooperation, "selected": selected_all[:e, :steps], "jumps": jumps[:e]}
     if keep_positions:
-        rec.update({key: torch.stack(v, dim=1)[:e] for key, v in pos.items()})
+        held = lengths[:e] if keep_positions == "all" else lengths[:1]
+        rec.update({key: _held(torch.stack(v, dim=1)[:e], held, steps) for key, v in pos.items()})
     if diagnostics:
         rec.update({"contact_jumps": contact_jumps[:e], "target_exits": exits[:e]})
     if series:
@@ -497,16 +523,41 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     return rec
 
 
+class _Window:
+    """One sync period's per-step records of the batch's running rows, by name: :meth:`take`
+    stacks each along a new step dimension (``[B', w, ...]``) and starts the next period."""
+
+    def __init__(self) -> None:
+        self._steps: dict[str, list[Tensor]] = {}
+
+    def add(self, **records: Tensor | None) -> None:
+        for key, value in records.items():
+            if value is not None:
+                self._steps.setdefault(key, []).append(value)
+
+    def take(self) -> dict[str, Tensor]:
+        out = {key: torch.stack(values, dim=1) for key, values in self._steps.items()}
+        self._steps = {}
+        return out
+
+
+def _held(positions: Tensor, lengths: Tensor, steps: int) -> Tensor:
+    """``positions [E, L, ...]`` (states from the start, ``L >= lengths + 1``) at the ``steps + 1``
+    states of the rollout, each episode's last state (at its ``lengths [E]``) held after its end."""
+    at = torch.minimum(torch.arange(steps + 1, device=positions.device).unsqueeze(0), lengths.unsqueeze(-1))
+    at = at.reshape(*at.shape, *([1] * (positions.dim() - 2))).expand(-1, -1, *positions.shape[2:])
+    return positions.gather(1, at)
+
+
 SERIES = ("chi", "centroid", "mean_distance", "std_distance")
 
 
-def _record_series(series: dict[str, torch.Tensor], sim: ShepherdSim, rows: Tensor, k: int) -> None:
+def _series_values(sim: ShepherdSim) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """The state's ``record_series`` values ``[B]`` each, in :data:`SERIES` order: chi, the
+    targets' centroid distance from the goal centre, and the mean and std of their distances from it (m)."""
     center = sim.center
     dist = (sim.targets - center.unsqueeze(-2)).norm(dim=-1)
-    series["chi"][rows, k] = sim.chi_now
-    series["centroid"][rows, k] = (sim.targets.mean(dim=-2) - center).norm(dim=-1)
-    series["mean_distance"][rows, k] = dist.mean(dim=-1)
-    series["std_distance"][rows, k] = dist.std(dim=-1)
+    return (sim.chi_now, (sim.targets.mean(dim=-2) - center).norm(dim=-1), dist.mean(dim=-1), dist.std(dim=-1))
 
 
 def _append_positions(pos: dict[str, list], last: dict[str, Tensor], keep: str) -> None:

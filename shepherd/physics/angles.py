@@ -19,16 +19,15 @@ from torch import Tensor
 def atan2(y: Tensor, x: Tensor) -> Tensor:
     """The angle of ``(x, y)`` in ``[-pi, pi]`` (rad), as ``torch.atan2`` but batch-layout independent.
 
-    ``atan2(0, 0) = 0``; on the negative x axis ``y = +-0`` both give ``+pi``. (About 15 tensor
+    ``atan2(0, 0) = 0``; on the negative x axis ``y = +-0`` both give ``+pi``. (About 10 tensor
     ops: callers that need several angles stack their points and call it once.)
     """
-    base = torch.atan(y / torch.where(x == 0, 1.0, x))
+    base = torch.atan(y / x.masked_fill(x == 0, 1.0))
     below = y < 0
-    half = torch.where(y > 0, math.pi / 2, torch.where(below, -math.pi / 2, 0.0))
-    shift = torch.where(below, -math.pi, math.pi)
-    if half.dtype != base.dtype:  # the scalar wheres give the default dtype
-        half, shift = half.to(base.dtype), shift.to(base.dtype)
-    return torch.where(x > 0, base, torch.where(x < 0, base + shift, half))
+    # masked fills rather than wheres with Python scalars, which each cost a tensor and a copy
+    half = torch.zeros_like(base).masked_fill_(y > 0, math.pi / 2).masked_fill_(below, -math.pi / 2)
+    left = torch.where(below, base - math.pi, base + math.pi)  # x < 0: the opposite half-plane
+    return torch.where(x > 0, base, torch.where(x < 0, left, half))
 
 
 def wrap_angle(a: Tensor) -> Tensor:
