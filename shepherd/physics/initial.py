@@ -66,8 +66,22 @@ def gather_targets(targets: Tensor, start_radius: float, group_radius: float) ->
     r_max = r.gather(-1, far)
     m = targets.shape[-2]
     direction = targets.gather(-2, far.unsqueeze(-1).expand(*far.shape, 2)) / r_max.clamp_min(1e-12).unsqueeze(-1)
-    center = direction * ((start_radius - group_radius) * (r_max / start_radius).clamp_max(1.0) ** m).unsqueeze(-1)
+    center = direction * ((start_radius - group_radius) * _power((r_max / start_radius).clamp_max(1.0), m)).unsqueeze(-1)
     shrunk = offsets * (group_radius / start_radius)
     scale = (group_radius / (spread * group_radius / start_radius).clamp_min(1e-12)).clamp_max(1.0)
     gathered = center + shrunk * scale.unsqueeze(-1)
     return torch.where(fits.unsqueeze(-1), targets, gathered)
+
+
+def _power(x: Tensor, n: int) -> Tensor:
+    """``x ** n`` for an integer ``n >= 1`` by repeated squaring: elementwise multiplications only.
+    (``torch.pow`` on CPU takes a vectorised path for most elements and a scalar one for the rest,
+    which differ in the last bit, so an episode's start would change with the batch it is drawn in.)"""
+    out, base = None, x
+    while n:
+        if n & 1:
+            out = base if out is None else out * base
+        n >>= 1
+        if n:
+            base = base * base
+    return out

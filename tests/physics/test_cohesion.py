@@ -118,6 +118,15 @@ def test_gathered_start_is_a_group_in_the_start_disk() -> None:
     assert torch.equal(gather_targets(one, rho0, r), one)  # M = 1 (level=driving): a target is its own group
 
 
+def test_gathered_start_does_not_depend_on_the_batch() -> None:
+    """An episode's gathered start is the same whichever batch gathers it (the evaluator's
+    batches follow the worker count): each layout alone gives what the whole batch gives, to the bit."""
+    _, pts = episode_initial_conditions(3, torch.arange(200), 2, 5, 25.0)
+    whole = gather_targets(pts, 25.0, 2.0)
+    alone = torch.cat([gather_targets(pts[i:i + 1], 25.0, 2.0) for i in range(len(pts))])
+    assert torch.equal(whole, alone), (whole != alone).any(-1).any(-1).nonzero().flatten().tolist()
+
+
 def test_cohesive_reset_gathers_drawn_and_given_starts_and_langevin_does_not() -> None:
     cohesive = ScenarioParams(physics=PhysicsParams(cohesion=Cohesion()))
     h, tg = episode_initial_conditions(0, torch.arange(6), 2, 5, 25.0)
