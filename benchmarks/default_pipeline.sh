@@ -1,0 +1,81 @@
+#!/usr/bin/env bash
+# The default hierarchy (controller=mappo) trained end to end: every layer, in order, each step
+# with the shipped run's seed and frame count pinned (wall-time budgets stop elsewhere on a faster
+# or busier machine). A step whose output exists is skipped, so a stopped pipeline resumes at
+# the step it was in, and the heuristic-free variant reuses the two steps the variants share.
+#
+#   1. drv     driving_ppo_paper: the paper's PPO preset at 1H1T, from scratch      1,310,720 frames
+#   2. herd    driving_herd_scratch: APG in the herd under random committed choices 12,288,000 frames
+#   3. sel     selection_mappo_set: a P2P warm start over six herd sizes and goal radii, then
+#              MAPPO (set actor and critic) at N=2, M=5 over step 2's driver          1,310,720 frames
+#   4. bc      driving_herd_bc: P2P's polar driving distilled into a driver
+#   5. robust  driving_herd_robust: APG from step 4 under per-episode physics at +-20%
+#              (sigma, zeta, beta), P2P's choices                                    12,288,000 frames
+#   6. goal    driving_herd_goal: P2P's driving distilled at 14 goal radii (the driver the
+#              mappo preset runs at the scaling levels, scaling_driver)
+#   7. pair    step 3's selector over step 5's driver, validated at nominal and +-20% physics
+#              (python -m shepherd.experiment.pair): selection_mappo.pt
+#
+# VARIANT=heuristic_free: nothing of P2P runs in any step. Step 3 has no warm start (sel_free),
+# step 5 starts from step 2's driver under random committed choices (robust_free), steps 4 and 6
+# do not run and the pair (pair_free) deploys with scaling_driver=null.
+#
+#   OMP_NUM_THREADS=1 bash benchmarks/default_pipeline.sh [out dir]        # default outputs/train/default_pipeline
+#   OMP_NUM_THREADS=1 VARIANT=heuristic_free bash benchmarks/default_pipeline.sh [out dir]
+#
+# Each step's wall time is printed and appended to <out dir>/steps.tsv; evaluate the result with
+#   python evaluate.py controller=mappo controller.checkpoint=<out>/pair/selection_mappo.pt \
+#       controller.scaling_driver=<out>/goal.pt          # heuristic_free: controller.scaling_driver=null
+set -euo pipefail
+out=${1:-outputs/train/default_pipeline}
+variant=${VARIANT:-warm_started}
+case $variant in warm_started|heuristic_free) ;; *)
+    echo "VARIANT=$variant is not a variant: allowed warm_started, heuristic_free" >&2; exit 2;; esac
+mkdir -p "$out"
+common="validation.workers=1 progress=false"
+step() {  # name, output file, then the command
+    local name=$1 made=$2; shift 2
+    if [ -f "$made" ]; then echo "step $name: $made exists, skipped"; return; fi
+    local t0=$SECONDS
+    "$@"
+    printf '%s\t%s\t%s\n' "$variant" "$name" "$((SECONDS - t0))" >> "$out/steps.tsv"
+    echo "step $name: $((SECONDS - t0)) s"
+}
+train() {  # run dir name, then train.py arguments
+    local name=$1; shift
+    step "$name" "$out/$name/policy.pt" python train.py "$@" $common hydra.run.dir="$out/$name"
+}
+set_arch="algo.arch=set algo.set_dim=32 algo.set_heads=2 algo.set_layers=1 algo.set_hidden=[64]
+algo.set_critic_hidden=[64] algo.set_target_keys=mean"
+train drv level=driving algo=ppo_paper algo.total_frames=1310720 seed=0
+train herd level=herd_driving algo=apg_scratch algo.init_actor="$out/drv/policy.pt" env=training_herd \
+    algo.total_frames=12288000 validation.episodes=100 seed=0
+robust_args="level=herd_driving env=training_herd env.perturbation.scale=0.2 env@eval_env=robust seed=0
+algo.lr=5e-5 algo.k_u=0.02 algo.episode_time=60 algo.total_frames=12288000 validation.every_frames=3000000"
+if [ "$variant" = warm_started ]; then
+    # shellcheck disable=SC2086  # the argument lists split on purpose
+    train sel level=selection algo=mappo $set_arch algo.driver="$out/herd/policy.pt" \
+        "algo.warm_start_sizes=[[5,50,25,10],[5,50,25,7.5],[5,50,25,5],[10,100,35.36,14.14],[10,100,35.36,7.07]]" \
+        algo.warm_start_steps=2000 algo.total_frames=1310720 seed=0 validation.every_frames=163840 \
+        validation.episodes=200
+    step bc "$out/bc.pt" python -m shepherd.experiment.imitation --out "$out/bc.pt"
+    # shellcheck disable=SC2086
+    train robust algo=apg algo.init_actor="$out/bc.pt" $robust_args
+    step goal "$out/goal.pt" python -m shepherd.experiment.imitation --out "$out/goal.pt" \
+        --goal-radii 3 4 5 6 7 8 9 10 11 12 13 14 15 16 --aim-fraction 0.7 --samples 4000000 --steps 20000
+    mkdir -p "$out/pair"
+    step pair "$out/pair/selection_mappo.pt" python -m shepherd.experiment.pair --selector "$out/sel/policy.pt" \
+        --driver "$out/robust/policy.pt" --out "$out/pair/selection_mappo.pt"
+else
+    # shellcheck disable=SC2086
+    train sel_free level=selection algo=mappo $set_arch algo.warm_start=null algo.scratch=true \
+        algo.driver="$out/herd/policy.pt" algo.total_frames=1310720 seed=0 validation.every_frames=163840 \
+        validation.episodes=200
+    # shellcheck disable=SC2086
+    train robust_free algo=apg_scratch algo.init_actor="$out/herd/policy.pt" $robust_args
+    mkdir -p "$out/pair_free"
+    step pair_free "$out/pair_free/selection_mappo.pt" python -m shepherd.experiment.pair \
+        --selector "$out/sel_free/policy.pt" --driver "$out/robust_free/policy.pt" \
+        --out "$out/pair_free/selection_mappo.pt"
+fi
+awk -F'\t' -v v="$variant" '$1 == v { s += $3; print "  " $2 ": " $3 " s" } END { printf "%s: %d s (%.1f min) over the steps this run made\n", v, s, s / 60 }' "$out/steps.tsv"
