@@ -11,6 +11,10 @@
 #   4. bc      driving_herd_bc: P2P's polar driving distilled into a driver
 #   5. robust  driving_herd_robust: APG from step 4 under per-episode physics at +-20%
 #              (sigma, zeta, beta), P2P's choices                                    12,288,000 frames
+#              This fine-tuning is bimodal: some seeds collapse (the herders learn to stop; on
+#              the AMD EPYC seeds 0 and 2 fell below 41% success, seed 1 reached 99.7%). The
+#              step runs seeds 0, 1, 2... until one's best validation reaches ROBUST_BAR (0.99),
+#              at most ROBUST_SEEDS (5) of them; robust/ links to the run it keeps.
 #   6. goal    driving_herd_goal: P2P's driving distilled at 14 goal radii (the driver the
 #              mappo preset runs at the scaling levels, scaling_driver)
 #   7. pair    step 3's selector over step 5's driver, validated at nominal and +-20% physics
@@ -45,12 +49,30 @@ train() {  # run dir name, then train.py arguments
     local name=$1; shift
     step "$name" "$out/$name/policy.pt" python train.py "$@" $common hydra.run.dir="$out/$name"
 }
+robust_search() {  # name, then train.py arguments: seeds 0, 1, ... until a run's best validation reaches the bar
+    local name=$1; shift
+    if [ -e "$out/$name/policy.pt" ]; then echo "step $name: $out/$name/policy.pt exists, skipped"; return; fi
+    local seed best
+    for seed in $(seq 0 $((${ROBUST_SEEDS:-5} - 1))); do
+        train "${name}_s$seed" "$@" seed="$seed"
+        best=$(python -c "import json,sys; print(json.load(open(sys.argv[1]))['best_success'])" \
+            "$out/${name}_s$seed/train_summary.json")
+        if python -c "import sys; sys.exit(float(sys.argv[1]) < float(sys.argv[2]))" "$best" "${ROBUST_BAR:-0.99}"; then
+            ln -sfn "${name}_s$seed" "$out/$name"
+            echo "step $name: seed $seed kept (best validation $best)"
+            return
+        fi
+        echo "step $name: seed $seed collapsed (best validation $best < ${ROBUST_BAR:-0.99}); next seed"
+    done
+    echo "step $name: no seed of ${ROBUST_SEEDS:-5} reached ${ROBUST_BAR:-0.99}" >&2
+    exit 1
+}
 set_arch="algo.arch=set algo.set_dim=32 algo.set_heads=2 algo.set_layers=1 algo.set_hidden=[64]
 algo.set_critic_hidden=[64] algo.set_target_keys=mean"
 train drv level=driving algo=ppo_paper algo.total_frames=1310720 seed=0
 train herd level=herd_driving algo=apg_scratch algo.init_actor="$out/drv/policy.pt" env=training_herd \
     algo.total_frames=12288000 validation.episodes=100 seed=0
-robust_args="level=herd_driving env=training_herd env.perturbation.scale=0.2 env@eval_env=robust seed=0
+robust_args="level=herd_driving env=training_herd env.perturbation.scale=0.2 env@eval_env=robust
 algo.lr=5e-5 algo.k_u=0.02 algo.episode_time=60 algo.total_frames=12288000 validation.every_frames=3000000"
 if [ "$variant" = warm_started ]; then
     # shellcheck disable=SC2086  # the argument lists split on purpose
@@ -60,7 +82,7 @@ if [ "$variant" = warm_started ]; then
         validation.episodes=200
     step bc "$out/bc.pt" python -m shepherd.experiment.imitation --out "$out/bc.pt"
     # shellcheck disable=SC2086
-    train robust algo=apg algo.init_actor="$out/bc.pt" $robust_args
+    robust_search robust algo=apg algo.init_actor="$out/bc.pt" $robust_args
     step goal "$out/goal.pt" python -m shepherd.experiment.imitation --out "$out/goal.pt" \
         --goal-radii 3 4 5 6 7 8 9 10 11 12 13 14 15 16 --aim-fraction 0.7 --samples 4000000 --steps 20000
     mkdir -p "$out/pair"
@@ -72,7 +94,7 @@ else
         algo.driver="$out/herd/policy.pt" algo.total_frames=1310720 seed=0 validation.every_frames=163840 \
         validation.episodes=200
     # shellcheck disable=SC2086
-    train robust_free algo=apg_scratch algo.init_actor="$out/herd/policy.pt" $robust_args
+    robust_search robust_free algo=apg_scratch algo.init_actor="$out/herd/policy.pt" $robust_args
     mkdir -p "$out/pair_free"
     step pair_free "$out/pair_free/selection_mappo.pt" python -m shepherd.experiment.pair \
         --selector "$out/sel_free/policy.pt" --driver "$out/robust_free/policy.pt" \

@@ -1,8 +1,9 @@
 """The controller and policy zoo of docs/controllers.md, generated from ``conf/controller/*.yaml``
 and ``shepherd/pretrained/*.json`` (rendered by ``python reproduce.py render``, like the results).
 
-Each shipped policy's row says what it is, the command that made it, which heuristic (if any) its
-training used, and its validation figures from its own JSON. Which heuristic is read from the
+Each shipped policy's row says what it is, the command that made it (and, where its record has a
+``recipe``, the one command that trains it and every policy under it from scratch), which
+heuristic (if any) its training used, and its validation figures from its own JSON. Which heuristic is read from the
 record: ``heuristic_free: true`` means none anywhere in its training; otherwise a P2P warm start
 (``warm_start``, or a fast-preset selector, whose default is one), a driver distilled from P2P's
 polar driving, P2P's choices while a driver trains in the herd (``algo=apg``), and the driver it
@@ -86,8 +87,9 @@ def policy_table(records: dict[str, dict[str, Any]] | None = None) -> str:
     for name, r in records.items():
         used = heuristics(name, records)
         algo = f"{r.get('algo', '?')} ({r.get('preset', '?')})"
+        made = f"`{_command(r)}`" + (f"; every layer from scratch: `{r['recipe']}`" if r.get("recipe") else "")
         lines.append(f"| `{name}` | {algo} | {'; '.join(used) or 'none'} | {_validation(name, r)} "
-                     f"({_validated_on(name)}) | `{_command(r)}` |")
+                     f"({_validated_on(name)}) | {made} |")
     return "\n".join(lines)
 
 

@@ -51,3 +51,17 @@ def test_every_preset_has_a_row_naming_its_policies() -> None:
     assert rows["mappo"].endswith("| `selection_mappo`, `driving_herd_robust`, `driving_herd_goal` | no |")
     assert rows["random_commit"].endswith("| `driving_herd` | no |")
     assert rows["mappo_scratch"].endswith("| `selection_mappo_scratch`, `driving_herd_scratch` | yes |")
+
+
+def test_a_recorded_recipe_is_in_the_row_and_names_a_committed_script() -> None:
+    records = {"selection_fast": {**RECORDS["selection_fast"], "recipe": "bash benchmarks/default_pipeline.sh"}}
+    row = zoo.policy_table(records).splitlines()[2]
+    assert row.endswith("| `python train.py level=selection algo=mappo`; every layer from scratch: "
+                        "`bash benchmarks/default_pipeline.sh` |")
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    for name, record in zoo.load_policies().items():
+        if record.get("recipe"):
+            script = next(w for w in record["recipe"].split() if w.endswith(".sh"))
+            assert (root / script).is_file(), f"{name}: its recipe names {script}, which is not committed"
