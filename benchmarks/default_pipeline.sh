@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The default hierarchy (controller=mappo) trained end to end: every layer, in order, each step
-# with the shipped run's seed and frame count pinned (wall-time budgets stop elsewhere on a faster
-# or busier machine). A step whose output exists is skipped, so a stopped pipeline resumes at
-# the step it was in, and the heuristic-free variant reuses the two steps the variants share.
+# with the shipped run's frame count pinned (wall-time budgets stop elsewhere on a faster or busier
+# machine) and its seed (but step 5, which searches seeds). A finished step is skipped (a training
+# run once its train_summary.json exists, a distillation or pair once its .json does), a stopped
+# training run continues from its checkpoint (resume=auto), and the heuristic-free variant reuses
+# the two steps the variants share.
 #
 #   1. drv     driving_ppo_paper: the paper's PPO preset at 1H1T, from scratch      1,310,720 frames
 #   2. herd    driving_herd_scratch: APG in the herd under random committed choices 12,288,000 frames
@@ -14,7 +16,7 @@
 #              This fine-tuning is bimodal: some seeds collapse (the herders learn to stop; on
 #              the AMD EPYC seeds 0 and 2 fell below 41% success, seed 1 reached 99.7%). The
 #              step runs seeds 0, 1, 2... until one's best validation reaches ROBUST_BAR (0.99),
-#              at most ROBUST_SEEDS (5) of them; robust/ links to the run it keeps.
+#              at most ROBUST_SEEDS (5) of them; robust/ (robust_free/) links to the run it keeps.
 #   6. goal    driving_herd_goal: P2P's driving distilled at 14 goal radii (the driver the
 #              mappo preset runs at the scaling levels, scaling_driver)
 #   7. pair    step 3's selector over step 5's driver, validated at nominal and +-20% physics
@@ -31,13 +33,14 @@
 #   python evaluate.py controller=mappo controller.checkpoint=<out>/pair/selection_mappo.pt \
 #       controller.scaling_driver=<out>/goal.pt          # heuristic_free: controller.scaling_driver=null
 set -euo pipefail
+set -f  # no globbing: the overrides hold brackets ([64])
 out=${1:-outputs/train/default_pipeline}
 variant=${VARIANT:-warm_started}
 case $variant in warm_started|heuristic_free) ;; *)
     echo "VARIANT=$variant is not a variant: allowed warm_started, heuristic_free" >&2; exit 2;; esac
 mkdir -p "$out"
 common="validation.workers=1 progress=false"
-step() {  # name, output file, then the command
+step() {  # name, the file that marks it finished (written last), then the command
     local name=$1 made=$2; shift 2
     if [ -f "$made" ]; then echo "step $name: $made exists, skipped"; return; fi
     local t0=$SECONDS
@@ -47,17 +50,20 @@ step() {  # name, output file, then the command
 }
 train() {  # run dir name, then train.py arguments
     local name=$1; shift
-    step "$name" "$out/$name/policy.pt" python train.py "$@" $common hydra.run.dir="$out/$name"
+    step "$name" "$out/$name/train_summary.json" python train.py "$@" $common resume=auto hydra.run.dir="$out/$name"
 }
 robust_search() {  # name, then train.py arguments: seeds 0, 1, ... until a run's best validation reaches the bar
     local name=$1; shift
-    if [ -e "$out/$name/policy.pt" ]; then echo "step $name: $out/$name/policy.pt exists, skipped"; return; fi
+    if [ -L "$out/$name" ]; then echo "step $name: $out/$name -> $(readlink "$out/$name"), skipped"; return; fi
+    if [ -e "$out/$name" ]; then
+        echo "step $name: $out/$name is not the link this step makes: move it away" >&2; exit 1
+    fi
     local seed best
     for seed in $(seq 0 $((${ROBUST_SEEDS:-5} - 1))); do
         train "${name}_s$seed" "$@" seed="$seed"
         best=$(python -c "import json,sys; print(json.load(open(sys.argv[1]))['best_success'])" \
             "$out/${name}_s$seed/train_summary.json")
-        if python -c "import sys; sys.exit(float(sys.argv[1]) < float(sys.argv[2]))" "$best" "${ROBUST_BAR:-0.99}"; then
+        if python -c "import sys; sys.exit(not float(sys.argv[1]) >= float(sys.argv[2]))" "$best" "${ROBUST_BAR:-0.99}"; then
             ln -sfn "${name}_s$seed" "$out/$name"
             echo "step $name: seed $seed kept (best validation $best)"
             return
@@ -80,13 +86,13 @@ if [ "$variant" = warm_started ]; then
         "algo.warm_start_sizes=[[5,50,25,10],[5,50,25,7.5],[5,50,25,5],[10,100,35.36,14.14],[10,100,35.36,7.07]]" \
         algo.warm_start_steps=2000 algo.total_frames=1310720 seed=0 validation.every_frames=163840 \
         validation.episodes=200
-    step bc "$out/bc.pt" python -m shepherd.experiment.imitation --out "$out/bc.pt"
+    step bc "$out/bc.json" python -m shepherd.experiment.imitation --out "$out/bc.pt"
     # shellcheck disable=SC2086
     robust_search robust algo=apg algo.init_actor="$out/bc.pt" $robust_args
-    step goal "$out/goal.pt" python -m shepherd.experiment.imitation --out "$out/goal.pt" \
+    step goal "$out/goal.json" python -m shepherd.experiment.imitation --out "$out/goal.pt" \
         --goal-radii 3 4 5 6 7 8 9 10 11 12 13 14 15 16 --aim-fraction 0.7 --samples 4000000 --steps 20000
     mkdir -p "$out/pair"
-    step pair "$out/pair/selection_mappo.pt" python -m shepherd.experiment.pair --selector "$out/sel/policy.pt" \
+    step pair "$out/pair/selection_mappo.json" python -m shepherd.experiment.pair --selector "$out/sel/policy.pt" \
         --driver "$out/robust/policy.pt" --out "$out/pair/selection_mappo.pt"
 else
     # shellcheck disable=SC2086
@@ -96,8 +102,8 @@ else
     # shellcheck disable=SC2086
     robust_search robust_free algo=apg_scratch algo.init_actor="$out/herd/policy.pt" $robust_args
     mkdir -p "$out/pair_free"
-    step pair_free "$out/pair_free/selection_mappo.pt" python -m shepherd.experiment.pair \
+    step pair_free "$out/pair_free/selection_mappo.json" python -m shepherd.experiment.pair \
         --selector "$out/sel_free/policy.pt" --driver "$out/robust_free/policy.pt" \
         --out "$out/pair_free/selection_mappo.pt"
 fi
-awk -F'\t' -v v="$variant" '$1 == v { s += $3; print "  " $2 ": " $3 " s" } END { printf "%s: %d s (%.1f min) over the steps this run made\n", v, s, s / 60 }' "$out/steps.tsv"
+awk -F'\t' -v v="$variant" '$1 == v { s += $3; print "  " $2 ": " $3 " s" } END { printf "%s: %d s (%.1f min) over the steps in steps.tsv (a resumed step counts each part)\n", v, s, s / 60 }' "$out/steps.tsv"

@@ -417,7 +417,8 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     Between two syncs the batch's rows do not change, so each step's records are only collected
     (:class:`_Window`) and written into the per-episode arrays at the sync, a few tensor ops for
     the whole window instead of a dozen indexed writes per step (at small batches every op is
-    dispatch overhead, and the long tail of a batch is small batches).
+    dispatch overhead, and the long tail of a batch is small batches). The tensors a controller
+    returns are held until the sync, so it must return new ones each step, not refill a buffer.
     """
     sim = batch.sim
     s = sim.scenario
@@ -473,13 +474,16 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
             # length, and its steps from its length on keep no choice (-1) and count no jump
             w = window.take()
             k0 = k + 1 - w["ended"].shape[1]
+            if "selected" in w and w["selected"].shape[1] != k + 1 - k0:
+                raise ValueError(f"controller {batch.controller!r} returned selected on some steps and None on "
+                                 f"others: allowed one or the other throughout")
             ended = w["ended"].any(dim=-1)
             newly = ended & ~done[rows]
             first_end = k0 + 1 + w["ended"].to(torch.int8).argmax(dim=-1)
             lengths[rows] = torch.where(newly, first_end, lengths[rows])
             done[rows] |= ended
             counted = torch.arange(k0, k + 1, device=dev) < lengths[rows].unsqueeze(-1)  # [B', w]
-            if selected is not None:
+            if "selected" in w:
                 selected_all[rows, k0: k + 1] = torch.where(counted.unsqueeze(-1), w["selected"], -1)
             increments[rows, k0: k + 1] = w["increment"]
             inside[rows, k0 + 1: k + 2] = w["inside"]
@@ -561,8 +565,8 @@ def _series_values(sim: ShepherdSim) -> tuple[Tensor, Tensor, Tensor, Tensor]:
 
 
 def _append_positions(pos: dict[str, list], last: dict[str, Tensor], keep: str) -> None:
-    """Append every environment's positions (``keep="all"``) or the first one's; an ended episode
-    keeps its last positions."""
+    """Append a copy of every environment's positions (``keep="all"``) or the first one's (the
+    holding of an ended episode's last state is :func:`_held`'s)."""
     rows = slice(None) if keep == "all" else slice(0, 1)
     for key, value in last.items():
         pos[key].append(value[rows].clone())

@@ -19,7 +19,7 @@ from torch import Tensor
 def atan2(y: Tensor, x: Tensor) -> Tensor:
     """The angle of ``(x, y)`` in ``[-pi, pi]`` (rad), as ``torch.atan2`` but batch-layout independent.
 
-    ``atan2(0, 0) = 0``; on the negative x axis ``y = +-0`` both give ``+pi``. (About 10 tensor
+    ``atan2(0, 0) = 0``; on the negative x axis ``y = +-0`` both give ``+pi``. (About 15 tensor
     ops: callers that need several angles stack their points and call it once.)
     """
     base = torch.atan(y / x.masked_fill(x == 0, 1.0))

@@ -232,9 +232,10 @@ def _pair_differences(x: Tensor) -> tuple[Tensor, Tensor, Tensor]:
 
 def _pair_sum(dx: Tensor, dy: Tensor, c: Tensor) -> Tensor:
     """``sum_j c_ij (X_i - X_j)``, ``[B, K, 2]``, from :func:`_pair_differences`' ``dx, dy`` and the
-    coefficients ``c [B, K, K]``. (For K <= 7 the sums run in the order of a sum over the pairs of a
-    ``[B, K, K, 2]`` tensor, so the N=2, M=5 results equal that form's to the bit; from 8 pairs on
-    torch's reductions group the terms differently, a last-bit difference.)"""
+    coefficients ``c [B, K, K]``: one reduction over the innermost dimension per coordinate. (On CPU,
+    for K <= 7 agents, it adds the terms in the order a reduction over the second-last dimension of
+    a ``[B, K, K, 2]`` tensor does; from K = 8 on, torch's vectorised reductions group them
+    differently, so the last bits depend on which of the two forms runs.)"""
     return torch.stack([(dx * c).sum(dim=-1), (dy * c).sum(dim=-1)], dim=-1)
 
 

@@ -95,3 +95,45 @@ def test_a_plain_callable_on_the_tensordict_gets_the_same_episodes():
     wrapped = evaluate_controller(plain, scenario, 6, seed=1, progress=False).per_episode
     for key, value in direct.items():
         assert torch.allclose(value.double(), wrapped[key].double(), equal_nan=True), key
+
+
+@pytest.mark.parametrize("name", ["p2p", "mappo"])
+def test_the_records_do_not_depend_on_how_often_the_batch_syncs(name):
+    """The rollout collects each step's records and writes them at every sync (every ``sync_every``
+    steps, when ended episodes leave the batch): syncing at every step, every 7 and every 20 steps,
+    with a horizon that is a multiple of neither, gives every episode the same length, choices
+    (-1 after its end), increments, chi, jumps, series and held positions of episode 0. Episode 0
+    ends early here, so the example rows leave the batch before the horizon."""
+    from shepherd.experiment import evaluation as ev
+    from shepherd.tasks import HerdingTask
+
+    scenario = ScenarioParams(horizon=16.13, containment_time=1.0)
+    ctrl = make_controller(controller_config(name, "controller"), scenario, "controller")
+    episodes = torch.arange(17, 57)  # seed 0's episode 17 settles within 10 s under either controller
+    recs = {}
+    for every in (1, 7, 20):
+        batch = ev._start_batch(ctrl, scenario, episodes, 0, None, "cpu", False, HerdingTask, None)
+        with torch.inference_mode():
+            recs[every] = ev._rollout(batch, "first", False, "", record_series=True, sync_every=every)
+    ref = recs[1]
+    lengths = ref["lengths"]
+    assert 0 < int(lengths[0]) < scenario.horizon_steps and (lengths < scenario.horizon_steps).any()
+    assert (lengths == scenario.horizon_steps).any()  # and some run to the horizon
+    steps = int(lengths.max())
+    for every, rec in recs.items():
+        assert torch.equal(rec["lengths"], lengths) and torch.equal(rec["jumps"], ref["jumps"]), every
+        assert torch.equal(rec["selected"][:, :steps], ref["selected"][:, :steps]), every
+        # an episode's step records up to its end (the metrics read no further; an ended episode
+        # may be stepped on until the next sync drops it), its held positions throughout
+        mine = torch.arange(steps) < lengths.unsqueeze(-1)
+        assert torch.equal(rec["increments"][:, :steps][mine], ref["increments"][:, :steps][mine]), every
+        states = torch.arange(steps + 1) <= lengths.unsqueeze(-1)
+        for key in ("inside", "chi", "mean_distance"):
+            assert torch.equal(rec[key][:, : steps + 1][states], ref[key][:, : steps + 1][states]), (every, key)
+        for key in ("herders", "targets"):
+            assert torch.equal(rec[key][:, : steps + 1], ref[key][:, : steps + 1]), (every, key)
+        after = torch.arange(rec["selected"].shape[1]) >= lengths.unsqueeze(-1)
+        assert (rec["selected"][after] == -1).all()
+        # episode 0's positions hold its last state after its end
+        end = int(lengths[0])
+        assert (rec["herders"][0, end:] == rec["herders"][0, end]).all()
