@@ -61,9 +61,9 @@ robust_search() {  # name, then train.py arguments: seeds 0, 1, ... until a run'
     local seed best
     for seed in $(seq 0 $((${ROBUST_SEEDS:-5} - 1))); do
         train "${name}_s$seed" "$@" seed="$seed"
-        best=$(python -c "import json,sys; print(json.load(open(sys.argv[1]))['best_success'])" \
-            "$out/${name}_s$seed/train_summary.json")
-        if python -c "import sys; sys.exit(not float(sys.argv[1]) >= float(sys.argv[2]))" "$best" "${ROBUST_BAR:-0.99}"; then
+        # prints the run's best validation; exits 0 if it reaches the bar (a NaN does not)
+        if best=$(python -c "import json, sys; b = json.load(open(sys.argv[1]))['best_success']; print(b)
+sys.exit(not b >= float(sys.argv[2]))" "$out/${name}_s$seed/train_summary.json" "${ROBUST_BAR:-0.99}"); then
             ln -sfn "${name}_s$seed" "$out/$name"
             echo "step $name: seed $seed kept (best validation $best)"
             return

@@ -469,12 +469,14 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
         elif first_present:
             for key, value in (("herders", sim.herders), ("targets", sim.targets), ("centers", sim.center)):
                 pos[key].append(value[:1].clone())
-        if (k + 1) % sync_every == 0 or k + 1 == k_max:
+        sync = (k + 1) % sync_every == 0
+        if sync or k + 1 == k_max:
             # the window's records, into the episodes' rows: an episode's first ended step sets its
             # length, and its steps from its length on keep no choice (-1) and count no jump
             w = window.take()
-            k0 = k + 1 - w["ended"].shape[1]
-            if "selected" in w and w["selected"].shape[1] != k + 1 - k0:
+            width = w["ended"].shape[1]
+            k0 = k + 1 - width
+            if "selected" in w and w["selected"].shape[1] != width:
                 raise ValueError(f"controller {batch.controller!r} returned selected on some steps and None on "
                                  f"others: allowed one or the other throughout")
             ended = w["ended"].any(dim=-1)
@@ -494,7 +496,7 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
             if diagnostics:
                 contact_jumps[rows] += torch.where(counted.unsqueeze(-1), w["contact_jumps"], 0).sum(dim=-2)
                 exits[rows] += torch.where(counted, w["exits"], 0).sum(dim=-1)
-        if (k + 1) % sync_every == 0:
+        if sync:
             running = ~done[rows]
             count = int(running.sum())
             bar.update(sync_every)

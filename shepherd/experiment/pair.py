@@ -95,7 +95,7 @@ def pair(selector: str, driver: str, out: Path, episodes: int = 1000, seed: int 
     validations = {key: _validate(policy, driving, env, episodes, seed) for key, env in SETTINGS.items()}
     save_hierarchy(policy, sel_blob["arch"], drv_blob, out, overwrite_shipped=overwrite_shipped)
     source, driver_record = _record(sel_path), _record(drv_path)
-    command = command or "python -m shepherd.experiment.pair " + " ".join(sys.argv[1:])
+    command = command or _command_line(sys.argv[1:])
     # the selector's own training, as its record has it (over the driver it trained with)
     training = {k: v for k, v in source.items() if k in ("frames", "wall_time_s", "seed", "warm_start", "driver")}
     meta = {k: v for k, v in source.items() if k in ("algo", "preset", "arch")}
@@ -128,11 +128,16 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _command_line(argv: list[str]) -> str:
+    """The command that ran pair with arguments ``argv``, as its record names it."""
+    return "python -m shepherd.experiment.pair " + " ".join(argv)
+
+
 def main(argv: list[str] | None = None) -> None:
     args = parser().parse_args(argv)
     with one_line_errors(f"--out={str(args.out)!r}"):
         meta = pair(args.selector, args.driver, args.out, args.episodes, args.seed, args.overwrite_shipped,
-                    command="python -m shepherd.experiment.pair " + " ".join(sys.argv[1:] if argv is None else argv))
+                    command=_command_line(sys.argv[1:] if argv is None else argv))
     for key in SETTINGS:
         v = meta[key]
         print(f"{key}: {100 * v['success_rate']:.1f}% of {v['episodes']} episodes, "

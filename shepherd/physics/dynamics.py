@@ -194,8 +194,7 @@ def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta:
     if p.contact == "kernel_cap":
         return _kernel_cap_interaction_forces(targets, herders, p, beta)
     x = torch.cat([targets, herders], dim=-2)  # [B, K, 2]
-    dx, dy, r2 = _pair_differences(x)
-    r2 = r2.clamp_min(p.min_distance**2)
+    dx, dy, r2 = _pair_differences(x, p.min_distance)
     inv_r2 = r2.reciprocal()
     k = x.shape[-2]
     # long range acts on target rows from herder columns only
@@ -211,14 +210,14 @@ def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta:
         push = (coh.repulsion * inv_r2).clamp_max(p.force_cap)
         pull = (coh.attraction / (coh.offset + r2.sqrt()).square()).clamp_max(p.force_cap)
         mag = mag + (push - pull) * same
-    c = mag * inv_r2.sqrt()  # |F_ij| / |X_i - X_j|; zero on the diagonal because the differences are zero there
+    c = mag * inv_r2.sqrt()  # |F_ij| / |X_i - X_j|; zero on the diagonal, where the differences are
     force = _pair_sum(dx, dy, c)
     return force[..., :m, :], force[..., m:, :]
 
 
-def _pair_differences(x: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-    """Every pair's ``X_i - X_j`` of agents ``x [B, K, 2]``, by coordinate, and its squared length:
-    ``(dx, dy, r2)``, ``[B, K, K]`` each (m, m, m^2).
+def _pair_differences(x: Tensor, min_distance: float) -> tuple[Tensor, Tensor, Tensor]:
+    """Every pair's ``X_i - X_j`` of agents ``x [B, K, 2]``, by coordinate, and its squared length
+    floored at ``min_distance^2``: ``(dx, dy, r2)``, ``[B, K, K]`` each (m, m, m^2).
 
     Per coordinate rather than as one ``[B, K, K, 2]`` tensor: a broadcast subtraction whose
     innermost dimension has two elements is not vectorised (at B=500, K=7 it alone took a quarter
@@ -227,7 +226,7 @@ def _pair_differences(x: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     xs, ys = x[..., 0], x[..., 1]
     dx = xs.unsqueeze(-1) - xs.unsqueeze(-2)
     dy = ys.unsqueeze(-1) - ys.unsqueeze(-2)
-    return dx, dy, dx * dx + dy * dy
+    return dx, dy, (dx * dx + dy * dy).clamp_min(min_distance**2)
 
 
 def _pair_sum(dx: Tensor, dy: Tensor, c: Tensor) -> Tensor:
@@ -258,8 +257,7 @@ def _kernel_cap_interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsP
     the shifted eq. (4) from other herders only. The flock term, if any, is as under ``force_cap``."""
     m = targets.shape[-2]
     x = torch.cat([targets, herders], dim=-2)  # [B, K, 2]
-    dx, dy, r2 = _pair_differences(x)
-    r2 = r2.clamp_min(p.min_distance**2)
+    dx, dy, r2 = _pair_differences(x, p.min_distance)
     inv_r3 = _inverse_cube(r2)
     rows = torch.arange(x.shape[-2], device=x.device) < m  # True: a target
     long_mask = (rows.unsqueeze(-1) & ~rows.unsqueeze(-2)).to(x.dtype)  # target rows, herder columns

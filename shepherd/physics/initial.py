@@ -66,7 +66,8 @@ def gather_targets(targets: Tensor, start_radius: float, group_radius: float) ->
     r_max = r.gather(-1, far)
     m = targets.shape[-2]
     direction = targets.gather(-2, far.unsqueeze(-1).expand(*far.shape, 2)) / r_max.clamp_min(1e-12).unsqueeze(-1)
-    center = direction * ((start_radius - group_radius) * _power((r_max / start_radius).clamp_max(1.0), m)).unsqueeze(-1)
+    reach = _power((r_max / start_radius).clamp_max(1.0), m)  # (r_max / rho_0)^M
+    center = direction * ((start_radius - group_radius) * reach).unsqueeze(-1)
     shrunk = offsets * (group_radius / start_radius)
     scale = (group_radius / (spread * group_radius / start_radius).clamp_min(1e-12)).clamp_max(1.0)
     gathered = center + shrunk * scale.unsqueeze(-1)

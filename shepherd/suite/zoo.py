@@ -3,11 +3,11 @@ and ``shepherd/pretrained/*.json`` (rendered by ``python reproduce.py render``, 
 
 Each shipped policy's row says what it is, the command that made it (and, where its record has a
 ``recipe``, the one command that trains it and every policy under it from scratch), which
-heuristic (if any) its training used, and its validation figures from its own JSON. Which heuristic is read from the
-record: ``heuristic_free: true`` means none anywhere in its training; otherwise a P2P warm start
-(``warm_start``, or a fast-preset selector, whose default is one), a driver distilled from P2P's
-polar driving, P2P's choices while a driver trains in the herd (``algo=apg``), and the driver it
-was trained over, which carries its own.
+heuristic (if any) its training used, and its validation figures from its own JSON. Which
+heuristic is read from the record: ``heuristic_free: true`` means none anywhere in its training;
+otherwise a P2P warm start (``warm_start``, or a fast-preset selector, whose default is one), a
+driver distilled from P2P's polar driving, P2P's choices while a driver trains in the herd
+(``algo=apg``), and the driver it was trained over, which carries its own.
 """
 
 from __future__ import annotations
