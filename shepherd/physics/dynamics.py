@@ -194,7 +194,7 @@ def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta:
     if p.contact == "kernel_cap":
         return _kernel_cap_interaction_forces(targets, herders, p, beta)
     x = torch.cat([targets, herders], dim=-2)  # [B, K, 2]
-    dx, dy, r2 = _pair_differences(x, p.min_distance)
+    diff, r2 = _pair_differences(x, p.min_distance)
     inv_r2 = r2.reciprocal()
     k = x.shape[-2]
     # long range acts on target rows from herder columns only
@@ -211,30 +211,39 @@ def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta:
         pull = (coh.attraction / (coh.offset + r2.sqrt()).square()).clamp_max(p.force_cap)
         mag = mag + (push - pull) * same
     c = mag * inv_r2.sqrt()  # |F_ij| / |X_i - X_j|; zero on the diagonal, where the differences are
-    force = _pair_sum(dx, dy, c)
+    force = _pair_sum(diff, c)
     return force[..., :m, :], force[..., m:, :]
 
 
-def _pair_differences(x: Tensor, min_distance: float) -> tuple[Tensor, Tensor, Tensor]:
-    """Every pair's ``X_i - X_j`` of agents ``x [B, K, 2]``, by coordinate, and its squared length
-    floored at ``min_distance^2``: ``(dx, dy, r2)``, ``[B, K, K]`` each (m, m, m^2).
+def _pair_differences(x: Tensor, min_distance: float) -> tuple[Tensor | tuple[Tensor, Tensor], Tensor]:
+    """Every pair's ``X_i - X_j`` of agents ``x [B, K, 2]`` and its squared length floored at
+    ``min_distance^2`` (``[B, K, K]``, m^2): ``(diff, r2)``, for :func:`_pair_sum`.
 
-    Per coordinate rather than as one ``[B, K, K, 2]`` tensor: a broadcast subtraction whose
-    innermost dimension has two elements is not vectorised (at B=500, K=7 it alone took a quarter
-    of the step); the values are the same to the bit.
+    Without autograd, ``diff`` is ``(dx, dy)``, ``[B, K, K]`` each (m): a broadcast subtraction
+    whose innermost dimension has two elements is not vectorised (at B=500, K=7 it alone took a
+    quarter of the step), and the values are the same to the bit. Where autograd records (APG
+    differentiates through the physics), ``diff`` is one ``[B, K, K, 2]`` tensor: the per-coordinate
+    form's backward adds the gradient terms in another order, and a last-bit change in a gradient
+    is a different training run, so APG trains here as it did for every shipped driver.
     """
+    if x.requires_grad and torch.is_grad_enabled():
+        diff = x.unsqueeze(-2) - x.unsqueeze(-3)
+        return diff, diff.square().sum(dim=-1).clamp_min(min_distance**2)
     xs, ys = x[..., 0], x[..., 1]
     dx = xs.unsqueeze(-1) - xs.unsqueeze(-2)
     dy = ys.unsqueeze(-1) - ys.unsqueeze(-2)
-    return dx, dy, (dx * dx + dy * dy).clamp_min(min_distance**2)
+    return (dx, dy), (dx * dx + dy * dy).clamp_min(min_distance**2)
 
 
-def _pair_sum(dx: Tensor, dy: Tensor, c: Tensor) -> Tensor:
-    """``sum_j c_ij (X_i - X_j)``, ``[B, K, 2]``, from :func:`_pair_differences`' ``dx, dy`` and the
-    coefficients ``c [B, K, K]``: one reduction over the innermost dimension per coordinate. (On CPU,
-    for K <= 7 agents, it adds the terms in the order a reduction over the second-last dimension of
-    a ``[B, K, K, 2]`` tensor does; from K = 8 on, torch's vectorised reductions group them
-    differently, so the last bits depend on which of the two forms runs.)"""
+def _pair_sum(diff: Tensor | tuple[Tensor, Tensor], c: Tensor) -> Tensor:
+    """``sum_j c_ij (X_i - X_j)``, ``[B, K, 2]``, from :func:`_pair_differences`' ``diff`` and the
+    coefficients ``c [B, K, K]``. (On CPU, for K <= 7 agents, the per-coordinate form adds the
+    terms in the order the ``[B, K, K, 2]`` form's reduction over its second-last dimension does;
+    from K = 8 on, torch's vectorised reductions group them differently, so the last bits depend
+    on which of the two forms runs.)"""
+    if isinstance(diff, Tensor):
+        return (diff * c.unsqueeze(-1)).sum(dim=-2)
+    dx, dy = diff
     return torch.stack([(dx * c).sum(dim=-1), (dy * c).sum(dim=-1)], dim=-1)
 
 
@@ -257,7 +266,7 @@ def _kernel_cap_interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsP
     the shifted eq. (4) from other herders only. The flock term, if any, is as under ``force_cap``."""
     m = targets.shape[-2]
     x = torch.cat([targets, herders], dim=-2)  # [B, K, 2]
-    dx, dy, r2 = _pair_differences(x, p.min_distance)
+    diff, r2 = _pair_differences(x, p.min_distance)
     inv_r3 = _inverse_cube(r2)
     rows = torch.arange(x.shape[-2], device=x.device) < m  # True: a target
     long_mask = (rows.unsqueeze(-1) & ~rows.unsqueeze(-2)).to(x.dtype)  # target rows, herder columns
@@ -274,7 +283,7 @@ def _kernel_cap_interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsP
         push = (coh.repulsion * inv_r2).clamp_max(p.force_cap)
         pull = (coh.attraction / (coh.offset + r2.sqrt()).square()).clamp_max(p.force_cap)
         c = c + (push - pull) * same * inv_r
-    force = _pair_sum(dx, dy, c)  # zero on the diagonal because the differences are zero there
+    force = _pair_sum(diff, c)  # zero on the diagonal because the differences are zero there
     return force[..., :m, :], force[..., m:, :]
 
 

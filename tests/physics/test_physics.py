@@ -399,6 +399,59 @@ def test_physics_gradient_matches_finite_differences() -> None:
     assert grad.abs().sum() > 0, "the herders' velocities must reach the targets through the repulsion"
 
 
+def _forces_as_pairs_of_vectors(targets: torch.Tensor, herders: torch.Tensor, p: PhysicsParams,
+                                beta: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Eqs. (3)-(4) under the force cap, with every pair's X_i - X_j as one [B, K, K, 2] tensor: the
+    form every shipped APG driver was trained through (its backward fixes the gradients' last bits)."""
+    assert beta is None and p.cohesion is None and p.contact == "force_cap"
+    m = targets.shape[-2]
+    x = torch.cat([targets, herders], dim=-2)
+    diff = x.unsqueeze(-2) - x.unsqueeze(-3)
+    r2 = diff.square().sum(dim=-1).clamp_min(p.min_distance**2)
+    inv_r2 = r2.reciprocal()
+    rows = torch.arange(x.shape[-2]) < m
+    long_mask = (rows.unsqueeze(-1) & ~rows.unsqueeze(-2)).to(x.dtype)
+    mag = (p.beta * inv_r2).clamp_max(p.force_cap) * long_mask
+    if p.alpha > 0.0:
+        mag = mag + (p.alpha * inv_r2).clamp_max(p.force_cap) * (r2 <= p.r_c**2).to(x.dtype)
+    force = (diff * (mag * inv_r2.sqrt()).unsqueeze(-1)).sum(dim=-2)
+    return force[..., :m, :], force[..., m:, :]
+
+
+@pytest.mark.parametrize("alpha", [0.0, 40.0])  # 0: the training physics APG runs in
+def test_physics_gradients_are_those_of_the_pairwise_vector_form_to_the_bit(alpha: float,
+                                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without autograd the forces are computed per coordinate (faster, the same values to the bit
+    at N=2, M=5); where autograd records (APG), a rollout must also have the gradients of the
+    [B, K, K, 2] form, bit for bit, or APG from a shipped recipe trains a different driver."""
+    from shepherd.physics import dynamics
+
+    p = PhysicsParams(alpha=alpha)
+    g = torch.Generator().manual_seed(3)
+    t0 = torch.randn(256, 5, 2, generator=g) * 3
+    h0 = t0[:, :2] + torch.randn(256, 2, 2, generator=g)  # many pairs within r_c and the cap
+    v0 = torch.randn(256, 5, 2, generator=g)
+    xi = [torch.randn(256, 5, 2, generator=g) for _ in range(4)]
+    u0 = torch.randn(256, 2, 2, generator=g) * 5
+
+    def rollout() -> tuple[torch.Tensor, torch.Tensor]:
+        u = u0.clone().requires_grad_()
+        h, t, v = h0, t0, v0
+        for k in range(4):
+            h, t, v = dynamics.dynamics_step(h, t, v, u * (k + 1), xi[k], p)
+        (t.square().sum() + h.square().sum()).backward()
+        return torch.cat([h, t], dim=-2).detach(), u.grad
+
+    ours = rollout()
+    monkeypatch.setattr(dynamics, "interaction_forces", _forces_as_pairs_of_vectors)
+    theirs = rollout()
+    assert torch.equal(ours[0], theirs[0]) and torch.equal(ours[1], theirs[1])
+    monkeypatch.undo()
+    with torch.no_grad():  # the per-coordinate pass gives the same forces
+        forces = dynamics.interaction_forces(t0, h0, p)
+        assert all(torch.equal(a, b) for a, b in zip(forces, _forces_as_pairs_of_vectors(t0, h0, p)))
+
+
 # --------------------------------------------------------------------------- long-run stability
 def test_long_random_run_stays_finite_even_from_coincident_agents(gen: torch.Generator):
     p = PhysicsParams(dt=0.01, alpha=40.0)
