@@ -28,7 +28,9 @@ def check_separation(distance: float, key: str = "separation") -> float:
 
 def separate(herders: Tensor, u: Tensor, distance: float, v_max: float) -> Tensor:
     """``u [B, N, 2]`` (m/s) without its components towards herders within ``distance`` (m) of
-    each herder ``[B, N, 2]`` (m); each component stays within ``[-v_max, v_max]``."""
+    each herder ``[B, N, 2]`` (m); a result with a component beyond ``v_max`` is scaled down as a
+    whole (as :func:`~shepherd.controllers.base.saturate` bounds a velocity), which keeps it
+    from closing in: clipping each component alone could turn it back towards the other herder."""
     if distance <= 0.0 or herders.shape[-2] < 2:
         return u
     diff = herders.unsqueeze(-2) - herders.unsqueeze(-3)  # [B, N, N, 2]: from j to i
@@ -37,4 +39,5 @@ def separate(herders: Tensor, u: Tensor, distance: float, v_max: float) -> Tenso
     near = (dist < distance) & ~torch.eye(n, dtype=torch.bool, device=herders.device)
     away = diff / dist.clamp_min(1e-9).unsqueeze(-1)  # unit vector from j to i
     closing = (u.unsqueeze(-2) * away).sum(-1).clamp(max=0.0) * near  # [B, N, N], <= 0
-    return (u - (closing.unsqueeze(-1) * away).sum(-2)).clamp(-v_max, v_max)
+    out = u - (closing.unsqueeze(-1) * away).sum(-2)
+    return out * (v_max / out.abs().amax(dim=-1, keepdim=True).clamp_min(v_max))

@@ -50,6 +50,17 @@ def test_oblique_approach_keeps_the_component_along_the_contact_tangent() -> Non
     torch.testing.assert_close(out[0, 0], 6.4 * torch.tensor([0.8, -0.6]))
 
 
+def test_a_filtered_velocity_over_the_bound_is_scaled_not_clipped() -> None:
+    """Removing the closing part can push a component past v_H. Scaling the result keeps it
+    tangential; clipping each component would give (12, -10.08), which closes in at 0.86 m/s."""
+    herders = torch.tensor([[[0.0, 0.0], [0.3, 0.4]]])  # 0.5 m apart along (0.6, 0.8)
+    u = torch.tensor([[[0.0, 0.0], [12.0, -12.0]]])  # herder 1: 2.4 m/s of it towards herder 0
+    out = separate(herders, u, 1.0, V_H)[0, 1]
+    # filtered: (12, -12) + 2.4 (0.6, 0.8) = (13.44, -10.08); scaled by 12 / 13.44
+    torch.testing.assert_close(out, torch.tensor([12.0, -9.0]))
+    assert float(out @ torch.tensor([0.6, 0.8])) >= -1e-5  # not towards herder 0
+
+
 def test_batched_over_environments_and_herders() -> None:
     """Each environment is filtered on its own: the batch gives what each environment alone gives."""
     g = torch.Generator().manual_seed(0)
