@@ -149,20 +149,21 @@ def _write_last(results: list[EvaluationResult], target: Path, out_dir: Path, sc
 
 
 def _write_comparison(results: list[EvaluationResult], out_dir: Path, cfg: DictConfig) -> dict[str, float]:
-    """``comparison.json`` (summaries, Mann-Whitney p of the first controller against each other) and
-    ``comparison.png``; returns the p-values of the first pair, for the printed table."""
+    """``comparison.json`` (summaries, and the Mann-Whitney p of every pair of controllers under
+    ``"<a>_vs_<b>"``, ``a`` before ``b`` in the order given) and ``comparison.png``; returns the
+    p-values of the first pair, for the printed table."""
     from shepherd.experiment.statistics import mann_whitney
 
     names = [r.name for r in results]
-    p_values = mann_whitney(results[0].per_episode, results[1].per_episode)
+    # every pair, not only the first controller against each other: a third one (the heuristic-free
+    # hierarchy beside the default) is compared with the baseline too
+    pairs = {f"{a.name}_vs_{b.name}": mann_whitney(a.per_episode, b.per_episode)
+             for i, a in enumerate(results) for b in results[i + 1:]}
+    p_values = pairs[f"{names[0]}_vs_{names[1]}"]
     comparison: dict[str, Any] = {
         "controllers": names, "episodes": int(cfg.episodes), "seed": int(cfg.seed),
-        "summaries": {r.name: metrics_json(r) for r in results},
-        "mann_whitney_p": {f"{names[0]}_vs_{names[1]}": p_values},
+        "summaries": {r.name: metrics_json(r) for r in results}, "mann_whitney_p": pairs,
     }
-    for other in results[2:]:
-        comparison["mann_whitney_p"][f"{names[0]}_vs_{other.name}"] = mann_whitney(results[0].per_episode,
-                                                                                     other.per_episode)
     write_json(out_dir / "comparison.json", comparison)
     if cfg.plots:
         from shepherd.experiment.plots import boxplots

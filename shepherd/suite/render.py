@@ -173,6 +173,40 @@ def summary_table(results: dict[str, dict[str, Any]], specs: dict[str, Experimen
     return "\n".join(lines)
 
 
+DEFAULT, HEURISTIC_FREE, BASELINE = "mappo", "mappo_scratch", "p2p"
+
+
+def heuristic_free_table(results: dict[str, dict[str, Any]], specs: dict[str, Experiment]) -> str:
+    """The heuristic-free hierarchy against the default on every experiment that runs both: per seed,
+    the experiment's first rate and first other metric for the default, the heuristic-free one and
+    P2P, the heuristic-free one's value over the default's, and its Mann-Whitney p against P2P."""
+    lines = ["| experiment | seed | metric | default (`mappo`) | heuristic-free (`mappo_scratch`) | P2P "
+             "| heuristic-free / default | p, heuristic-free vs P2P |", "|---|---|---|---|---|---|---|---|"]
+    for name in specs:
+        data = results.get(name)
+        if not data or data["status"] == "failed":
+            continue
+        for run in data["runs"].values():
+            ctrl = run["controllers"]
+            if DEFAULT not in ctrl or HEURISTIC_FREE not in ctrl:
+                continue
+            wanted = [k for k in data["config"].get("metrics", []) if k in ctrl[DEFAULT]["metrics"]]
+            rates = [k for k in ctrl[DEFAULT]["metrics"] if k.endswith("_rate")]
+            values = [k for k in wanted if not k.endswith("_rate")]
+            p = (run["mann_whitney_p"].get(f"{HEURISTIC_FREE}_vs_{BASELINE}")
+                 or run["mann_whitney_p"].get(f"{BASELINE}_vs_{HEURISTIC_FREE}") or {})
+            for metric in rates[:1] + values[:1]:
+                stat = "rate" if metric.endswith("_rate") else _stat(metric)
+                ours, theirs = (ctrl[c]["metrics"].get(metric) or {} for c in (HEURISTIC_FREE, DEFAULT))
+                ratio = (f"{ours[stat] / theirs[stat]:.2f}" if ours.get(stat) is not None and theirs.get(stat)
+                         else "–")
+                cells = [format_metric(ctrl[c]["metrics"].get(metric), _stat(metric)) if c in ctrl else "–"
+                         for c in (DEFAULT, HEURISTIC_FREE, BASELINE)]
+                lines.append(f"| {data['title']} | {run['seed']} | {LABELS.get(metric, metric)} | "
+                             f"{' | '.join(cells)} | {ratio} | {'' if stat == 'rate' else _p(p.get(metric))} |")
+    return "\n".join(lines)
+
+
 def report(results: dict[str, dict[str, Any]], specs: dict[str, Experiment], tier: str,
            controller: str | None = None) -> str:
     """The whole report: the summary, then each experiment's tables and provenance."""
@@ -207,11 +241,13 @@ def render_blocks(text: str, blocks: dict[str, str]) -> str:
 
 
 def doc_blocks(results: dict[str, dict[str, Any]], specs: dict[str, Experiment]) -> dict[str, str]:
-    """Every generated block of the docs: ``summary``, one ``<experiment>`` block each, and the zoo
+    """Every generated block of the docs: ``summary``, ``heuristic_free`` (:func:`heuristic_free_table`),
+    one ``<experiment>`` block each, and the zoo
     (``controllers``, ``policies``: :mod:`shepherd.suite.zoo`)."""
     from shepherd.suite.zoo import controller_table, policy_table
 
-    blocks = {"summary": summary_table(results, specs), "controllers": controller_table(), "policies": policy_table()}
+    blocks = {"summary": summary_table(results, specs), "controllers": controller_table(), "policies": policy_table(),
+              "heuristic_free": heuristic_free_table(results, specs)}
     for name, data in results.items():
         if data["status"] == "failed":
             continue

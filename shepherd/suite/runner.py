@@ -148,27 +148,31 @@ def run_evaluate(exp: Experiment, tier: str, work: Path, extra: list[str], worke
     return runs
 
 
-def run_robotarium(exp: Experiment, tier: str, work: Path, controller: str, checkpoint: list[str],
-                   progress) -> dict[str, Any]:
+def run_robotarium(exp: Experiment, tier: str, work: Path, checkpoint: list[str], progress) -> dict[str, Any]:
+    """Each of the experiment's controllers in the Robotarium simulator (``checkpoint``: the user's
+    policy file for the first one, as ``controller=<policy.pt>`` gives it), on the same seeds."""
     runs = {}
     for seed in exp.seeds:
-        out = work / f"seed_{seed}"
-        argv = [sys.executable, "-m", "shepherd.robotarium", "--seeds", str(exp.episodes[tier]), "--first-seed",
-                str(seed), "--controller", controller, "--out", str(out), "--figures", "none", "--no-progress",
-                *exp.args_for(tier)]
-        if checkpoint:
-            argv += ["--checkpoint", checkpoint[0].split("=", 1)[1]]
         start = time.perf_counter()
-        _call(argv, out / "suite.log")
-        rows = []
-        for path in sorted((out / "runs").glob("seed_*/metrics.json")):
-            m = json.loads(path.read_text())
-            rows.append({"success": "1" if m["success"] else "0",
-                         "settling_time": "" if m["settling_time"] is None else str(m["settling_time"]),
-                         "simultaneous_selection_fraction": str(m["simultaneous_selection_steps"] / max(m["steps"], 1))})
-        result = _controller_result(rows, exp.metrics, seed)
-        result["summary"] = json.loads((out / "summary.json").read_text())
-        runs[f"seed_{seed}"] = {"seed": seed, "controllers": {controller: result},
+        results = {}
+        for i, controller in enumerate(exp.controllers):
+            out = work / f"seed_{seed}" / controller
+            argv = [sys.executable, "-m", "shepherd.robotarium", "--seeds", str(exp.episodes[tier]), "--first-seed",
+                    str(seed), "--controller", controller, "--out", str(out), "--figures", "none", "--no-progress",
+                    *exp.args_for(tier)]
+            if checkpoint and i == 0:
+                argv += ["--checkpoint", checkpoint[0].split("=", 1)[1]]
+            _call(argv, out / "suite.log")
+            rows = []
+            for path in sorted((out / "runs").glob("seed_*/metrics.json")):
+                m = json.loads(path.read_text())
+                rows.append({"success": "1" if m["success"] else "0",
+                             "settling_time": "" if m["settling_time"] is None else str(m["settling_time"]),
+                             "simultaneous_selection_fraction":
+                                 str(m["simultaneous_selection_steps"] / max(m["steps"], 1))})
+            results[controller] = _controller_result(rows, exp.metrics, seed)
+            results[controller]["summary"] = json.loads((out / "summary.json").read_text())
+        runs[f"seed_{seed}"] = {"seed": seed, "controllers": results,
                                 "mann_whitney_p": {}, "wall_time_s": round(time.perf_counter() - start, 1)}
         progress(f"seeds {seed}..{seed + exp.episodes[tier] - 1}: {runs[f'seed_{seed}']['wall_time_s']:.0f} s")
     return runs
@@ -261,7 +265,7 @@ def run_experiment(exp: Experiment, tier: str, work: Path, result: Path, *, cont
     if exp.kind == "evaluate":
         runs = run_evaluate(exp, tier, work, extra, workers, progress)
     elif exp.kind == "robotarium":
-        runs = run_robotarium(exp, tier, work, exp.controllers[0], extra, progress)
+        runs = run_robotarium(exp, tier, work, extra, progress)
     else:
         runs = run_headline(exp, tier, work, progress)
     paper, claims = _paper_verdicts(exp, runs), _claim_verdicts(exp, runs)

@@ -188,7 +188,7 @@ def test_video_writes_gif(tmp_path, run_job):
 @pytest.fixture(scope="module")
 def compare_run(tmp_path_factory, run_cli):
     out = tmp_path_factory.mktemp("compare")
-    proc = run_cli("compare=[p2p,lama]", *QUICK_DRIVING, "episodes=6", "save_trajectories=true",
+    proc = run_cli("compare=[p2p,lama,ppo]", *QUICK_DRIVING, "episodes=6", "save_trajectories=true",
                    f"hydra.run.dir={out}", "progress=false", "video=false")
     assert proc.returncode == 0, proc.stderr[-3000:]
     return out
@@ -198,9 +198,9 @@ def test_compare_writes_comparison_and_per_controller_results(compare_run, read_
                                                               check_episodes_csv):
     out = compare_run
     comp = read_json(out / "comparison.json")
-    assert comp["controllers"] == ["p2p", "lama"]
+    assert comp["controllers"] == ["p2p", "lama", "ppo"]
     assert comp["episodes"] == 6 and comp["seed"] == 0
-    assert set(comp["mann_whitney_p"]) == {"p2p_vs_lama"}
+    assert set(comp["mann_whitney_p"]) == {"p2p_vs_lama", "p2p_vs_ppo", "lama_vs_ppo"}  # every pair
     p_values = comp["mann_whitney_p"]["p2p_vs_lama"]
     assert set(p_values) == set(METRICS)
     for metric, p in p_values.items():
@@ -209,7 +209,7 @@ def test_compare_writes_comparison_and_per_controller_results(compare_run, read_
     assert p_values["cooperation_gathering"] is None and p_values["cooperation_final"] is None
     # both controllers succeed in this scenario, with varying final path lengths: a real test
     assert p_values["path_length_final"] is not None
-    for name in ("p2p", "lama"):
+    for name in ("p2p", "lama", "ppo"):
         sub = out / name
         data = check_metrics_json(sub / "metrics.json", 6)
         check_episodes_csv(sub / "episodes.csv", 6)
@@ -224,14 +224,15 @@ def test_compare_writes_comparison_and_per_controller_results(compare_run, read_
     assert not (out / "metrics.json").exists()
 
 
-def test_compare_p_values_match_scipy(compare_run, read_json, columns):
+@pytest.mark.parametrize("a, b", [("p2p", "lama"), ("lama", "ppo")])  # the first pair and one without the first
+def test_compare_p_values_match_scipy(compare_run, read_json, columns, a: str, b: str):
     from scipy.stats import mannwhitneyu
 
-    comp = read_json(compare_run / "comparison.json")["mann_whitney_p"]["p2p_vs_lama"]
-    _, a = columns(compare_run / "p2p" / "episodes.csv")
-    _, b = columns(compare_run / "lama" / "episodes.csv")
-    x = a["path_length_final"][a["success"] == 1]
-    y = b["path_length_final"][b["success"] == 1]
+    comp = read_json(compare_run / "comparison.json")["mann_whitney_p"][f"{a}_vs_{b}"]
+    _, x = columns(compare_run / a / "episodes.csv")
+    _, y = columns(compare_run / b / "episodes.csv")
+    x = x["path_length_final"][x["success"] == 1]
+    y = y["path_length_final"][y["success"] == 1]
     expected = mannwhitneyu(x, y, alternative="two-sided").pvalue
     assert comp["path_length_final"] == pytest.approx(expected, abs=0.05)  # csv rounds to 6 digits
 

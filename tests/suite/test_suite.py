@@ -111,6 +111,23 @@ def test_paper_verdicts_and_status() -> None:
     assert runner.status([], []) == "no paper value"
 
 
+def test_heuristic_free_table_sets_the_scratch_hierarchy_beside_the_default() -> None:
+    """One row per metric (the first rate, the first other metric) of each experiment that runs both
+    hierarchies: their values and P2P's, the heuristic-free one over the default, and its p against P2P."""
+    runs = _runs(10.0, 24.0, 1e-9)
+    run = runs["seed_0"]
+    run["controllers"]["mappo_scratch"] = _runs(13.0, 24.0, 1e-9)["seed_0"]["controllers"]["mappo"]
+    run["mann_whitney_p"]["p2p_vs_mappo_scratch"] = {"settling_time": 2e-7}
+    data = {"title": "T", "status": "reproduced", "config": {"metrics": ["settling_time"]}, "runs": runs}
+    spec = parse("x", {**BASE, "controllers": ["mappo", "p2p", "mappo_scratch"]})
+    rows = render.heuristic_free_table({"x": data}, {"x": spec}).splitlines()[2:]
+    assert rows == ["| T | 0 | success | 100.0% [96.4, 100.0] | 100.0% [96.4, 100.0] | 90.0% [82.4, 95.1] | 1.00 |  |",
+                    "| T | 0 | t* (s) | 10.00 [9.00, 11.00] | 13.00 [12.00, 14.00] | 24.00 [23.00, 25.00] | 1.30 "
+                    "| 2.0e-07 |"]
+    del run["controllers"]["mappo_scratch"]  # an experiment without it has no row
+    assert render.heuristic_free_table({"x": data}, {"x": spec}).count("\n") == 1
+
+
 def test_user_controller_replaces_ours_and_faces_p2p() -> None:
     exp = parse("x", {**BASE, "controllers": ["mappo", "dqn_ps"], "paper": {"mappo": {"success_rate": 1.0}},
                       "claims": [{"metric": "settling_time", "than": "dqn_ps"}]})
