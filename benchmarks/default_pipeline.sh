@@ -15,14 +15,16 @@
 #              (sigma, zeta, beta), P2P's choices                                    12,288,000 frames
 #              This fine-tuning is bimodal: some seeds collapse (the herders learn to stop; on
 #              the AMD EPYC seeds 0 and 2 fell below 41% success, seed 1 reached 99.7%). The
-#              step runs seeds 0, 1, 2... until one's best validation reaches ROBUST_BAR (0.99),
+#              step runs seeds 0, 1, 2... until one's best validation reaches ROBUST_BAR (0.99;
+#              0.7 in the heuristic-free variant, which validates under random committed choices),
 #              at most ROBUST_SEEDS (5) of them; robust/ (robust_free/) links to the run it keeps.
 #   6. goal    driving_herd_goal: P2P's driving distilled at 14 goal radii (the driver the
 #              mappo preset runs at the scaling levels, scaling_driver)
 #   7. pair    step 3's selector over step 5's driver, validated at nominal and +-20% physics
 #              (python -m shepherd.experiment.pair): selection_mappo.pt
 #
-# VARIANT=heuristic_free: nothing of P2P runs in any step. Step 3 has no warm start (sel_free),
+# VARIANT=heuristic_free: nothing of P2P runs in any step. Step 3 (sel_free, algo=mappo_scratch) has no warm
+# start and commits to its choices (without commitment the set selector does not learn from scratch),
 # step 5 starts from step 2's driver under random committed choices (robust_free), steps 4 and 6
 # do not run and the pair (pair_free) deploys with scaling_driver=null.
 #
@@ -52,6 +54,10 @@ train() {  # run dir name, then train.py arguments
     local name=$1; shift
     step "$name" "$out/$name/train_summary.json" python train.py "$@" $common resume=auto hydra.run.dir="$out/$name"
 }
+# a collapsed run's herders stop: its validation falls far below a run that keeps learning, which
+# validates above 0.99 under P2P's choices (warm_started) and at 0.75-0.81 under random committed
+# choices (heuristic_free, seed 0)
+robust_bar=${ROBUST_BAR:-$([ "$variant" = warm_started ] && echo 0.99 || echo 0.7)}
 robust_search() {  # name, then train.py arguments: seeds 0, 1, ... until a run's best validation reaches the bar
     local name=$1; shift
     if [ -L "$out/$name" ]; then echo "step $name: $out/$name -> $(readlink "$out/$name"), skipped"; return; fi
@@ -63,14 +69,14 @@ robust_search() {  # name, then train.py arguments: seeds 0, 1, ... until a run'
         train "${name}_s$seed" "$@" seed="$seed"
         # prints the run's best validation; exits 0 if it reaches the bar (a NaN does not)
         if best=$(python -c "import json, sys; b = json.load(open(sys.argv[1]))['best_success']; print(b)
-sys.exit(not b >= float(sys.argv[2]))" "$out/${name}_s$seed/train_summary.json" "${ROBUST_BAR:-0.99}"); then
+sys.exit(not b >= float(sys.argv[2]))" "$out/${name}_s$seed/train_summary.json" "$robust_bar"); then
             ln -sfn "${name}_s$seed" "$out/$name"
             echo "step $name: seed $seed kept (best validation $best)"
             return
         fi
-        echo "step $name: seed $seed collapsed (best validation $best < ${ROBUST_BAR:-0.99}); next seed"
+        echo "step $name: seed $seed collapsed (best validation $best < $robust_bar); next seed"
     done
-    echo "step $name: no seed of ${ROBUST_SEEDS:-5} reached ${ROBUST_BAR:-0.99}" >&2
+    echo "step $name: no seed of ${ROBUST_SEEDS:-5} reached $robust_bar" >&2
     exit 1
 }
 set_arch="algo.arch=set algo.set_dim=32 algo.set_heads=2 algo.set_layers=1 algo.set_hidden=[64]
@@ -96,9 +102,8 @@ if [ "$variant" = warm_started ]; then
         --driver "$out/robust/policy.pt" --out "$out/pair/selection_mappo.pt"
 else
     # shellcheck disable=SC2086
-    train sel_free level=selection algo=mappo $set_arch algo.warm_start=null algo.scratch=true \
-        algo.driver="$out/herd/policy.pt" algo.total_frames=1310720 seed=0 validation.every_frames=163840 \
-        validation.episodes=200
+    train sel_free level=selection algo=mappo_scratch algo.driver="$out/herd/policy.pt" algo.total_frames=3022848 \
+        seed=1 validation.every_frames=1000000 validation.episodes=200
     # shellcheck disable=SC2086
     robust_search robust_free algo=apg_scratch algo.init_actor="$out/herd/policy.pt" $robust_args
     mkdir -p "$out/pair_free"

@@ -97,7 +97,8 @@ def pair(selector: str, driver: str, out: Path, episodes: int = 1000, seed: int 
     source, driver_record = _record(sel_path), _record(drv_path)
     command = command or _command_line(sys.argv[1:])
     # the selector's own training, as its record has it (over the driver it trained with)
-    training = {k: v for k, v in source.items() if k in ("frames", "wall_time_s", "seed", "warm_start", "driver")}
+    training = source.get("selector_training") or {  # a paired file keeps its selector's own record
+        k: v for k, v in source.items() if k in ("frames", "wall_time_s", "seed", "warm_start", "driver")}
     meta = {k: v for k, v in source.items() if k in ("algo", "preset", "arch")}
     meta.update({
         "driver": drv_path.stem if drv_path.parent.name == "pretrained" else str(drv_path),
@@ -106,6 +107,7 @@ def pair(selector: str, driver: str, out: Path, episodes: int = 1000, seed: int 
         # heuristic-free only if no heuristic went into either part
         "heuristic_free": source.get("heuristic_free") is True and driver_record.get("heuristic_free") is True,
         "made_by": [*(source.get("made_by") or []), command],
+        "driver_made_by": driver_record.get("made_by") or [],  # how the driver file itself was trained
         "git_commit": info["git_commit"], "started_utc": info["started_utc"], "versions": info["versions"],
         **validations,
         "validation_note": f"level=selection (N=2, M=5), seed {seed}, the paper's protocol: a decision every step, "

@@ -57,8 +57,8 @@ def test_controller_driver_runs_a_hierarchys_selector_over_another_driver() -> N
     from shepherd.policy_io import load_driving_policy, shipped_policy_path
 
     scenario = ScenarioParams()
-    stored = make_controller("mappo_scratch", scenario)  # stored over driving_herd_scratch
-    other = make_controller({"name": "mappo_scratch", "driver": "driving_herd"}, scenario)
+    stored = make_controller("mappo_paper", scenario)  # stored over driving_ppo
+    other = make_controller({"name": "mappo_paper", "driver": "driving_herd"}, scenario)
     want = load_driving_policy(shipped_policy_path("driving_herd")).state_dict()
     got, before = other.driver.state_dict(), stored.driver.state_dict()
     assert all(torch.equal(got[k], want[k]) for k in want)
@@ -71,7 +71,7 @@ def test_controller_driver_runs_a_hierarchys_selector_over_another_driver() -> N
 
 
 def test_topological_hierarchy_runs_over_its_scaling_driver_only_at_scale() -> None:
-    """An MLP hierarchy (controller=mappo_scratch, N=2, M=5) under topological sensing (level=scaling's
+    """An MLP hierarchy (controller=mappo_paper, N=2, M=5) under topological sensing (level=scaling's
     sensed_targets) runs over controller.scaling_driver, which replaces controller.driver there; at
     N=2, M=5 it runs over controller.driver or the stored driver, and with scaling_driver=null over
     those at scale too; a bad name is a one-line error naming controller.scaling_driver."""
@@ -89,19 +89,19 @@ def test_topological_hierarchy_runs_over_its_scaling_driver_only_at_scale() -> N
         return want.keys() == got.keys() and all(torch.equal(got[k], want[k]) for k in want)
 
     scale, small = ScenarioParams(n_herders=5, n_targets=50, sensed_targets=5), ScenarioParams()
-    bc = {"name": "mappo_scratch", "scaling_driver": "driving_herd_bc"}
-    assert not getattr(make_controller("mappo_scratch", scale).selector.net, "size_agnostic", False)  # an MLP selector
-    assert same(make_controller("mappo_scratch", scale), "driving_herd_scratch")  # its preset: scaling_driver null
+    bc = {"name": "mappo_paper", "scaling_driver": "driving_herd_bc"}
+    assert not getattr(make_controller("mappo_paper", scale).selector.net, "size_agnostic", False)  # an MLP selector
+    assert same(make_controller("mappo_paper", scale), "driving_ppo")  # its preset: scaling_driver null
     at_scale = make_controller(bc, scale)
-    assert same(at_scale, "driving_herd_bc") and not same(at_scale, "driving_herd_scratch")
-    assert same(make_controller(bc, small), "driving_herd_scratch")  # 2x5: the stored driver
+    assert same(at_scale, "driving_herd_bc") and not same(at_scale, "driving_ppo")
+    assert same(make_controller(bc, small), "driving_ppo")  # 2x5: the stored driver
     both = {**bc, "driver": "driving_herd"}
     assert same(make_controller(both, scale), "driving_herd_bc")  # scaling_driver replaces driver at scale
     assert same(make_controller(both, small), "driving_herd")  # and driver drives everywhere else
     assert same(make_controller({**both, "scaling_driver": None}, scale), "driving_herd")  # null: as driver
     with pytest.raises(ConfigError, match="^controller.scaling_driver=.*neither a file"):
-        make_controller({"name": "mappo_scratch", "scaling_driver": "no_such_driver"}, scale)
-    make_controller({"name": "mappo_scratch", "scaling_driver": "no_such_driver"}, small)  # not read at 2x5
+        make_controller({"name": "mappo_paper", "scaling_driver": "no_such_driver"}, scale)
+    make_controller({"name": "mappo_paper", "scaling_driver": "no_such_driver"}, small)  # not read at 2x5
 
 
 def test_set_hierarchy_drives_with_the_goal_aware_driver_only_at_the_scaling_levels() -> None:
@@ -158,7 +158,7 @@ def test_default_preset_is_the_set_selector_paired_with_the_robust_driver_with_s
     goal = load_driving_policy(shipped_policy_path("driving_herd_goal")).state_dict()
     assert all(torch.equal(over_goal.driver.state_dict()[k], v) for k, v in goal.items())
     assert all(torch.equal(over_goal.selector.state_dict()[k], v) for k, v in want.items())
-    assert make_controller("mappo_scratch", ScenarioParams()).separation == 0.0
+    assert make_controller("mappo_paper", ScenarioParams()).separation == 0.0
     assert make_controller("dqn_ps", ScenarioParams()).separation == 0.0
     try:
         make_controller({"name": "mappo", "herder_separation": -1.0}, ScenarioParams())
@@ -180,7 +180,7 @@ def test_hierarchy_filters_its_drivers_velocities_through_the_separation() -> No
 
     sc = ScenarioParams()
     # an MLP selector (it reads the env's observation) over the goal-aware driver, herders 2 m apart
-    ctrl = make_controller({"name": "mappo_scratch", "driver": "driving_herd_goal", "herder_separation": 2.0}, sc)
+    ctrl = make_controller({"name": "mappo_paper", "driver": "driving_herd_goal", "herder_separation": 2.0}, sc)
     g = torch.Generator().manual_seed(0)
     targets = torch.randn(64, 5, 2, generator=g) * 10
     herders = targets[:, :1] + torch.randn(64, 2, 2, generator=g) * 0.8  # both near target 0, often < 2 m apart

@@ -93,11 +93,11 @@ def test_set_hierarchy_selects_from_the_shifted_targets_and_drives_the_real_ones
         make_controller({**ahead, "lookahead": 3}, sc)
     scale = ScenarioParams(n_herders=5, n_targets=50, sensed_targets=5)
     with pytest.raises(ConfigError, match=r"^controller\.lookahead=0\.25 needs a selector that reads the targets"):
-        make_controller({"name": "mappo_scratch", "lookahead": TAU}, scale)
+        make_controller({"name": "mappo_paper", "lookahead": TAU}, scale)
     assert make_controller(ahead, scale).lookahead.seconds == TAU
 
 
-@pytest.mark.parametrize("name", ["mappo_scratch", "dqn_ps"])
+@pytest.mark.parametrize("name", ["mappo_paper", "dqn_ps"])
 def test_mlp_hierarchy_with_a_lookahead_reads_the_observation_it_builds(name: str) -> None:
     """At its first step (no velocity yet) an MLP hierarchy with a lookahead chooses exactly as
     without one, from the observation it builds instead of the env's: the two layouts agree."""

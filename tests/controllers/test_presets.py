@@ -79,17 +79,17 @@ def test_a_bare_name_builds_its_preset_and_keys_override_it() -> None:
 
 def test_sensing_keys_on_an_mlp_selector_are_refused_with_the_allowed_value() -> None:
     with pytest.raises(ConfigError, match=r"controller\.sensed_targets=3 sets .*MLP selector.*allowed null"):
-        make_controller({"name": "mappo_scratch", "sensed_targets": 3}, _scenario())
+        make_controller({"name": "mappo_paper", "sensed_targets": 3}, _scenario())
     with pytest.raises(ConfigError, match=r"controller\.sensing_radius=5\.0 .*allowed null"):
         make_controller({"name": "dqn_ps", "sensing_radius": 5.0}, _scenario())
     # under the mappo preset an MLP file (a user's train.py level=selection run) leaves the preset's
     # sensing to the level and runs with its other keys; a sensing value of one's own is refused,
     # naming the value, the checkpoint and the preset's value
-    mlp = make_controller({"name": "mappo", "checkpoint": "selection_mappo_scratch"}, _scenario())
+    mlp = make_controller({"name": "mappo", "checkpoint": "selection_mappo_paper"}, _scenario())
     assert not getattr(mlp.selector.net, "size_agnostic", False) and mlp.separation == 1.0
-    with pytest.raises(ConfigError, match=r"controller\.sensed_targets=4 .*checkpoint=.*selection_mappo_scratch\.pt"
+    with pytest.raises(ConfigError, match=r"controller\.sensed_targets=4 .*checkpoint=.*selection_mappo_paper\.pt"
                                           r".*allowed null or the preset's 10$"):
-        make_controller({"name": "mappo", "checkpoint": "selection_mappo_scratch", "sensed_targets": 4}, _scenario())
+        make_controller({"name": "mappo", "checkpoint": "selection_mappo_paper", "sensed_targets": 4}, _scenario())
 
 
 @pytest.mark.parametrize("overrides", [{}, {"lookahead": 0.25, "herder_separation": 2.0}], ids=["preset", "keys"])

@@ -128,7 +128,7 @@ def test_mappo_fine_tunes_from_a_heuristic_free_hierarchy(compose) -> None:
     assert not all(torch.equal(fresh[k], v) for k, v in shipped.net.state_dict().items())
     with pytest.raises(PolicyFileError, match="algo.init_actor='selection_mappo_scratch': its selector's layers"):
         build_training(compose("train", ["algo=mappo_scratch", *SEL_TINY, "algo.init_actor=selection_mappo_scratch",
-                                         "algo.hidden=[32]"]))
+                                         "algo.set_hidden=[32]"]))
 
 
 def test_ppo_herd_driver_trains_with_every_heuristic_disabled(tmp_path: Path, compose, no_heuristics) -> None:
@@ -144,33 +144,46 @@ def test_the_guard_catches_a_heuristic_run(tmp_path: Path, compose, no_heuristic
         run(compose("train", ["algo=apg", *HERD_TINY]), tmp_path)
 
 
-def _pipeline_steps(script: Path) -> dict[str, list[str]]:
-    """``{step name: train.py overrides}`` from benchmarks/scratch_pipeline.sh's ``step`` lines."""
+def _pipeline_trains(script: Path, variant: str) -> dict[str, list[str]]:
+    """``{run name: train.py overrides}`` of benchmarks/default_pipeline.sh's ``train`` lines that
+    ``VARIANT=variant`` runs, with the script's own argument lists (``$set_arch`` ...) expanded."""
     text = script.read_text().replace("\\\n", " ")
+    lists = {k: shlex.split(text.split(f'\n{k}="', 1)[1].split('"', 1)[0]) for k in ("set_arch", "robust_args")}
     common = shlex.split(text.split('common="', 1)[1].split('"', 1)[0])
-    steps = {}
-    for line in text.splitlines():
-        if line.startswith("step "):
-            name, *overrides = shlex.split(line)[1:]
-            steps[name] = overrides + common
-    return steps
+    branches = text.split('if [ "$variant" = warm_started ]; then', 1)
+    shared, rest = branches[0], branches[1].split("\nelse\n", 1)
+    body = shared + (rest[0] if variant == "warm_started" else rest[1].split("\nfi\n", 1)[0])
+    trains = {}
+    for line in body.splitlines():
+        words = shlex.split(line.strip()) if line.strip().startswith(("train ", "robust_search ")) else []
+        if words and "$" not in words[1]:  # not the calls inside the script's own functions
+            args = [a for w in words[2:] for a in (lists[w[1:]] if w.startswith("$") and w[1:] in lists else [w])]
+            trains[words[1]] = args + common
+    return trains
 
 
-def test_the_scratch_pipeline_pins_the_shipped_runs_seeds_and_frames(repo_root: Path, compose) -> None:
-    """benchmarks/scratch_pipeline.sh names the shipped runs' frame counts, seed and presets, and each
-    step's command composes, with each step's input the previous step's output (the shipped one here)."""
-    steps = _pipeline_steps(repo_root / "benchmarks" / "scratch_pipeline.sh")
-    assert list(steps) == ["drv", "herd", "sel"]
+def test_the_heuristic_free_pipeline_pins_the_shipped_runs_seeds_and_frames(repo_root: Path, compose) -> None:
+    """VARIANT=heuristic_free of benchmarks/default_pipeline.sh trains the shipped heuristic-free
+    layers: each training step composes with the previous step's output in place of its shipped
+    file, names the shipped run's seed, preset and frame count, and is heuristic-free by its config."""
+    steps = _pipeline_trains(repo_root / "benchmarks" / "default_pipeline.sh", "heuristic_free")
+    assert list(steps) == ["drv", "herd", "sel_free", "robust_free"]
     assert "algo.init_actor=$out/drv/policy.pt" in steps["herd"]  # each step trains on the one before
-    assert "algo.driver=$out/herd/policy.pt" in steps["sel"]
-    shipped = {"drv": "driving_ppo_paper", "herd": "driving_herd_scratch", "sel": "selection_mappo_scratch"}
+    assert "algo.driver=$out/herd/policy.pt" in steps["sel_free"]
+    assert "algo.init_actor=$out/herd/policy.pt" in steps["robust_free"]
+    shipped = {"drv": "driving_ppo_paper", "herd": "driving_herd_scratch", "sel_free": "selection_mappo_scratch"}
     inputs = {"$out/drv/policy.pt": "driving_ppo_paper", "$out/herd/policy.pt": "driving_herd_scratch"}
     for name, overrides in steps.items():
         overrides = [f"{k}={inputs.get(v, v)}" for k, v in (o.split("=", 1) for o in overrides)]
-        cfg = compose("train", [o for o in overrides if not o.startswith("hydra.")])
+        cfg = compose("train", [o for o in overrides if not o.startswith(("hydra.", "resume="))])
+        if name not in shipped:  # robust_free searches seeds; the pair deploys what it keeps
+            assert cfg.algo.scratch and cfg.algo.chooser == "random", name
+            continue
         record = json.loads((repo_root / "shepherd" / "pretrained" / f"{shipped[name]}.json").read_text())
-        assert record["seed"] == cfg.seed and record["preset"] == cfg.algo.preset, name
-        if name == "sel":  # the kept policy is the best validated one, at or before the end
-            assert record["frames"] <= cfg.algo.total_frames and cfg.algo.scratch and not cfg.algo.warm_start
+        training = record.get("selector_training", record)  # a paired hierarchy keeps its selector's record
+        assert training["seed"] == cfg.seed and record["preset"] == cfg.algo.preset, name
+        if name == "sel_free":  # the kept policy is the best validated one, at or before the end
+            assert training["frames"] <= cfg.algo.total_frames and cfg.algo.scratch and not cfg.algo.warm_start
+            assert record["arch"]["network"] == "set" and record["arch"]["commit"] is True
         else:
-            assert record["frames"] == cfg.algo.total_frames, name
+            assert training["frames"] == cfg.algo.total_frames, name
