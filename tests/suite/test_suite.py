@@ -213,7 +213,7 @@ def test_reproduce_runs_an_experiment_and_resumes(run_script, tmp_path) -> None:
     assert first.returncode == 0, first.stderr
     data = json.loads((out / "hierarchy.json").read_text())
     assert data["tier"] == "quick" and data["config"]["episodes"] == 3
-    assert set(data["runs"]["seed_0"]["controllers"]) == {"mappo", "p2p", "lama"}
+    assert set(data["runs"]["seed_0"]["controllers"]) == {"mappo", "p2p", "lama", "mappo_scratch"}
     assert data["machine"]["cpu"] and len(data["commit"]) == 40
     assert "# Benchmark suite report: tier=quick" in (out / "report.md").read_text()
     assert "[hierarchy] started" in first.stdout
@@ -238,7 +238,7 @@ def test_a_result_made_with_another_preset_or_policy_file_is_stale(tmp_path: Pat
 
     exp = load_specs(["hierarchy"])["hierarchy"]
     inputs = runner.controller_inputs(exp, None)
-    assert set(inputs) == {"mappo", "p2p", "lama"}
+    assert set(inputs) == {"mappo", "p2p", "lama", "mappo_scratch"}
     assert {"selection_mappo", "driving_herd_robust", "driving_herd_goal"} <= set(inputs["mappo"]["policies"])
     result = tmp_path / "hierarchy.json"
 

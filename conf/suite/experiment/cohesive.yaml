@@ -5,7 +5,7 @@ title: "Cohesive targets: hierarchy vs Pierson–Schwager (N=2, M=5)"
 paper_ref: "Sec. 5.1: P&S 96.8% success, t_g 28.01 ± 23.67 s; ours 99.8%, 11.85 ± 6.87 s"
 kind: evaluate
 overrides: [level=selection, env.targets.model=cohesive]
-controllers: [mappo, pierson_schwager, p2p]
+controllers: [mappo, pierson_schwager, p2p, mappo_scratch]
 seeds: [0]
 episodes: {quick: 100, paper: 1000}
 metrics: [gathering_time, settling_time, path_length_final]

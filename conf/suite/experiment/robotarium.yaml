@@ -4,7 +4,7 @@ order: 90
 title: "Robotarium simulator (N=2, M=5 GRITSBots)"
 paper_ref: "Sec. 5.4: the real-robot run settles within t* = 62.3 s with no simultaneous target selection"
 kind: robotarium
-controllers: [mappo]
+controllers: [mappo, mappo_scratch]   # each in the same runs; the paper values are the default's
 seeds: [0]
 episodes: {quick: 2, paper: 10}
 metrics: [settling_time, simultaneous_selection_fraction]

@@ -5,7 +5,7 @@ title: "Robustness: sigma, zeta, beta at ±20% (N=2, M=5)"
 paper_ref: "Sec. 5.1, Fig. metrics_benchmark_comparison c-d: 99.8% success for the learned policy, 98.7% for P2P; p < 0.001"
 kind: evaluate
 overrides: [level=selection, env=robust]
-controllers: [mappo, p2p]
+controllers: [mappo, p2p, mappo_scratch]   # mappo_scratch: the heuristic-free hierarchy beside the default
 seeds: [0, 1]
 episodes: {quick: 100, paper: 1000}
 metrics: [settling_time, gathering_time, path_length_final, path_length_gathering]

@@ -5,7 +5,7 @@ paper_ref: "Sec. 5.2: at 5x50 the mean target distance falls below rho_G and chi
 kind: evaluate
 overrides: [level=scaling_10x100, env.goal.radius=14.14]
 tier_overrides: {paper: [env.compile=true]}
-controllers: [mappo, p2p]
+controllers: [mappo, p2p, mappo_scratch]   # mappo_scratch: the heuristic-free hierarchy beside the default
 seeds: [0]
 episodes: {quick: 2, paper: 200}
 metrics: [criterion_rate, chi_reached_one_rate, chi_after_first_minute, settling_time, path_length_final]
