@@ -33,13 +33,18 @@
 #
 # Each step's wall time is printed and appended to <out dir>/steps.tsv; evaluate the result with
 #   python evaluate.py controller=mappo controller.checkpoint=<out>/pair/selection_mappo.pt \
-#       controller.scaling_driver=<out>/goal.pt          # heuristic_free: controller.scaling_driver=null
+#       controller.scaling_driver=<out>/goal.pt
+#   python evaluate.py controller=mappo_scratch controller.checkpoint=<out>/pair_free/selection_mappo.pt   # heuristic_free
 set -euo pipefail
 set -f  # no globbing: the overrides hold brackets ([64])
 out=${1:-outputs/train/default_pipeline}
 variant=${VARIANT:-warm_started}
 case $variant in warm_started|heuristic_free) ;; *)
     echo "VARIANT=$variant is not a variant: allowed warm_started, heuristic_free" >&2; exit 2;; esac
+if ! [[ ${ROBUST_SEEDS:-5} =~ ^[1-9][0-9]*$ ]]; then
+    echo "ROBUST_SEEDS=${ROBUST_SEEDS} is out of range: allowed an integer >= 1" >&2; exit 2; fi
+if ! [[ ${ROBUST_BAR:-0.5} =~ ^(0(\.[0-9]+)?|1(\.0+)?)$ ]]; then
+    echo "ROBUST_BAR=${ROBUST_BAR} is out of range: allowed a number in [0, 1]" >&2; exit 2; fi
 mkdir -p "$out"
 common="validation.workers=1 progress=false"
 step() {  # name, the file that marks it finished (written last), then the command

@@ -1,7 +1,7 @@
 """Behaviour fingerprint: proves that a refactor changed no numbers.
 
 Runs, from the command line as a user would,
-- ``evaluate.py`` for 200 episodes at seed 3 of p2p, lama, mappo, dqn_ps and mappo_paper
+- ``evaluate.py`` for 200 episodes at seed 3 of p2p, lama, mappo, dqn_ps, mappo_paper and mappo_scratch
   (N=2, M=5) and of ppo and dqn at ``level=driving``, and
 - a short seeded ``train.py`` run of every algorithm and preset family,
 
@@ -36,6 +36,7 @@ EVALUATIONS = {
     "mappo": ["level=selection", "controller=mappo"],
     "dqn_ps": ["level=selection", "controller=dqn_ps"],
     "mappo_paper": ["level=selection", "controller=mappo_paper"],
+    "mappo_scratch": ["level=selection", "controller=mappo_scratch"],
     "ppo": ["level=driving", "controller=ppo"],
     "dqn": ["level=driving", "controller=dqn"],
 }
@@ -57,6 +58,8 @@ TRAININGS = {
     # the driver the reference was recorded over (driving_ppo; the preset's own is driving_ppo_paper)
     "mappo_paper": ["level=selection", "algo=mappo_paper", "algo.num_envs=8", "algo.rollout_steps=8",
                     "algo.total_frames=192", "algo.epochs=2", "algo.driver=driving_ppo"],
+    "mappo_scratch": ["level=selection", "algo=mappo_scratch", "algo.num_envs=16", "algo.rollout_steps=4",
+                      "algo.total_frames=256", "algo.minibatch_size=64"],
     "dqn_ps": ["level=selection", "algo=dqn_ps", "algo.num_envs=16", "algo.rollout_steps=4",
                "algo.total_frames=512", "algo.warmup_frames=128", "algo.minibatch_size=64",
                "algo.warm_start_episodes=4", "algo.warm_start_steps=20"],

@@ -97,8 +97,10 @@ def pair(selector: str, driver: str, out: Path, episodes: int = 1000, seed: int 
     source, driver_record = _record(sel_path), _record(drv_path)
     command = command or _command_line(sys.argv[1:])
     # the selector's own training, as its record has it (over the driver it trained with)
-    training = source.get("selector_training") or {  # a paired file keeps its selector's own record
-        k: v for k, v in source.items() if k in ("frames", "wall_time_s", "seed", "warm_start", "driver")}
+    if "selector_training" in source:  # a paired file: its selector's own record
+        training = source["selector_training"]
+    else:
+        training = {k: v for k, v in source.items() if k in ("frames", "wall_time_s", "seed", "warm_start", "driver")}
     meta = {k: v for k, v in source.items() if k in ("algo", "preset", "arch")}
     meta.update({
         "driver": drv_path.stem if drv_path.parent.name == "pretrained" else str(drv_path),

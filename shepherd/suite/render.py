@@ -190,9 +190,11 @@ def heuristic_free_table(results: dict[str, dict[str, Any]], specs: dict[str, Ex
             ctrl = run["controllers"]
             if DEFAULT not in ctrl or HEURISTIC_FREE not in ctrl:
                 continue
-            wanted = [k for k in data["config"].get("metrics", []) if k in ctrl[DEFAULT]["metrics"]]
-            rates = [k for k in ctrl[DEFAULT]["metrics"] if k.endswith("_rate")]
-            values = [k for k in wanted if not k.endswith("_rate")]
+            # as the summary's cells: the experiment's own metrics first, then whatever the result holds
+            have = ctrl[DEFAULT]["metrics"]
+            wanted = [k for k in data["config"].get("metrics", []) if k in have]
+            rates = [k for k in wanted if k.endswith("_rate")] or [k for k in have if k.endswith("_rate")]
+            values = [k for k in wanted if not k.endswith("_rate")] or [k for k in have if not k.endswith("_rate")]
             p = (run["mann_whitney_p"].get(f"{HEURISTIC_FREE}_vs_{BASELINE}")
                  or run["mann_whitney_p"].get(f"{BASELINE}_vs_{HEURISTIC_FREE}") or {})
             for metric in rates[:1] + values[:1]:

@@ -3,8 +3,8 @@
 Every run is a subprocess of the program a user would type (``evaluate.py``, ``python -m
 shepherd.robotarium``, ``benchmarks/headline.py``), so the suite measures exactly what the docs
 tell a user to run. The JSON holds the experiment's config, the commit, the seeds and episodes,
-the machine, every metric's median and mean with 95% intervals, the Mann-Whitney p of ours
-against each other controller, and the verdicts against the paper.
+the machine, every metric's median and mean with 95% intervals, the Mann-Whitney p of every pair
+of controllers, and the verdicts against the paper.
 """
 
 from __future__ import annotations

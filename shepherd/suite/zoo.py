@@ -72,11 +72,15 @@ def _figures(v: dict[str, Any]) -> str:
     return ", ".join(parts)
 
 
-def _validated_on(name: str) -> str:
+def _validated_on(name: str, record: dict[str, Any]) -> str:
+    """What a policy's validation ran: its own hierarchy, or a herd driver under P2P's choices or
+    (a heuristic-free run's, preset scratch) random committed ones, on the physics it names."""
     if name.startswith("selection_"):
         return "its hierarchy, N=2, M=5"
     if name.startswith("driving_herd"):
-        return "P2P's choices over it, N=2, M=5"
+        chooser = "random committed choices" if record.get("preset") == "scratch" else "P2P's choices"
+        physics = ", env=robust" if "env@eval_env=robust" in str(record.get("command", "")) else ""
+        return f"{chooser} over it, N=2, M=5{physics}"
     return "level=driving"
 
 
@@ -89,7 +93,7 @@ def policy_table(records: dict[str, dict[str, Any]] | None = None) -> str:
         algo = f"{r.get('algo', '?')} ({r.get('preset', '?')})"
         made = f"`{_command(r)}`" + (f"; every layer from scratch: `{r['recipe']}`" if r.get("recipe") else "")
         lines.append(f"| `{name}` | {algo} | {'; '.join(used) or 'none'} | {_validation(name, r)} "
-                     f"({_validated_on(name)}) | {made} |")
+                     f"({_validated_on(name, r)}) | {made} |")
     return "\n".join(lines)
 
 

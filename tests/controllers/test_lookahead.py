@@ -97,7 +97,7 @@ def test_set_hierarchy_selects_from_the_shifted_targets_and_drives_the_real_ones
     assert make_controller(ahead, scale).lookahead.seconds == TAU
 
 
-@pytest.mark.parametrize("name", ["mappo_paper", "dqn_ps"])
+@pytest.mark.parametrize("name", ["dqn_ps"])  # the MLP selector whose choices vary with the targets
 def test_mlp_hierarchy_with_a_lookahead_reads_the_observation_it_builds(name: str) -> None:
     """At its first step (no velocity yet) an MLP hierarchy with a lookahead chooses exactly as
     without one, from the observation it builds instead of the env's: the two layouts agree."""

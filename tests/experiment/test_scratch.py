@@ -155,7 +155,7 @@ def _pipeline_trains(script: Path, variant: str) -> dict[str, list[str]]:
     body = shared + (rest[0] if variant == "warm_started" else rest[1].split("\nfi\n", 1)[0])
     trains = {}
     for line in body.splitlines():
-        words = shlex.split(line.strip()) if line.strip().startswith(("train ", "robust_search ")) else []
+        words = shlex.split(line.strip(), comments=True) if line.strip().startswith(("train ", "robust_search ")) else []
         if words and "$" not in words[1]:  # not the calls inside the script's own functions
             args = [a for w in words[2:] for a in (lists[w[1:]] if w.startswith("$") and w[1:] in lists else [w])]
             trains[words[1]] = args + common
@@ -172,12 +172,18 @@ def test_the_heuristic_free_pipeline_pins_the_shipped_runs_seeds_and_frames(repo
     assert "algo.driver=$out/herd/policy.pt" in steps["sel_free"]
     assert "algo.init_actor=$out/herd/policy.pt" in steps["robust_free"]
     shipped = {"drv": "driving_ppo_paper", "herd": "driving_herd_scratch", "sel_free": "selection_mappo_scratch"}
+    text = (repo_root / "benchmarks" / "default_pipeline.sh").read_text()
+    # the pair deploys sel_free's selector over robust_free's driver
+    assert '--selector "$out/sel_free/policy.pt" --driver "$out/robust_free/policy.pt"' in text
     inputs = {"$out/drv/policy.pt": "driving_ppo_paper", "$out/herd/policy.pt": "driving_herd_scratch"}
     for name, overrides in steps.items():
         overrides = [f"{k}={inputs.get(v, v)}" for k, v in (o.split("=", 1) for o in overrides)]
         cfg = compose("train", [o for o in overrides if not o.startswith(("hydra.", "resume="))])
-        if name not in shipped:  # robust_free searches seeds; the pair deploys what it keeps
-            assert cfg.algo.scratch and cfg.algo.chooser == "random", name
+        if name == "robust_free":  # it searches seeds from 0 (the shipped driver is the one it kept)
+            record = json.loads((repo_root / "shepherd" / "pretrained" / "driving_herd_robust_free.json").read_text())
+            assert cfg.algo.scratch and cfg.algo.chooser == "random" and record["heuristic_free"] is True
+            assert record["frames"] == cfg.algo.total_frames and record["preset"] == cfg.algo.preset
+            assert 0 <= record["seed"] < 5
             continue
         record = json.loads((repo_root / "shepherd" / "pretrained" / f"{shipped[name]}.json").read_text())
         training = record.get("selector_training", record)  # a paired hierarchy keeps its selector's record
@@ -187,3 +193,19 @@ def test_the_heuristic_free_pipeline_pins_the_shipped_runs_seeds_and_frames(repo
             assert record["arch"]["network"] == "set" and record["arch"]["commit"] is True
         else:
             assert training["frames"] == cfg.algo.total_frames, name
+
+
+@pytest.mark.parametrize("env, message", [
+    ({"VARIANT": "warm"}, "VARIANT=warm is not a variant: allowed warm_started, heuristic_free"),
+    ({"ROBUST_BAR": "1.5"}, "ROBUST_BAR=1.5 is out of range: allowed a number in [0, 1]"),
+    ({"ROBUST_SEEDS": "0"}, "ROBUST_SEEDS=0 is out of range: allowed an integer >= 1"),
+])
+def test_the_pipeline_refuses_a_bad_setting_before_it_writes(repo_root: Path, tmp_path: Path, env: dict,
+                                                             message: str) -> None:
+    import os
+    import subprocess
+
+    out = tmp_path / "pipe"
+    proc = subprocess.run(["bash", str(repo_root / "benchmarks" / "default_pipeline.sh"), str(out)],
+                          env={**os.environ, **env}, capture_output=True, text=True, cwd=repo_root, timeout=60)
+    assert proc.returncode == 2 and proc.stderr.strip() == message and not out.exists()

@@ -195,7 +195,7 @@ def test_shipped_selection_policies_load_and_act(name: str, shipped: str) -> Non
     assert math.isfinite(meta["validation"]["settling_time"]["median"])
 
 
-@pytest.mark.parametrize("name", ["mappo_scratch", "dqn_ps"])
+@pytest.mark.parametrize("name", ["mappo_paper", "dqn_ps"])
 def test_hierarchy_controller_refuses_the_driving_level(name: str) -> None:
     """An MLP selector (trained for N=2, M=5) refuses another size and names level=selection."""
     with pytest.raises(ConfigError, match=r"trained for N=2, M=5; this scenario has N=1, M=1 \(use level=selection\)"):

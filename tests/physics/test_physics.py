@@ -418,7 +418,9 @@ def _forces_as_pairs_of_vectors(targets: torch.Tensor, herders: torch.Tensor, p:
     return force[..., :m, :], force[..., m:, :]
 
 
-@pytest.mark.parametrize("alpha", [0.0, 40.0])  # 0: the training physics APG runs in
+# 0: the training physics APG runs in, where the per-coordinate backward differs (this case fails on
+# it); 40: the evaluation physics, where the two backwards happen to agree on these inputs
+@pytest.mark.parametrize("alpha", [0.0, 40.0])
 def test_physics_gradients_are_those_of_the_pairwise_vector_form_to_the_bit(alpha: float,
                                                                             monkeypatch: pytest.MonkeyPatch) -> None:
     """Without autograd the forces are computed per coordinate (faster, the same values to the bit

@@ -124,6 +124,17 @@ def test_heuristic_free_table_sets_the_scratch_hierarchy_beside_the_default() ->
     assert rows == ["| T | 0 | success | 100.0% [96.4, 100.0] | 100.0% [96.4, 100.0] | 90.0% [82.4, 95.1] | 1.00 |  |",
                     "| T | 0 | t* (s) | 10.00 [9.00, 11.00] | 13.00 [12.00, 14.00] | 24.00 [23.00, 25.00] | 1.30 "
                     "| 2.0e-07 |"]
+    # the experiment's own rate comes first (as the summary's cells), and the p is found under either order
+    for c in ("mappo", "mappo_scratch", "p2p"):
+        run["controllers"][c]["metrics"] = {"success_rate": run["controllers"][c]["metrics"]["success_rate"],
+                                            "criterion_rate": {"rate": 0.5, "successes": 50, "ci95": [0.4, 0.6]},
+                                            **{k: v for k, v in run["controllers"][c]["metrics"].items()
+                                               if k != "success_rate"}}
+    data["config"]["metrics"] = ["criterion_rate", "settling_time"]
+    run["mann_whitney_p"] = {"mappo_scratch_vs_p2p": {"settling_time": 3e-4}}
+    rows = render.heuristic_free_table({"x": data}, {"x": spec}).splitlines()[2:]
+    assert [r.split(" | ")[2] for r in rows] == ["paper's criterion", "t* (s)"]
+    assert rows[1].endswith("| 1.30 | 3.0e-04 |")
     del run["controllers"]["mappo_scratch"]  # an experiment without it has no row
     assert render.heuristic_free_table({"x": data}, {"x": spec}).count("\n") == 1
 

@@ -65,3 +65,15 @@ def test_a_recorded_recipe_is_in_the_row_and_names_a_committed_script() -> None:
         if record.get("recipe"):
             script = next(w for w in record["recipe"].split() if w.endswith(".sh"))
             assert (root / script).is_file(), f"{name}: its recipe names {script}, which is not committed"
+
+
+def test_a_herd_driver_is_validated_under_the_choices_and_physics_its_run_used() -> None:
+    """A heuristic-free driver (preset scratch) validates under random committed choices, the others
+    under P2P's; a run whose eval env was env=robust says so."""
+    from shepherd.suite.zoo import _validated_on
+
+    robust = "train.py level=herd_driving env@eval_env=robust seed=0"
+    assert _validated_on("driving_herd_x", {"preset": "scratch", "command": robust}) == \
+        "random committed choices over it, N=2, M=5, env=robust"
+    assert _validated_on("driving_herd_x", {"preset": "fast", "command": "train.py"}) == "P2P's choices over it, N=2, M=5"
+    assert _validated_on("selection_x", {"preset": "scratch"}) == "its hierarchy, N=2, M=5"

@@ -44,7 +44,7 @@ def test_observation_is_the_two_by_five_layout_of_the_nearest_agents():
             assert torch.all(dist[1:] >= dist[:-1])
 
 
-@pytest.mark.parametrize("shipped", ["selection_mappo_scratch", "selection_dqn_ps"])
+@pytest.mark.parametrize("shipped", ["selection_mappo_paper", "selection_dqn_ps"])
 def test_the_shipped_selector_chooses_among_the_sensed_targets(shipped: str):
     """A shipped 2x5 MLP selector (the set selector builds its own view instead) under topological
     sensing picks a slot among the env's sensed targets, which the controller maps to the global one."""
