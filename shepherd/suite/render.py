@@ -178,8 +178,9 @@ DEFAULT, HEURISTIC_FREE, BASELINE = "mappo", "mappo_scratch", "p2p"
 
 def heuristic_free_table(results: dict[str, dict[str, Any]], specs: dict[str, Experiment]) -> str:
     """The heuristic-free hierarchy against the default on every experiment that runs both: per seed,
-    the experiment's first rate and first other metric for the default, the heuristic-free one and
-    P2P, the heuristic-free one's value over the default's, and its Mann-Whitney p against P2P."""
+    the experiment's first rate, its first other metric and its final path length (where it lists
+    one) for the default, the heuristic-free one and P2P, the heuristic-free one's value over the
+    default's, and its Mann-Whitney p against P2P."""
     lines = ["| experiment | seed | metric | default (`mappo`) | heuristic-free (`mappo_scratch`) | P2P "
              "| heuristic-free / default | p, heuristic-free vs P2P |", "|---|---|---|---|---|---|---|---|"]
     for name in specs:
@@ -197,7 +198,9 @@ def heuristic_free_table(results: dict[str, dict[str, Any]], specs: dict[str, Ex
             values = [k for k in wanted if not k.endswith("_rate")] or [k for k in have if not k.endswith("_rate")]
             p = (run["mann_whitney_p"].get(f"{HEURISTIC_FREE}_vs_{BASELINE}")
                  or run["mann_whitney_p"].get(f"{BASELINE}_vs_{HEURISTIC_FREE}") or {})
-            for metric in rates[:1] + values[:1]:
+            # and the final path length, the other figure the paper tests the hierarchy on
+            extra = ["path_length_final"] if "path_length_final" in values[1:] else []
+            for metric in rates[:1] + values[:1] + extra:
                 stat = "rate" if metric.endswith("_rate") else _stat(metric)
                 ours, theirs = (ctrl[c]["metrics"].get(metric) or {} for c in (HEURISTIC_FREE, DEFAULT))
                 ratio = (f"{ours[stat] / theirs[stat]:.2f}" if ours.get(stat) is not None and theirs.get(stat)

@@ -135,6 +135,12 @@ def test_heuristic_free_table_sets_the_scratch_hierarchy_beside_the_default() ->
     rows = render.heuristic_free_table({"x": data}, {"x": spec}).splitlines()[2:]
     assert [r.split(" | ")[2] for r in rows] == ["paper's criterion", "t* (s)"]
     assert rows[1].endswith("| 1.30 | 3.0e-04 |")
+    for c, d_f in (("mappo", 150.0), ("mappo_scratch", 165.0), ("p2p", 215.0)):  # a listed d_f gets its row
+        run["controllers"][c]["metrics"]["path_length_final"] = {"n": 100, "median": d_f, "median_ci95": [d_f, d_f]}
+    data["config"]["metrics"].append("path_length_final")
+    run["mann_whitney_p"]["mappo_scratch_vs_p2p"]["path_length_final"] = 1e-12
+    rows = render.heuristic_free_table({"x": data}, {"x": spec}).splitlines()[2:]
+    assert rows[2] == "| T | 0 | d_f (m) | 150.0 [150.0, 150.0] | 165.0 [165.0, 165.0] | 215.0 [215.0, 215.0] | 1.10 | 1.0e-12 |"
     del run["controllers"]["mappo_scratch"]  # an experiment without it has no row
     assert render.heuristic_free_table({"x": data}, {"x": spec}).count("\n") == 1
 
