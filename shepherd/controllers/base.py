@@ -14,6 +14,7 @@ from tensordict import TensorDictBase
 from torch import Tensor
 
 from shepherd.physics.angles import atan2
+from shepherd.physics.vectors import saturate, unit  # noqa: F401  (re-exported: the controllers' helpers)
 from shepherd.tasks.decisions import DecisionSchedule
 
 
@@ -74,16 +75,3 @@ class ScheduledController(Controller):
 def polar(x: Tensor) -> tuple[Tensor, Tensor]:
     """Radius (m) and angle (rad) of goal-centred points ``[..., 2]``."""
     return x.norm(dim=-1), atan2(x[..., 1], x[..., 0])
-
-
-def unit(x: Tensor, eps: float = 1e-9) -> Tensor:
-    """``x / |x|`` along the last dim; zero vectors map to +x so that aim points stay defined."""
-    n = x.norm(dim=-1, keepdim=True)
-    fallback = torch.tensor([1.0] + [0.0] * (x.shape[-1] - 1), dtype=x.dtype, device=x.device)  # broadcast
-    return torch.where(n > eps, x / n.clamp_min(eps), fallback)
-
-
-def saturate(u: Tensor, v_max: float) -> Tensor:
-    """Scale ``u`` so that no component exceeds ``v_max`` (keeps the direction, unlike clipping)."""
-    peak = u.abs().amax(dim=-1, keepdim=True)
-    return u * (v_max / peak.clamp_min(v_max))

@@ -16,6 +16,8 @@ import math
 import torch
 from torch import Tensor
 
+from shepherd.physics.vectors import saturate
+
 
 def check_separation(distance: float, key: str = "separation") -> float:
     """``distance`` (m) as a float if it is a valid separation (finite, >= 0; 0 = off), else a
@@ -29,7 +31,7 @@ def check_separation(distance: float, key: str = "separation") -> float:
 def separate(herders: Tensor, u: Tensor, distance: float, v_max: float) -> Tensor:
     """``u [B, N, 2]`` (m/s) without its components towards herders within ``distance`` (m) of
     each herder ``[B, N, 2]`` (m); a result with a component beyond ``v_max`` is scaled down as a
-    whole (as :func:`~shepherd.controllers.base.saturate` bounds a velocity), which keeps it
+    whole (:func:`~shepherd.physics.vectors.saturate`), which keeps it
     from closing in: clipping each component alone could turn it back towards the other herder."""
     if distance <= 0.0 or herders.shape[-2] < 2:
         return u
@@ -40,4 +42,4 @@ def separate(herders: Tensor, u: Tensor, distance: float, v_max: float) -> Tenso
     away = diff / dist.clamp_min(1e-9).unsqueeze(-1)  # unit vector from j to i
     closing = (u.unsqueeze(-2) * away).sum(-1).clamp(max=0.0) * near  # [B, N, N], <= 0
     out = u - (closing.unsqueeze(-1) * away).sum(-2)
-    return out * (v_max / out.abs().amax(dim=-1, keepdim=True).clamp_min(v_max))
+    return saturate(out, v_max)
