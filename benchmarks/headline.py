@@ -85,7 +85,11 @@ def evaluator(name: str, episodes: int, workers: int = 1) -> tuple[float, float]
 
 @torch.inference_mode()  # as the evaluator runs
 def parts(batch: int) -> dict[str, float]:
-    """Milliseconds per evaluator step of each part of the shipped hierarchy, at ``batch`` envs."""
+    """Milliseconds per evaluator step of each part of the shipped hierarchy, at ``batch`` envs.
+
+    The selector decides once every ``decision_steps`` steps (``controller.decision_interval``):
+    its row is one call (with the observations it builds), and its share of a step is that over
+    ``decision_steps``; "bookkeeping" is the whole step minus the per-step shares of the parts."""
     from shepherd.experiment import evaluation as ev
 
     scenario = ScenarioParams()
@@ -94,16 +98,14 @@ def parts(batch: int) -> dict[str, float]:
     sim, task = b.sim, b.task
     for _ in range(50):  # away from the start
         b.advance()
-    obs = task.observations(sim)["observation"]
     center = sim.center
     h, t = sim.herders - center.unsqueeze(-2), sim.targets - center.unsqueeze(-2)
-    choice = ctrl.selector(obs)
+    obs = ev._Observations(task, sim)
+    choice = ctrl.choose(h, t, obs)
     u = drive_selected(ctrl.driver, h, t, choice)
-    out = {
-        "observation": per_call(lambda: task.observations(sim)),
-        "selector": per_call(lambda: ctrl.selector(obs)),
-        "driver": per_call(lambda: drive_selected(ctrl.driver, h, t, choice)),
-    }
+    every = ctrl.schedule.decision_steps
+    selector = per_call(lambda: ctrl.choose(h, t, ev._Observations(task, sim)))
+    out = {"driver": per_call(lambda: drive_selected(ctrl.driver, h, t, choice))}
     state = [x.clone() for x in (sim.herders, sim.targets, sim.velocities, sim.step_count, sim.streak)]
 
     def physics():
@@ -111,10 +113,12 @@ def parts(batch: int) -> dict[str, float]:
         sim.herders, sim.targets, sim.velocities, sim.step_count, sim.streak = [x.clone() for x in state]
 
     out["physics"] = per_call(physics)
-    whole = per_call(lambda: _one_step(ev, b, sim, state))
-    out["bookkeeping"] = max(0.0, whole - sum(out.values()))
-    out["whole step"] = whole
-    return {k: 1e3 * v for k, v in out.items()}
+    # every step of the schedule's cycle, so that one in ``every`` runs the selector
+    whole = per_call(lambda: [_one_step(ev, b, sim, state) for _ in range(every)]) / every
+    share = selector / every
+    return {k: 1e3 * v for k, v in {
+        f"selector, one call (every {every} steps)": selector, f"selector, per step (1/{every} of a call)": share,
+        **out, "bookkeeping": max(0.0, whole - share - sum(out.values())), "whole step": whole}.items()}
 
 
 def _one_step(ev, batch, sim, state) -> None:
@@ -155,16 +159,21 @@ def main() -> None:
     rows.append(("ShepherdSim.step, counter noise (evaluation), B=1024", ctr, "env-steps/s"))
     from shepherd.experiment.evaluation import cpu_cores
 
+    walls = {}
     for name in ("mappo", "p2p"):
         for workers in sorted({1, cpu_cores()}):
-            rate, wall = evaluator(name, args.episodes, workers)
-            rows.append((f"evaluator, {name}, {args.episodes} episodes, {workers} worker(s) ({wall:.1f} s)", rate,
-                         "env-steps/s"))
+            rate, walls[name, workers] = evaluator(name, args.episodes, workers)
+            rows.append((f"evaluator, {name}, {args.episodes} episodes, {workers} worker(s) "
+                         f"({walls[name, workers]:.1f} s)", rate, "env-steps/s"))
+    for workers in sorted({1, cpu_cores()}):  # the hierarchy's rollout against P2P's on the same episodes
+        rows.append((f"rollout wall time, mappo / p2p, {workers} worker(s)",
+                     walls["mappo", workers] / walls["p2p", workers], "ratio"))
     rows.append(("PPO driving training", training_fps(args.train_frames), "frames/s"))
     lines = [f"torch {torch.__version__}, {torch.get_num_threads()} threads, "
              f"{time.strftime('%Y-%m-%d %H:%M')}", "",
              "| figure | value | unit | ratio to compiled physics |", "|---|---|---|---|"]
-    lines += [f"| {n} | {v:,.0f} | {u} | {v / ref:.3f} |" for n, v, u in rows]
+    lines += [f"| {n} | {v:.2f} | | |" if u == "ratio" else f"| {n} | {v:,.0f} | {u} | {v / ref:.3f} |"
+              for n, v, u in rows]
     lines += ["", f"counter noise / generator noise, simulator step: {ctr / gen:.3f}", "",
               "| part of one evaluator step (shipped hierarchy), ms | B=1000 | B=16 |", "|---|---|---|"]
     big, small = parts(1000), parts(16)

@@ -103,6 +103,9 @@ def _throughput_table(data: dict[str, Any]) -> str:
             rows = values.get("rows", [])
             reference = rows[0][1] if rows else None
             for label, rate, unit in rows:
+                if unit == "ratio":  # the hierarchy's rollout time over P2P's, measured in the same run
+                    lines.append(f"| {label} | {rate:.2f} | |")
+                    continue
                 share = f"{rate / reference:.3f}" if reference and unit == "env-steps/s" else ""
                 lines.append(f"| {label} | {rate:,.0f} {unit} | {share} |")
             parts = values.get("parts_1000")

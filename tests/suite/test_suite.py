@@ -277,3 +277,15 @@ def test_a_result_made_with_another_preset_or_policy_file_is_stale(tmp_path: Pat
     # a user's policy file is hashed in the place of the preset's own
     mine = runner.controller_inputs(exp, str(REPO / "shepherd" / "pretrained" / "selection_mappo_set.pt"))
     assert str((REPO / "shepherd" / "pretrained" / "selection_mappo_set.pt").resolve()) in mine["mappo"]["policies"]
+
+
+def test_throughput_table_shares_of_the_compiled_physics_and_the_rollout_ratio() -> None:
+    rows = [["raw physics, compiled", 4000.0, "env-steps/s"], ["evaluator, p2p", 600.0, "env-steps/s"],
+            ["PPO driving training", 50.0, "frames/s"], ["rollout wall time, mappo / p2p, 2 worker(s)", 1.375, "ratio"]]
+    data = {"runs": {"seed_0": {"controllers": {"headline": {"rows": rows, "parts_1000": {"driver": 0.5}}}}}}
+    table = render._throughput_table(data).splitlines()
+    assert "| raw physics, compiled | 4,000 env-steps/s | 1.000 |" in table
+    assert "| evaluator, p2p | 600 env-steps/s | 0.150 |" in table  # 600 / 4000
+    assert "| PPO driving training | 50 frames/s |  |" in table  # no share: not env-steps
+    assert "| rollout wall time, mappo / p2p, 2 worker(s) | 1.38 | |" in table  # a ratio, not a rate
+    assert "| driver | 0.50 |" in table
