@@ -14,6 +14,7 @@ from tensordict import TensorDictBase
 from torch import Tensor
 
 from shepherd.controllers.base import Controller, ScheduledController, polar, saturate, unit
+from shepherd.physics.vectors import perpendicular
 from shepherd.controllers.lookahead import Lookahead
 from shepherd.physics.angles import atan2, wrap_angle
 from shepherd.physics.simulator import ScenarioParams
@@ -50,13 +51,15 @@ def polar_drive(herders: Tensor, aim: Tensor, v_max: float, min_transit_radius: 
     than across it; until it is within ``align_angle`` of the aim it stays at least
     ``min_transit_radius`` from the centre.
     """
-    r_h, r_a = herders.norm(dim=-1), aim.norm(dim=-1)
-    th = atan2(torch.stack([herders[..., 1], aim[..., 1]]), torch.stack([herders[..., 0], aim[..., 0]]))  # one call
+    both = torch.stack([herders, aim])  # [2, ..., 2]: one norm and one atan2 call for the two
+    r = torch.linalg.vector_norm(both, dim=-1, keepdim=True)
+    r_h, r_a = r[0, ..., 0], r[1, ..., 0]
+    th = atan2(both[..., 1], both[..., 0])
     dth = wrap_angle(th[1] - th[0])
     aligned = dth.abs() < align_angle
-    r_cmd = torch.where(aligned, r_a, torch.maximum(r_a, torch.full_like(r_a, min_transit_radius)))
-    e_r = unit(herders)
-    e_t = torch.stack([-e_r[..., 1], e_r[..., 0]], dim=-1)
+    r_cmd = torch.where(aligned, r_a, r_a.clamp_min(min_transit_radius))
+    e_r = unit(herders, norm=r[0])
+    e_t = perpendicular(e_r)
     v = (k_r * (r_cmd - r_h)).unsqueeze(-1) * e_r + (k_t * r_h.clamp_min(1.0) * dth).unsqueeze(-1) * e_t
     return saturate(v, v_max)
 
@@ -76,6 +79,7 @@ class P2PController(ScheduledController):
         # Lookahead refuses a value out of range (a ValueError naming the key)
         lookahead = self.params.lookahead
         self.lookahead = Lookahead(lookahead, scenario.physics.dt, scenario.goal_radius) if lookahead else None
+        self.chase = HeldChase()
 
     def per_env_states(self) -> tuple:
         return (self.lookahead,)
@@ -98,7 +102,7 @@ class P2PController(ScheduledController):
         due = self.schedule.due(b, n, herders.device)
         seen = targets if self.lookahead is None else self.lookahead(targets)  # every step: one step's velocity
         selected = self.schedule.update_lazily(due, lambda: self.select(herders, seen))
-        chased = chased_or_centroid(targets, selected)
+        chased = self.chase(targets, selected)
         return polar_driving(herders, chased, self.scenario, self.params), selected
 
 
@@ -118,6 +122,28 @@ def chased_or_centroid(targets: Tensor, selected: Tensor) -> Tensor:
     return torch.where((selected >= 0).unsqueeze(-1), chosen, com)
 
 
+class HeldChase:
+    """:func:`chased_or_centroid` for choices held between decisions (a ``DecisionSchedule``
+    returns the same tensor until the next one): the gather index, and whether any herder has no
+    target, are worked out once per choice tensor instead of at every step. The same values."""
+
+    def __init__(self) -> None:
+        self._for: Tensor | None = None  # the choices the index below was built from
+        self._index: Tensor | None = None
+        self._any_none = True
+
+    def __call__(self, targets: Tensor, selected: Tensor) -> Tensor:
+        if selected is not self._for:
+            b, n = selected.shape
+            self._for, self._index = selected, selected.clamp_min(0).unsqueeze(-1).expand(b, n, 2)
+            self._any_none = bool((selected < 0).any())
+        chosen = targets.gather(1, self._index)
+        if not self._any_none:  # every herder has a target: the centre of mass is never taken
+            return chosen
+        com = targets.mean(dim=-2, keepdim=True).expand_as(chosen)
+        return torch.where((selected >= 0).unsqueeze(-1), chosen, com)
+
+
 def polar_driving(herders: Tensor, chased: Tensor, scenario: ScenarioParams, params: P2PParams | None = None) -> Tensor:
     """P2P's velocity (m/s) for herders ``[..., 2]`` pushing ``chased [..., 2]`` (goal-centred)."""
     p = params or P2PParams()
@@ -132,11 +158,11 @@ def aim_points(chased: Tensor, goal_radius: float, behind: float, park_margin: f
     Outside the goal: ``behind`` metres behind the point on the goal->point ray. Inside: the park
     point at radius ``goal_radius + park_margin`` on the same ray.
     """
-    r = chased.norm(dim=-1)  # the angle is not needed: polar() would compute it for nothing
-    direction = unit(chased)
+    r = torch.linalg.vector_norm(chased, dim=-1, keepdim=True)  # the angle is not needed: polar() would compute it
+    direction = unit(chased, norm=r)
     behind_pt = chased + behind * direction
     park_pt = (goal_radius + park_margin) * direction
-    return torch.where((r > goal_radius).unsqueeze(-1), behind_pt, park_pt)
+    return torch.where(r > goal_radius, behind_pt, park_pt)
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from tensordict import TensorDictBase
 from torch import Tensor
 
 from shepherd.controllers.base import ScheduledController
-from shepherd.controllers.heuristics import P2PController, P2PParams, chased_or_centroid
+from shepherd.controllers.heuristics import HeldChase, P2PController, P2PParams
 from shepherd.controllers.lookahead import Lookahead
 from shepherd.models.driving import DrivingPolicy
 from shepherd.models.selection import SelectionPolicy
@@ -41,6 +41,7 @@ class DrivingController(ScheduledController):
         self.p2p = P2PController(scenario, P2PParams()) if chooser == "p2p" else None
         self.schedule = self.p2p.schedule if chooser == "p2p" else DecisionSchedule(1)
         self.random = RandomCommitChooser(scenario.goal_radius, self.seed) if chooser == "random" else None
+        self.chase = HeldChase()
 
     def per_env_states(self) -> tuple:
         return (self.random,)
@@ -56,7 +57,7 @@ class DrivingController(ScheduledController):
         else:
             due = self.schedule.due(b, n, herders.device)
             selected = self.schedule.update_lazily(due, lambda: self.p2p.select(herders, targets))
-        return self.policy(herders, chased_or_centroid(targets, selected), self.scenario.goal_radius), selected
+        return self.policy(herders, self.chase(targets, selected), self.scenario.goal_radius), selected
 
 
 class HierarchicalController(ScheduledController):

@@ -334,7 +334,7 @@ class _Batch:
         before = sim.herders
         contacts = _contacts(before, sim.targets, sim.scenario.physics.r_c, selected) if self.diagnostics else None
         self.task.advance(sim, u, selected)
-        step = (sim.herders - before).norm(dim=-1)  # [B, N] (m)
+        step = torch.linalg.vector_norm(sim.herders - before, dim=-1)  # [B, N] (m)
         jumped = step > self.jump_threshold
         if contacts is not None:
             # the short-range term acts on the state before the step (explicit Euler), so a herder
@@ -455,7 +455,7 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     for k in range(k_max):
         selected, step_length, step_jumps = batch.advance()
         window.add(selected=selected, increment=step_length, inside=sim.chi_now >= s.chi_star, jumps=step_jumps,
-                   ended=sim.terminated | sim.truncated)
+                   ended=sim.ended)
         if series:
             window.add(**dict(zip(SERIES, _series_values(sim))))
         if diagnostics:

@@ -94,6 +94,27 @@ class EnvPhysics(NamedTuple):
         return cls(*(torch.full((batch,), float(getattr(p, k)), device=device) for k in PERTURBABLE))
 
 
+_PAIR_MASKS: dict[tuple, tuple[Tensor, Tensor]] = {}  # (K, M, dtype, device) -> pair_masks' tensors
+
+
+def pair_masks(k: int, m: int, dtype: torch.dtype, device: torch.device) -> tuple[Tensor, Tensor]:
+    """Which of ``K`` agents (targets first, then herders) are targets, ``rows [K]`` bool, and
+    the long-range pairs, target rows and herder columns, ``long_mask [K, K]`` in ``dtype``.
+
+    Constants of the sizes, built once per (K, M, dtype, device) outside inference mode, so that
+    autograd may save them (APG differentiates through the physics) after an evaluation made them;
+    inside a compiled region they are built in the graph instead."""
+    if torch.compiler.is_compiling():
+        rows = torch.arange(k, device=device) < m
+        return rows, (rows.unsqueeze(-1) & ~rows.unsqueeze(-2)).to(dtype)
+    key = (k, m, dtype, torch.device(device))
+    if key not in _PAIR_MASKS:
+        with torch.inference_mode(False), torch.no_grad():
+            rows = torch.arange(k, device=device) < m
+            _PAIR_MASKS[key] = rows, (rows.unsqueeze(-1) & ~rows.unsqueeze(-2)).to(dtype)
+    return _PAIR_MASKS[key]
+
+
 def _per_env(value: Tensor) -> Tensor:
     """``[B]`` -> ``[B, 1, 1]``, broadcasting over agents and coordinates."""
     return value.reshape(-1, 1, 1)
@@ -196,10 +217,8 @@ def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta:
     x = torch.cat([targets, herders], dim=-2)  # [B, K, 2]
     diff, r2 = _pair_differences(x, p.min_distance)
     inv_r2 = r2.reciprocal()
-    k = x.shape[-2]
     # long range acts on target rows from herder columns only
-    rows = torch.arange(k, device=x.device) < m
-    long_mask = (rows.unsqueeze(-1) & ~rows.unsqueeze(-2)).to(x.dtype)
+    rows, long_mask = pair_masks(x.shape[-2], m, x.dtype, x.device)
     mag = ((p.beta if beta is None else _per_env(beta)) * inv_r2).clamp_max(p.force_cap) * long_mask
     if p.alpha > 0.0:  # training physics (alpha = 0) skips the short-range term entirely
         near = (r2 <= p.r_c**2).to(x.dtype)
@@ -268,8 +287,7 @@ def _kernel_cap_interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsP
     x = torch.cat([targets, herders], dim=-2)  # [B, K, 2]
     diff, r2 = _pair_differences(x, p.min_distance)
     inv_r3 = _inverse_cube(r2)
-    rows = torch.arange(x.shape[-2], device=x.device) < m  # True: a target
-    long_mask = (rows.unsqueeze(-1) & ~rows.unsqueeze(-2)).to(x.dtype)  # target rows, herder columns
+    rows, long_mask = pair_masks(x.shape[-2], m, x.dtype, x.device)  # True: a target; target rows, herder columns
     c = (p.beta if beta is None else _per_env(beta)) * inv_r3.clamp_max(p.kernel_cap) * long_mask
     if p.alpha > 0.0 and p.r_c > 0.0:
         felt = rows.unsqueeze(-1) | ~rows.unsqueeze(-2)  # targets feel everyone; herders feel herders

@@ -106,7 +106,7 @@ GOAL_TRAJECTORIES = {"static": StaticGoal, "linear": LinearGoal, "sigmoid": Sigm
 
 def inside_goal(targets: Tensor, center: Tensor, radius: float) -> Tensor:
     """``[..., M]`` bool: each target ``[..., M, 2]`` within ``radius`` (m) of ``center`` ``[..., 2]``."""
-    return (targets - center.unsqueeze(-2)).norm(dim=-1) <= radius
+    return torch.linalg.vector_norm(targets - center.unsqueeze(-2), dim=-1) <= radius
 
 
 def fraction_inside(targets: Tensor, center: Tensor, radius: float) -> Tensor:

@@ -129,6 +129,12 @@ class ShepherdSim:
     def truncated(self) -> Tensor:
         return (self.step_count >= self.scenario.horizon_steps) & ~self.terminated
 
+    @property
+    def ended(self) -> Tensor:
+        """``terminated | truncated``, ``[B]`` bool, without working out ``terminated`` twice."""
+        out = self.step_count >= self.scenario.horizon_steps
+        return out | (self.streak > self.scenario.containment_steps) if self.scenario.terminate_on_containment else out
+
     # ----------------------------------------------------------------- transitions
     def reset(self, mask: Tensor | None = None, herders: Tensor | None = None, targets: Tensor | None = None,
               physics: EnvPhysics | None = None, noise_keys: Tensor | None = None) -> None:

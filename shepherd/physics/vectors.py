@@ -5,12 +5,33 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+_CONSTANTS: dict[tuple, Tensor] = {}  # (values, dtype, device) -> a constant vector (constant())
 
-def unit(x: Tensor, eps: float = 1e-9) -> Tensor:
-    """``x / |x|`` along the last dim; zero vectors map to +x so that aim points stay defined."""
-    n = x.norm(dim=-1, keepdim=True)
-    fallback = torch.tensor([1.0] + [0.0] * (x.shape[-1] - 1), dtype=x.dtype, device=x.device)  # broadcast
+
+def constant(values: tuple[float, ...], dtype: torch.dtype, device: torch.device) -> Tensor:
+    """The vector ``values`` as a tensor, built once per dtype and device (every step of a rollout
+    would otherwise build it again), outside inference mode so that autograd may use it after an
+    evaluation made it; inside a compiled region it is built in the graph."""
+    if torch.compiler.is_compiling():
+        return torch.tensor(values, dtype=dtype, device=device)
+    key = (values, dtype, torch.device(device))
+    if key not in _CONSTANTS:
+        with torch.inference_mode(False), torch.no_grad():
+            _CONSTANTS[key] = torch.tensor(values, dtype=dtype, device=device)
+    return _CONSTANTS[key]
+
+
+def unit(x: Tensor, eps: float = 1e-9, norm: Tensor | None = None) -> Tensor:
+    """``x / |x|`` along the last dim; zero vectors map to +x so that aim points stay defined.
+    ``norm``: ``|x|`` ``[..., 1]`` if the caller has it already (the same values, one op fewer)."""
+    n = torch.linalg.vector_norm(x, dim=-1, keepdim=True) if norm is None else norm
+    fallback = constant((1.0,) + (0.0,) * (x.shape[-1] - 1), x.dtype, x.device)  # broadcast
     return torch.where(n > eps, x / n.clamp_min(eps), fallback)
+
+
+def perpendicular(x: Tensor) -> Tensor:
+    """``x`` turned by +90 degrees, ``(-y, x)`` for ``x = (x, y)`` ``[..., 2]``, exactly."""
+    return x.flip(-1) * constant((-1.0, 1.0), x.dtype, x.device)
 
 
 def saturate(u: Tensor, v_max: float) -> Tensor:

@@ -193,3 +193,17 @@ def test_hierarchy_filters_its_drivers_velocities_through_the_separation() -> No
     assert near.any() and not torch.allclose(u[near], raw[near])
     closing = ((u[:, 0] - u[:, 1]) * (herders[:, 0] - herders[:, 1])).sum(-1)  # d|H0 - H1|^2/dt / 2
     assert (closing[near] >= -1e-4).all()
+
+
+def test_held_chase_equals_chased_or_centroid_as_choices_change() -> None:
+    """HeldChase caches the gather index per choice tensor; every step it must give
+    chased_or_centroid's values, with and without a herder that has no target."""
+    from shepherd.controllers.heuristics import HeldChase, chased_or_centroid
+
+    g = torch.Generator().manual_seed(2)
+    chase = HeldChase()
+    held = torch.tensor([[0, 3], [4, 1]])
+    for selected in (held, held, torch.tensor([[-1, 2], [1, 1]]), torch.tensor([[2, -1], [-1, -1]])):
+        for _ in range(2):  # the same choices held over steps while the targets move
+            targets = torch.randn(2, 5, 2, generator=g)
+            assert torch.equal(chase(targets, selected), chased_or_centroid(targets, selected))
