@@ -14,10 +14,10 @@ from tensordict import TensorDictBase
 from torch import Tensor
 
 from shepherd.controllers.base import Controller, ScheduledController, polar, saturate, unit
-from shepherd.physics.vectors import perpendicular
 from shepherd.controllers.lookahead import Lookahead
 from shepherd.physics.angles import atan2, wrap_angle
 from shepherd.physics.simulator import ScenarioParams
+from shepherd.physics.vectors import perpendicular
 from shepherd.tasks.decisions import DecisionSchedule
 
 

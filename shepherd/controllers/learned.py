@@ -15,8 +15,8 @@ from shepherd.models.driving import DrivingPolicy
 from shepherd.models.selection import SelectionPolicy
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.tasks import DecisionSchedule, drive_selected
-from shepherd.tasks.commitment import CHOOSERS, Commitment, RandomCommitChooser
 from shepherd.tasks.base import herder_observations, observation_permutation
+from shepherd.tasks.commitment import CHOOSERS, Commitment, RandomCommitChooser
 from shepherd.tasks.separation import check_separation, separate
 
 
