@@ -29,6 +29,7 @@ from pathlib import Path
 import torch
 
 from shepherd.controllers import controller_config, make_controller
+from shepherd.experiment.allocator import keep_freed_memory
 from shepherd.physics import PhysicsParams, ScenarioParams
 from shepherd.physics.dynamics import dynamics_step
 from shepherd.physics.noise import episode_keys
@@ -148,6 +149,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
     ap.add_argument("--out", type=Path, default=None, help="also write the markdown table here")
     args = ap.parse_args()
+    keep_freed_memory()  # as evaluate.py and train.py run: the reference physics under the same allocator
     if args.threads:
         torch.set_num_threads(args.threads)
     rows: list[tuple[str, float, str]] = []

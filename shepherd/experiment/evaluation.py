@@ -27,14 +27,15 @@ from torch import Tensor
 from tqdm.auto import tqdm
 
 from shepherd.controllers.base import Controller
+from shepherd.experiment.allocator import keep_freed_memory
 from shepherd.experiment.background import child_signals
 from shepherd.metrics import (DIAGNOSTIC_NAMES, cooperation_series, episode_metrics, jump_threshold,
                               scaling_metrics, summarize, summarize_scaling, summarize_tracking, tracking_metrics)
 from shepherd.physics.dynamics import PERTURBABLE, EnvPhysics
 from shepherd.physics.goal import inside_goal
 from shepherd.physics.initial import episode_initial_conditions
-from shepherd.physics.perturbation import episode_physics
 from shepherd.physics.noise import episode_keys
+from shepherd.physics.perturbation import episode_physics
 from shepherd.physics.simulator import ScenarioParams, ShepherdSim
 from shepherd.tasks import HerdingTask, Task
 from shepherd.tasks.rewards import same_target_pairs
@@ -94,6 +95,7 @@ def evaluate_controller(controller: Policy, scenario: ScenarioParams, episodes: 
     batch_size = min(int(batch_size), episodes)
     if batch_size < 1:
         raise ValueError(f"batch_size={batch_size} is out of range: allowed >= 1")
+    keep_freed_memory()  # large per-step tensors reuse their pages (allocator.py): faster, the same bits
     t_start = time.perf_counter()
     n_batches = (episodes + batch_size - 1) // batch_size
     job = _BatchJob(controller, scenario, episodes, seed, batch_size, n_batches, goal, device, compile_physics,

@@ -24,13 +24,14 @@ from tqdm.auto import tqdm
 from shepherd.algorithms import GradientLearner
 from shepherd.config import ConfigError, build_goal
 from shepherd.experiment import checkpoint
+from shepherd.experiment.allocator import keep_freed_memory
 from shepherd.experiment.builders import build_training, validation_controller
 from shepherd.experiment.export import export_policy
 from shepherd.experiment.imitation import warm_start_selector
 from shepherd.experiment.logger import CSVLogger, make_logger
 from shepherd.experiment.plots import learning_curve_or_warn
-from shepherd.experiment.runners import CollectorRunner, GradientRunner
 from shepherd.experiment.run_info import git_commit, json_safe, run_info
+from shepherd.experiment.runners import CollectorRunner, GradientRunner
 from shepherd.experiment.validation import PolicyRanking, Validator
 from shepherd.policy_io import write_json
 
@@ -184,6 +185,7 @@ def progress_postfix(latest: dict[str, float], frames_left: int, frames_trained:
 def run(cfg: DictConfig, run_dir: Path) -> dict[str, Any]:
     """Train as ``cfg`` says in ``run_dir``, or resume the run in ``cfg.resume`` (``auto``: ``run_dir``
     itself when it holds a checkpoint, a fresh run otherwise)."""
+    keep_freed_memory()  # per-iteration tensors reuse their pages (allocator.py): faster, the same bits
     run_dir = Path(run_dir)
     resume = checkpoint.resume_dir(cfg.get("resume"), run_dir)
     if resume:
