@@ -67,6 +67,10 @@ class MAPPOConfig(SelectionOptions, ClipPPOConfig):
     # m/s; models/set_selection.py, velocity_features); a position-only init_actor is loaded with
     # those inputs' weights at zero, so training starts from what it did; arch=set only
     set_velocities: bool = False
+    # more herd sizes for MAPPO itself, each [N, M, rho_0 (m), rho_G (m)] (arch=set only): the
+    # iterations cycle through the level's size and these, each size its own envs (num_envs of
+    # them, twice the level's horizon, as warm_start_sizes); validation stays at the level's size
+    train_sizes: list = field(default_factory=list)
     sensed_targets: int = 0  # each herder senses its k nearest targets; 0 = all
     sensed_herders: int = 0  # ... and its k nearest other herders; 0 = all
     sensing_radius: float = 0.0  # ... and only those within this radius (m); 0 = no limit

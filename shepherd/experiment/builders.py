@@ -23,6 +23,7 @@ from shepherd.algorithms.base import GROUP, SelectionOptions
 from shepherd.config import ConfigError, build_goal, build_scenario, validate_training
 from shepherd.controllers import Controller, DrivingController, HierarchicalController
 from shepherd.envs import ShepherdEnv, get_level
+from shepherd.experiment.imitation import warm_start_scenarios
 from shepherd.models.driving import DrivingPolicy
 from shepherd.models.selection import CRITIC_INPUTS
 from shepherd.models.set_selection import TARGET_KEYS, SetCritic
@@ -125,21 +126,30 @@ def heuristic_in_loop(a: Any, n_targets: int) -> str | None:
 SELECTION_ARCHS = ("mlp", "set")
 
 
-def _check_warm_start_sizes(a: Any) -> None:
-    """``algo.warm_start_sizes``: a list of ``[N, M, rho_0, rho_G]``, for a set-based P2P warm start only."""
-    sizes = list(a.warm_start_sizes or [])
-    if not sizes:
-        return
-    if a.warm_start != "p2p" or getattr(a, "arch", "mlp") != "set":
-        raise ConfigError(f"algo.warm_start_sizes={[list(x) for x in sizes]} needs algo.warm_start=p2p and "
-                          f"algo.arch=set (a fixed-size network reads one size): allowed [] otherwise")
+def _check_sizes(key: str, sizes: list) -> None:
+    """Every entry of ``algo.<key>`` is ``[N, M, rho_0, rho_G]``: integers N, M >= 1 and 0 < rho_G < rho_0 (m)."""
     for entry in sizes:
         e = list(entry) if not isinstance(entry, (str, int, float)) else [entry]
         ok = len(e) == 4 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in e)
         ok = ok and all(isinstance(v, int) and v >= 1 for v in e[:2]) and math.isfinite(e[2]) and 0 < e[3] < e[2]
         if not ok:
-            raise ConfigError(f"algo.warm_start_sizes entry {e} is out of range: allowed [N, M, rho_0, rho_G] with "
+            raise ConfigError(f"algo.{key} entry {e} is out of range: allowed [N, M, rho_0, rho_G] with "
                               f"integers N, M >= 1 and 0 < rho_G < rho_0 (m)")
+
+
+def _check_warm_start_sizes(a: Any) -> None:
+    """``algo.warm_start_sizes``: a list of ``[N, M, rho_0, rho_G]``, for a set-based P2P warm start only;
+    ``algo.train_sizes`` (MAPPO): the same, for a set-based network."""
+    sizes = list(a.warm_start_sizes or [])
+    if sizes and (a.warm_start != "p2p" or getattr(a, "arch", "mlp") != "set"):
+        raise ConfigError(f"algo.warm_start_sizes={[list(x) for x in sizes]} needs algo.warm_start=p2p and "
+                          f"algo.arch=set (a fixed-size network reads one size): allowed [] otherwise")
+    _check_sizes("warm_start_sizes", sizes)
+    train = list(getattr(a, "train_sizes", None) or [])
+    if train and getattr(a, "arch", "mlp") != "set":
+        raise ConfigError(f"algo.train_sizes={[list(x) for x in train]} needs algo.arch=set (a fixed-size network "
+                          f"reads one size): allowed [] otherwise")
+    _check_sizes("train_sizes", train)
 
 
 def _check_set_arch(a: Any) -> None:
@@ -198,6 +208,8 @@ class TrainingSetup:
     driver: DrivingPolicy | None  # the frozen driver of a selection level
     driver_path: Path | None
     generator: torch.Generator  # minibatch shuffling
+    # algo.train_sizes: one more env per size; the iterations cycle through env and these
+    extra_envs: tuple = ()
 
     @property
     def family(self) -> str:
@@ -246,13 +258,25 @@ def build_training(cfg: DictConfig) -> TrainingSetup:
         else:
             reward = _reward_params("driving", a.reward)
             options = {"chooser": getattr(a, "chooser", "p2p"), "seed": seed}
-        task = level.train_task(scenario, reward, options)
-        base = ShepherdEnv(scenario, a.num_envs, task=task, goal=goal, seed=seed, device=device,
-                           compile_physics=bool(cfg.env.compile))
-        env = TransformedEnv(base, RewardSum(in_keys=[(GROUP, "reward")], out_keys=[EPISODE_RETURN],
-                                             reset_keys=["_reset"]))
+        sizes = list(getattr(a, "train_sizes", None) or [])
+        # the level's size first, then one per algo.train_sizes entry (its own seed: other starts)
+        envs = [_training_env(level.train_task(sc, reward, options), sc, a.num_envs, goal, seed + 1000 * i, device,
+                              bool(cfg.env.compile))
+                for i, sc in enumerate(warm_start_scenarios(scenario, sizes) if sizes else [scenario])]
+        env, extra_envs = envs[0], tuple(envs[1:])
+    else:
+        extra_envs = ()
     learner = cls(a, scenario, device=device, generator=generator, goal=goal)
-    return TrainingSetup(a, learner, env, scenario, val_scenario, driver, driver_path, generator)
+    return TrainingSetup(a, learner, env, scenario, val_scenario, driver, driver_path, generator, extra_envs)
+
+
+def _training_env(task, scenario: ScenarioParams, num_envs: int, goal, seed: int, device: torch.device,
+                  compile_physics: bool) -> EnvBase:
+    """A training env: the task on ``num_envs`` environments, with ``RewardSum`` for episode returns."""
+    base = ShepherdEnv(scenario, num_envs, task=task, goal=goal, seed=seed, device=device,
+                       compile_physics=compile_physics)
+    return TransformedEnv(base, RewardSum(in_keys=[(GROUP, "reward")], out_keys=[EPISODE_RETURN],
+                                          reset_keys=["_reset"]))
 
 
 def validation_controller(setup: TrainingSetup) -> Controller:

@@ -116,22 +116,30 @@ def load_env_state(obj: Any, state: dict[str, Any]) -> None:
             setattr(node, name, value)
 
 
-def save_env(runner, base_env) -> dict[str, Any] | None:
-    """The env's state and the collector's carrier, or None for a learner that rolls its own
-    physics (its state_dict holds that) or before the runner exists."""
-    carrier = runner.carrier_state() if hasattr(runner, "carrier_state") else None
-    if carrier is None or base_env is None:
+def save_env(runner, base_env, extra_envs: tuple = ()) -> dict[str, Any] | None:
+    """The env's state and the collector's carrier (and, with ``algo.train_sizes``, each other
+    size's env and carrier under ``"extra"``), or None for a learner that rolls its own physics
+    (its state_dict holds that) or before the runner exists."""
+    carriers = runner.carrier_states() if hasattr(runner, "carrier_states") else None
+    if carriers is None or base_env is None:
         return None
-    return {"sim": env_state(base_env.sim), "task": env_state(base_env.task), "carrier": carrier}
+    states = [{"sim": env_state(env.sim), "task": env_state(env.task), "carrier": carrier}
+              for env, carrier in zip((base_env, *(e.base_env for e in extra_envs)), carriers)]
+    return {**states[0], **({"extra": states[1:]} if extra_envs else {})}
 
 
-def restore_env(runner, base_env, state: dict[str, Any] | None) -> None:
-    """Apply :func:`save_env`'s ``state`` after the collector is built (building it resets the env)."""
+def restore_env(runner, base_env, state: dict[str, Any] | None, extra_envs: tuple = ()) -> None:
+    """Apply :func:`save_env`'s ``state`` after the collectors are built (building one resets its env)."""
     if state is None or base_env is None or not hasattr(runner, "load_carrier"):
         return
-    load_env_state(base_env.sim, state["sim"])
-    load_env_state(base_env.task, state["task"])
-    runner.load_carrier(state["carrier"])
+    extra = state.get("extra", [])
+    if len(extra) != len(extra_envs):
+        raise ValueError(f"the checkpoint holds {len(extra)} other herd sizes and this run's algo.train_sizes has "
+                         f"{len(extra_envs)}: allowed the run's own algo.train_sizes")
+    for which, (env, part) in enumerate(zip((base_env, *(e.base_env for e in extra_envs)), [state, *extra])):
+        load_env_state(env.sim, part["sim"])
+        load_env_state(env.task, part["task"])
+        runner.load_carrier(part["carrier"], which)
 
 
 # what a checkpoint must hold for restore(); written by save()
@@ -160,7 +168,7 @@ def save(trainer, path: Path) -> None:
              "seed": int(trainer.cfg.seed), "git_commit": trainer.commit,
              "torch_rng": torch.get_rng_state(), "generator": s.generator.get_state(),
              "env_generator": s.base_env.sim.generator.get_state() if s.base_env is not None else None,
-             "env_state": save_env(getattr(trainer, "runner", None), s.base_env),
+             "env_state": save_env(getattr(trainer, "runner", None), s.base_env, s.extra_envs),
              **trainer.ranking.state_dict()}
     save_torch(state, path)
 

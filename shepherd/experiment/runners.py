@@ -41,44 +41,65 @@ def episode_stats(batch: TensorDictBase, containment_time: float) -> dict[str, f
 
 
 class CollectorRunner:
-    """TorchRL's ``Collector`` over the env feeds the learner's ``update``."""
+    """TorchRL's ``Collector`` over the env feeds the learner's ``update``.
 
-    def __init__(self, env, learner: CollectorLearner, frames_per_batch: int, containment_time: float):
+    With ``extra_envs`` (``algo.train_sizes``: the same task at other herd sizes) there is one
+    collector per env and iteration ``k`` (counted from ``first_iteration``, which a resumed run
+    sets to the iterations it has done) takes its batch from env ``k mod (1 + len(extra_envs))``:
+    the level's size, then each other size in turn."""
+
+    def __init__(self, env, learner: CollectorLearner, frames_per_batch: int, containment_time: float,
+                 extra_envs: tuple = (), first_iteration: int = 0):
         self.learner, self.containment_time = learner, containment_time
         # no policy here needs a transform the env lacks (InitTracker is for recurrent policies):
         # say so explicitly, so torchrl 0.16's automatic registration changes nothing
-        self.collector = Collector(env, learner.policy, frames_per_batch=frames_per_batch, total_frames=-1,
-                                   auto_register_policy_transforms=False)
-        self._closed_carrier: dict | None = None
+        self.collectors = [Collector(e, learner.policy, frames_per_batch=frames_per_batch, total_frames=-1,
+                                     auto_register_policy_transforms=False) for e in (env, *extra_envs)]
+        self.collector = self.collectors[0]
+        self.iteration = int(first_iteration)
+        self._closed_carriers: list | None = None
 
     def __iter__(self) -> Iterator[Iteration]:
+        streams = [iter(c) for c in self.collectors]
         t_last = time.perf_counter()
-        for batch in self.collector:
+        while True:
+            which = self.iteration % len(streams)
+            batch = next(streams[which])
             t_collect = time.perf_counter() - t_last
             episodes = episode_stats(batch, self.containment_time)
             t0 = time.perf_counter()
             stats = self.learner.update(batch)
             t_update = time.perf_counter() - t0
+            if len(streams) > 1:  # which size this iteration trained on: 0 the level's, i the i-th of algo.train_sizes
+                stats["train_size"] = float(which)
+            self.iteration += 1
             yield Iteration(batch.numel(), episodes, stats, t_collect, t_update)
             t_last = time.perf_counter()  # the trainer's validation and checkpoints are not collection time
 
-    def carrier_state(self) -> dict | None:
-        """The collector's carrier (the current step's observation and running returns) as
-        ``{nested key: tensor}``, for a checkpoint; after :meth:`close`, the carrier it had then."""
-        carrier = getattr(self.collector, "_carrier", None)  # torchrl's Collector drops it on shutdown
-        if carrier is None:
-            return self._closed_carrier
-        return {key: value.clone() for key, value in carrier.items(include_nested=True, leaves_only=True)}
+    def carrier_states(self) -> list[dict] | None:
+        """Every collector's carrier (the current step's observation and running returns) as
+        ``{nested key: tensor}``, for a checkpoint; after :meth:`close`, the carriers they had then."""
+        carriers = [getattr(c, "_carrier", None) for c in self.collectors]  # torchrl drops it on shutdown
+        if any(c is None for c in carriers):
+            return self._closed_carriers
+        return [{key: value.clone() for key, value in c.items(include_nested=True, leaves_only=True)}
+                for c in carriers]
 
-    def load_carrier(self, state: dict) -> None:
-        """Write :meth:`carrier_state`'s ``state`` into the freshly reset carrier (which already has
-        the nested batch sizes), so the next batch continues the checkpointed episodes."""
+    def carrier_state(self) -> dict | None:
+        """The first collector's carrier (:meth:`carrier_states`)."""
+        states = self.carrier_states()
+        return None if states is None else states[0]
+
+    def load_carrier(self, state: dict, which: int = 0) -> None:
+        """Write :meth:`carrier_state`'s ``state`` into collector ``which``'s freshly reset carrier
+        (which already has the nested batch sizes), so its next batch continues the checkpointed episodes."""
         for key, value in state.items():
-            self.collector._carrier.set(key, value)
+            self.collectors[which]._carrier.set(key, value)
 
     def close(self) -> None:
-        self._closed_carrier = self.carrier_state()
-        self.collector.shutdown()
+        self._closed_carriers = self.carrier_states()
+        for c in self.collectors:
+            c.shutdown()
 
 
 class GradientRunner:

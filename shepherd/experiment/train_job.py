@@ -96,9 +96,9 @@ class Trainer:
         self._val_log = CSVLogger(self.run_dir / "validation.csv")
         runner = self.runner = (GradientRunner(s.learner) if isinstance(s.learner, GradientLearner) else
                                 CollectorRunner(s.env, s.learner, a.num_envs * a.rollout_steps,
-                                                s.scenario.containment_time))
+                                                s.scenario.containment_time, s.extra_envs, c["iterations"]))
         # a resumed run continues its episodes: the env state is applied after the collector's reset
-        checkpoint.restore_env(runner, s.base_env, self.pending_env_state)
+        checkpoint.restore_env(runner, s.base_env, self.pending_env_state, s.extra_envs)
         if self.pending_torch_rng is not None:
             torch.set_rng_state(self.pending_torch_rng)
         self.pending_env_state = self.pending_torch_rng = None

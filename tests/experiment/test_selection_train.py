@@ -80,9 +80,13 @@ def test_selection_presets_follow_the_paper(compose) -> None:
     (["level=selection", "algo=mappo", "+algo.reward.k_a=1"], "algo.reward.k_a"),  # a driving gain
     (["level=selection", "algo=mappo", "algo.reward.k_t=abc"], "algo.reward.k_t='abc'"),
     (["level=selection", "algo=mappo_set", "algo.set_critic_pool=env"], "algo.set_critic_pool='env'"),
+    (["level=selection", "algo=mappo", "algo.train_sizes=[[5,50,25,10]]"], "algo.train_sizes=.*needs algo.arch=set"),
+    (["level=selection", "algo=mappo_set", "algo.train_sizes=[[5,50,10,25]]"],
+     (r"algo.train_sizes entry \[5, 50, 10, 25\] is out of range: allowed \[N, M, rho_0, rho_G\] with integers "
+      r"N, M >= 1 and 0 < rho_G < rho_0")),
 ])
 def test_bad_selection_configs_fail_clearly(overrides, key, tmp_path: Path, compose) -> None:
-    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.").replace(r"\.*", ".*")):
         run(compose("train", [*overrides, "progress=false"]), tmp_path)
 
 
@@ -369,25 +373,35 @@ def test_recorded_command_has_no_machine_paths(monkeypatch: pytest.MonkeyPatch, 
 _TIMING = {"wall_time_s", "fps", "collect_s", "update_s"}
 
 
-@pytest.mark.parametrize("algo", ["mappo", "ppo", pytest.param("dqn_ps", marks=pytest.mark.slow),
+# MAPPO over two herd sizes in turn (algo.train_sizes): a small set network, the level's 2 x 5 and 3 x 12
+MIXED_SIZES = ("algo.arch=set", "algo.warm_start=null", "algo.set_dim=16", "algo.set_heads=2", "algo.set_layers=1",
+               "algo.train_sizes=[[3,12,25,6]]")
+
+
+@pytest.mark.parametrize("algo", ["mappo", "mappo+sizes", "ppo", pytest.param("dqn_ps", marks=pytest.mark.slow),
                                   pytest.param("dqn", marks=pytest.mark.slow)])
 def test_a_split_run_gives_the_same_counters_and_curve_as_an_unbroken_one(tmp_path: Path, train_cfg, read_csv,
                                                                           algo: str) -> None:
     """Train 128 decisions in one go, and 64 then a resume to 128: same counters, the same
     progress.csv and validation.csv (timing columns aside) and the same final weights: the
     checkpoint carries the environments' state, so the resumed run continues their episodes, and
-    DQN's replay buffer, so a resumed DQN samples the same minibatches."""
+    DQN's replay buffer, so a resumed DQN samples the same minibatches. Over two herd sizes the
+    resumed run also continues at the size the cycle had reached, with that size's episodes."""
     from shepherd.experiment.checkpoint import load
 
-    half = int(train_cfg(algo).algo.total_frames)
-    whole = run(train_cfg(algo, f"algo.total_frames={2 * half}"), tmp_path / "whole")
-    run(train_cfg(algo, f"algo.total_frames={half}"), tmp_path / "split")
+    algo, extra = ("mappo", MIXED_SIZES) if algo == "mappo+sizes" else (algo, ())
+    # over two sizes: three iterations of 32 decisions, so that the resumed run starts at the other size
+    half = 96 if extra else int(train_cfg(algo).algo.total_frames)
+    whole = run(train_cfg(algo, *extra, f"algo.total_frames={2 * half}"), tmp_path / "whole")
+    run(train_cfg(algo, *extra, f"algo.total_frames={half}"), tmp_path / "split")
     state = load(tmp_path / "split" / "checkpoint.pt")
     state["config"]["algo"]["total_frames"] = 2 * half  # what a longer time_budget_s on resume does
     torch.save(state, tmp_path / "split" / "checkpoint.pt")
-    split = run(train_cfg(algo, f"resume={tmp_path / 'split'}"), tmp_path / "ignored")
+    split = run(train_cfg(algo, *extra, f"resume={tmp_path / 'split'}"), tmp_path / "ignored")
     for key in ("frames", "iterations", "episodes", "last_validation_frames", "best_success"):
         assert split[key] == whole[key], key
+    if extra:  # the iterations took their batches from the level's size and the other one in turn
+        assert [row["train_size"] for row in read_csv(tmp_path / "split" / "progress.csv")] == ["0.0", "1.0"] * 3
     for name in ("progress.csv", "validation.csv"):
         a, b = read_csv(tmp_path / "whole" / name), read_csv(tmp_path / "split" / name)
         assert len(a) == len(b) > 0, name
@@ -445,3 +459,23 @@ def test_controller_keys_override_the_set_selectors_sensing_and_bad_values_name_
     for key, bad in (("sensed_targets", -1), ("sensed_herders", 2.5), ("sensing_radius", float("inf"))):
         with pytest.raises(ConfigError, match=f"^controller.{key}=.* out of range"):
             make_controller({"name": "mappo", key: bad}, scenario)
+
+
+def test_mappo_over_herd_sizes_builds_an_env_per_size(tmp_path: Path, train_cfg) -> None:
+    """algo.train_sizes: one env per [N, M, rho_0, rho_G] besides the level's, each its own size,
+    radii and starts, and a checkpoint that holds every size's episodes."""
+    from shepherd.experiment.builders import build_training
+    from shepherd.experiment.checkpoint import load
+
+    cfg = train_cfg("mappo", *MIXED_SIZES[:-1], "algo.train_sizes=[[3,12,25,6],[4,20,30,8]]")
+    setup = build_training(cfg)
+    sizes = [(e.base_env.sim.scenario.n_herders, e.base_env.sim.scenario.n_targets,
+              e.base_env.sim.scenario.start_radius, e.base_env.sim.scenario.goal_radius)
+             for e in (setup.env, *setup.extra_envs)]
+    assert sizes == [(2, 5, 25.0, 5.0), (3, 12, 25.0, 6.0), (4, 20, 30.0, 8.0)]
+    first, other = (e.reset().get("herder_pos")[:, 0] for e in (setup.env, setup.extra_envs[0]))
+    assert not torch.equal(first, other)  # its own seed: other starts
+    summary = run(cfg, tmp_path)
+    assert summary["iterations"] == 2
+    extra = load(tmp_path / "checkpoint.pt")["env_state"]["extra"]
+    assert [tuple(part["sim"]["herders"].shape) for part in extra] == [(8, 3, 2), (8, 4, 2)]
