@@ -71,6 +71,9 @@ class MAPPOConfig(SelectionOptions, ClipPPOConfig):
     # iterations cycle through the level's size and these, each size its own envs (num_envs of
     # them, twice the level's horizon, as warm_start_sizes); validation stays at the level's size
     train_sizes: list = field(default_factory=list)
+    # the frozen driver at the train_sizes entries (shipped name or .pt), as the deployed preset's
+    # controller.scaling_driver runs at the large-herd levels; null = algo.driver at every size
+    scaling_driver: Optional[str] = None
     sensed_targets: int = 0  # each herder senses its k nearest targets; 0 = all
     sensed_herders: int = 0  # ... and its k nearest other herders; 0 = all
     sensing_radius: float = 0.0  # ... and only those within this radius (m); 0 = no limit

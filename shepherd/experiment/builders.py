@@ -114,7 +114,7 @@ def heuristic_in_loop(a: Any, n_targets: int) -> str | None:
     if n_targets > 1 and getattr(a, "chooser", "random") != "random":
         return f"algo.chooser={a.chooser!r}: P2P would pick the herd driver's targets (allowed: random)"
     # MAPPO's init_actor is a selection hierarchy; every other starting or frozen policy is a driver
-    for key in ("init_actor", "driver"):
+    for key in ("init_actor", "driver", "scaling_driver"):
         name = getattr(a, key, None)
         prefix = "selection_" if key == "init_actor" and getattr(a, "name", "") == "mappo" else "driving_"
         if name and not policy_heuristic_free(name, f"algo.{key}", prefix):
@@ -146,6 +146,9 @@ def _check_warm_start_sizes(a: Any) -> None:
                           f"algo.arch=set (a fixed-size network reads one size): allowed [] otherwise")
     _check_sizes("warm_start_sizes", sizes)
     train = list(getattr(a, "train_sizes", None) or [])
+    if getattr(a, "scaling_driver", None) and not train:
+        raise ConfigError(f"algo.scaling_driver={a.scaling_driver!r} drives at the algo.train_sizes entries, and "
+                          f"there are none: allowed null, or a list of sizes in algo.train_sizes")
     if train and getattr(a, "arch", "mlp") != "set":
         raise ConfigError(f"algo.train_sizes={[list(x) for x in train]} needs algo.arch=set (a fixed-size network "
                           f"reads one size): allowed [] otherwise")
@@ -186,11 +189,11 @@ def _check_set_arch(a: Any) -> None:
                           f"(m; 0: no limit)")
 
 
-def resolve_driver(name: str) -> tuple[DrivingPolicy, Path]:
+def resolve_driver(name: str, key: str = "algo.driver") -> tuple[DrivingPolicy, Path]:
     """A frozen driving policy: a shipped name (``driving_ppo``, ``driving_herd``...) or a ``.pt`` path;
-    a missing, corrupt or non-driving file is a :class:`ConfigError` naming ``algo.driver``."""
+    a missing, corrupt or non-driving file is a :class:`ConfigError` naming ``key``."""
     try:
-        path = resolve_policy(name, key="algo.driver", prefix="driving_")
+        path = resolve_policy(name, key=key, prefix="driving_")
         return load_driving_policy(path), path
     except (FileNotFoundError, PolicyFileError) as err:
         raise ConfigError(str(err)) from None
@@ -259,9 +262,12 @@ def build_training(cfg: DictConfig) -> TrainingSetup:
             reward = _reward_params("driving", a.reward)
             options = {"chooser": getattr(a, "chooser", "p2p"), "seed": seed}
         sizes = list(getattr(a, "train_sizes", None) or [])
+        # the other sizes' driver: algo.scaling_driver, as the deployed preset's scaling_driver
+        other = dict(options, driver=resolve_driver(a.scaling_driver, "algo.scaling_driver")[0]) if getattr(a, "scaling_driver", None) \
+            else options
         # the level's size first, then one per algo.train_sizes entry (its own seed: other starts)
-        envs = [_training_env(level.train_task(sc, reward, options), sc, a.num_envs, goal, seed + 1000 * i, device,
-                              bool(cfg.env.compile))
+        envs = [_training_env(level.train_task(sc, reward, other if i else options), sc, a.num_envs, goal,
+                              seed + 1000 * i, device, bool(cfg.env.compile))
                 for i, sc in enumerate(warm_start_scenarios(scenario, sizes) if sizes else [scenario])]
         env, extra_envs = envs[0], tuple(envs[1:])
     else:

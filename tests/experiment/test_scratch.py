@@ -55,6 +55,8 @@ def no_heuristics(monkeypatch: pytest.MonkeyPatch) -> None:
     (["level=herd_driving", "algo=apg_scratch", "algo.init_actor=driving_herd_bc"], "algo.init_actor='driving_herd_bc'"),
     (["level=driving", "algo=ppo", "algo.scratch=true", "algo.init_actor=driving_herd"], "algo.init_actor='driving_herd'"),
     (["level=selection", "algo=mappo_scratch", "algo.init_actor=selection_mappo"], "algo.init_actor='selection_mappo'"),
+    (["level=selection", "algo=mappo_scratch", "algo.train_sizes=[[5,50,25,10]]", "algo.scaling_driver=driving_herd_goal"],
+     "algo.scaling_driver='driving_herd_goal'"),
 ])
 def test_a_scratch_run_refuses_every_heuristic_input(compose, overrides: list[str], key: str) -> None:
     with pytest.raises(ConfigError, match="algo.scratch=true refuses " + key.replace("(", r"\(")):

@@ -81,6 +81,10 @@ def test_selection_presets_follow_the_paper(compose) -> None:
     (["level=selection", "algo=mappo", "algo.reward.k_t=abc"], "algo.reward.k_t='abc'"),
     (["level=selection", "algo=mappo_set", "algo.set_critic_pool=env"], "algo.set_critic_pool='env'"),
     (["level=selection", "algo=mappo", "algo.train_sizes=[[5,50,25,10]]"], "algo.train_sizes=.*needs algo.arch=set"),
+    (["level=selection", "algo=mappo_set", "algo.scaling_driver=driving_herd_goal"],
+     "algo.scaling_driver='driving_herd_goal' drives at the algo.train_sizes entries, and there are none"),
+    (["level=selection", "algo=mappo_set", "algo.train_sizes=[[5,50,25,10]]", "algo.scaling_driver=nope"],
+     "algo.scaling_driver"),
     (["level=selection", "algo=mappo_set", "algo.train_sizes=[[5,50,10,25]]"],
      (r"algo.train_sizes entry \[5, 50, 10, 25\] is out of range: allowed \[N, M, rho_0, rho_G\] with integers "
       r"N, M >= 1 and 0 < rho_G < rho_0")),
@@ -467,8 +471,12 @@ def test_mappo_over_herd_sizes_builds_an_env_per_size(tmp_path: Path, train_cfg)
     from shepherd.experiment.builders import build_training
     from shepherd.experiment.checkpoint import load
 
-    cfg = train_cfg("mappo", *MIXED_SIZES[:-1], "algo.train_sizes=[[3,12,25,6],[4,20,30,8]]")
+    cfg = train_cfg("mappo", *MIXED_SIZES[:-1], "algo.train_sizes=[[3,12,25,6],[4,20,30,8]]",
+                    "algo.scaling_driver=driving_herd_goal")
     setup = build_training(cfg)
+    goal_driver = setup.extra_envs[0].base_env.task.driver
+    assert setup.env.base_env.task.driver is not goal_driver  # the level's size keeps algo.driver
+    assert goal_driver is setup.extra_envs[1].base_env.task.driver
     sizes = [(e.base_env.sim.scenario.n_herders, e.base_env.sim.scenario.n_targets,
               e.base_env.sim.scenario.start_radius, e.base_env.sim.scenario.goal_radius)
              for e in (setup.env, *setup.extra_envs)]
