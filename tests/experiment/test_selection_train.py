@@ -382,7 +382,7 @@ MIXED_SIZES = ("algo.arch=set", "algo.warm_start=null", "algo.set_dim=16", "algo
                "algo.train_sizes=[[3,12,25,6]]")
 
 
-@pytest.mark.parametrize("algo", ["mappo", "mappo+sizes", "ppo", pytest.param("dqn_ps", marks=pytest.mark.slow),
+@pytest.mark.parametrize("algo", ["mappo", pytest.param("mappo+sizes", marks=pytest.mark.slow), "ppo", pytest.param("dqn_ps", marks=pytest.mark.slow),
                                   pytest.param("dqn", marks=pytest.mark.slow)])
 def test_a_split_run_gives_the_same_counters_and_curve_as_an_unbroken_one(tmp_path: Path, train_cfg, read_csv,
                                                                           algo: str) -> None:
@@ -465,6 +465,7 @@ def test_controller_keys_override_the_set_selectors_sensing_and_bad_values_name_
             make_controller({"name": "mappo", key: bad}, scenario)
 
 
+@pytest.mark.slow  # a training run
 def test_mappo_over_herd_sizes_builds_an_env_per_size(tmp_path: Path, train_cfg) -> None:
     """algo.train_sizes: one env per [N, M, rho_0, rho_G] besides the level's, each its own size,
     radii and starts, and a checkpoint that holds every size's episodes."""
