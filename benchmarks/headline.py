@@ -119,7 +119,7 @@ def parts(batch: int) -> dict[str, float]:
     share = selector / every
     return {k: 1e3 * v for k, v in {
         f"selector, one call (every {every} steps)": selector, f"selector, per step (1/{every} of a call)": share,
-        **out, "bookkeeping": max(0.0, whole - share - sum(out.values())), "whole step": whole}.items()}
+        **out, "bookkeeping": whole - share - sum(out.values()), "whole step": whole}.items()}
 
 
 def _one_step(ev, batch, sim, state) -> None:

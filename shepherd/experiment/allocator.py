@@ -12,26 +12,28 @@ are the same to the bit, only the process holds its peak memory until it exits.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
-import sys
+import platform
 
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (malloc.h)
-_KEEP = 1 << 30  # bytes: blocks up to 1 GiB come from the heap, which is never trimmed below 1 GiB of free top
-_done = False
+# bytes: blocks up to 32 MiB come from the heap (glibc caps the mmap threshold there on 64-bit
+# systems), and up to 1 GiB of free heap top is kept rather than trimmed
+_MMAP_BELOW, _TRIM_ABOVE = 32 << 20, 1 << 30
+_state: bool | None = None  # None: not tried yet in this process; then whether the thresholds are set
 
 
 def keep_freed_memory() -> bool:
     """Raise glibc's mmap and trim thresholds once per process (forked workers inherit them);
-    True if they are set, False where the C library is not glibc (macOS, Windows, musl)."""
-    global _done
-    if _done:
-        return True
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        mallopt = libc.mallopt
-    except (OSError, AttributeError):
-        return False
-    _done = bool(mallopt(_M_MMAP_THRESHOLD, _KEEP)) and bool(mallopt(_M_TRIM_THRESHOLD, _KEEP))
-    return _done
+    True if both are set, False where the C library is not glibc (macOS, Windows, musl), which
+    is then not asked again."""
+    global _state
+    if _state is None:
+        _state = False
+        if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
+            try:
+                mallopt = ctypes.CDLL(None).mallopt  # the process's own C library: no lookup subprocess
+            except (OSError, AttributeError):
+                return False
+            mmap_set = bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_BELOW))
+            trim_set = bool(mallopt(_M_TRIM_THRESHOLD, _TRIM_ABOVE))
+            _state = mmap_set and trim_set
+    return _state

@@ -123,19 +123,33 @@ def save_env(runner, base_env, extra_envs: tuple = ()) -> dict[str, Any] | None:
     carriers = runner.carrier_states() if hasattr(runner, "carrier_states") else None
     if carriers is None or base_env is None:
         return None
-    states = [{"sim": env_state(env.sim), "task": env_state(env.task), "carrier": carrier}
+    states = [{"sim": env_state(env.sim), "task": env_state(env.task), "carrier": carrier, "size": _size(env)}
               for env, carrier in zip((base_env, *(e.base_env for e in extra_envs)), carriers)]
     return {**states[0], **({"extra": states[1:]} if extra_envs else {})}
+
+
+def _size(env) -> list[float]:
+    """``[N, M, rho_0, rho_G]`` of a training env (what an ``algo.train_sizes`` entry names)."""
+    sc = env.sim.scenario
+    return [sc.n_herders, sc.n_targets, float(sc.start_radius), float(sc.goal_radius)]
+
+
+def check_sizes(state: dict[str, Any] | None, extra_envs: tuple) -> None:
+    """A checkpoint's other herd sizes must be the run's ``algo.train_sizes``: a one-line
+    ``ConfigError`` naming the key otherwise (before any collector is built)."""
+    saved = [part.get("size") for part in (state or {}).get("extra", [])]
+    ours = [_size(e.base_env) for e in extra_envs]
+    if state is not None and saved != ours:
+        raise ConfigError(f"algo.train_sizes gives the sizes {ours} and the checkpoint was trained at {saved}: "
+                          f"allowed the checkpointed run's own algo.train_sizes")
 
 
 def restore_env(runner, base_env, state: dict[str, Any] | None, extra_envs: tuple = ()) -> None:
     """Apply :func:`save_env`'s ``state`` after the collectors are built (building one resets its env)."""
     if state is None or base_env is None or not hasattr(runner, "load_carrier"):
         return
+    check_sizes(state, extra_envs)
     extra = state.get("extra", [])
-    if len(extra) != len(extra_envs):
-        raise ValueError(f"the checkpoint holds {len(extra)} other herd sizes and this run's algo.train_sizes has "
-                         f"{len(extra_envs)}: allowed the run's own algo.train_sizes")
     for which, (env, part) in enumerate(zip((base_env, *(e.base_env for e in extra_envs)), [state, *extra])):
         load_env_state(env.sim, part["sim"])
         load_env_state(env.task, part["task"])
@@ -185,9 +199,12 @@ def restore(trainer, path: Path) -> None:
             s.base_env.sim.generator.set_state(state["env_generator"])
         trainer.ranking.load_state_dict(state)
         trainer.pending_env_state = state.get("env_state")  # applied once the collector exists
+        check_sizes(trainer.pending_env_state, s.extra_envs)  # here, before any collector is built
         # and torch's global RNG again then: building the collector runs the policy once, and an
         # exploring policy (DQN's epsilon-greedy) draws from it there, which the unbroken run did not
         trainer.pending_torch_rng = state["torch_rng"]
+    except ConfigError:
+        raise
     except (KeyError, RuntimeError, TypeError, ValueError) as err:
         # only the file's content is applied here: a learner state of another algorithm or
         # architecture (a checkpoint.pt copied from another run), or a damaged RNG state

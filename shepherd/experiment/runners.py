@@ -85,11 +85,6 @@ class CollectorRunner:
         return [{key: value.clone() for key, value in c.items(include_nested=True, leaves_only=True)}
                 for c in carriers]
 
-    def carrier_state(self) -> dict | None:
-        """The first collector's carrier (:meth:`carrier_states`)."""
-        states = self.carrier_states()
-        return None if states is None else states[0]
-
     def load_carrier(self, state: dict, which: int = 0) -> None:
         """Write :meth:`carrier_state`'s ``state`` into collector ``which``'s freshly reset carrier
         (which already has the nested batch sizes), so its next batch continues the checkpointed episodes."""

@@ -488,3 +488,13 @@ def test_mappo_over_herd_sizes_builds_an_env_per_size(tmp_path: Path, train_cfg)
     assert summary["iterations"] == 2
     extra = load(tmp_path / "checkpoint.pt")["env_state"]["extra"]
     assert [tuple(part["sim"]["herders"].shape) for part in extra] == [(8, 3, 2), (8, 4, 2)]
+    # resuming with other sizes is refused with one line naming the key (checkpoint.restore calls
+    # check_sizes before any collector is built); the run's own sizes pass
+    from shepherd.experiment.checkpoint import check_sizes
+
+    saved = load(tmp_path / "checkpoint.pt")["env_state"]
+    check_sizes(saved, setup.extra_envs)
+    other = build_training(train_cfg("mappo", *MIXED_SIZES[:-1], "algo.train_sizes=[[3,12,25,6],[4,20,30,9]]"))
+    with pytest.raises(ConfigError, match=r"algo\.train_sizes gives the sizes .*\[4, 20, 30\.0, 9\.0\]\] and the "
+                                          r"checkpoint was trained at .*\[4, 20, 30\.0, 8\.0\]\]: allowed"):
+        check_sizes(saved, other.extra_envs)

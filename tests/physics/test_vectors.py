@@ -20,7 +20,10 @@ def test_unit_with_and_without_a_given_norm_and_at_zero() -> None:
 def test_perpendicular_is_the_exact_quarter_turn() -> None:
     x = torch.randn(64, 3, 2, generator=torch.Generator().manual_seed(0))
     assert torch.equal(perpendicular(x), torch.stack([-x[..., 1], x[..., 0]], dim=-1))
-    assert torch.equal(perpendicular(torch.tensor([1.0, 0.0])), torch.tensor([-0.0, 1.0]))
+    for x, turned in (([1.0, 0.0], [-0.0, 1.0]), ([-1.0, -0.0], [0.0, -1.0]), ([0.0, 2.0], [-2.0, 0.0])):
+        out = perpendicular(torch.tensor(x))
+        # torch.equal does not see the sign of a zero: the signs are compared on their own
+        assert torch.equal(out, torch.tensor(turned)) and torch.equal(out.signbit(), torch.tensor(turned).signbit())
 
 
 def test_saturate_scales_the_whole_vector() -> None:
