@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
 import torch
 
 from shepherd.experiment import pair
@@ -17,6 +18,7 @@ def _same(a: dict, b: dict) -> bool:
     return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
 
 
+@pytest.mark.slow  # four validations whose episodes run to the 150 s horizon (~30 s)
 def test_pair_writes_the_selector_over_the_other_driver_and_records_both(tmp_path: Path, capsys) -> None:
     out = tmp_path / "paired.pt"
     pair.main(["--selector", "selection_mappo_scratch", "--driver", "driving_herd_robust", "--out", str(out),
