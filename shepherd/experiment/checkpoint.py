@@ -148,8 +148,7 @@ def restore_env(runner, base_env, state: dict[str, Any] | None, extra_envs: tupl
     """Apply :func:`save_env`'s ``state`` after the collectors are built (building one resets its env)."""
     if state is None or base_env is None or not hasattr(runner, "load_carrier"):
         return
-    check_sizes(state, extra_envs)
-    extra = state.get("extra", [])
+    extra = state.get("extra", [])  # its sizes were checked by restore(), before the collectors existed
     for which, (env, part) in enumerate(zip((base_env, *(e.base_env for e in extra_envs)), [state, *extra])):
         load_env_state(env.sim, part["sim"])
         load_env_state(env.task, part["task"])

@@ -55,7 +55,6 @@ class CollectorRunner:
         # say so explicitly, so torchrl 0.16's automatic registration changes nothing
         self.collectors = [Collector(e, learner.policy, frames_per_batch=frames_per_batch, total_frames=-1,
                                      auto_register_policy_transforms=False) for e in (env, *extra_envs)]
-        self.collector = self.collectors[0]
         self.iteration = int(first_iteration)
         self._closed_carriers: list | None = None
 

@@ -18,6 +18,8 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
+from shepherd.physics.vectors import cached
+
 
 @dataclass(frozen=True)
 class Cohesion:
@@ -94,25 +96,15 @@ class EnvPhysics(NamedTuple):
         return cls(*(torch.full((batch,), float(getattr(p, k)), device=device) for k in PERTURBABLE))
 
 
-_PAIR_MASKS: dict[tuple, tuple[Tensor, Tensor]] = {}  # (K, M, dtype, device) -> pair_masks' tensors
-
-
 def pair_masks(k: int, m: int, dtype: torch.dtype, device: torch.device) -> tuple[Tensor, Tensor]:
     """Which of ``K`` agents (targets first, then herders) are targets, ``rows [K]`` bool, and
-    the long-range pairs, target rows and herder columns, ``long_mask [K, K]`` in ``dtype``.
-
-    Constants of the sizes, built once per (K, M, dtype, device) outside inference mode, so that
-    autograd may save them (APG differentiates through the physics) after an evaluation made them;
-    inside a compiled region they are built in the graph instead."""
-    if torch.compiler.is_compiling():
+    the long-range pairs, target rows and herder columns, ``long_mask [K, K]`` in ``dtype``:
+    constants of the sizes, built once (:func:`~shepherd.physics.vectors.cached`)."""
+    def build() -> tuple[Tensor, Tensor]:
         rows = torch.arange(k, device=device) < m
         return rows, (rows.unsqueeze(-1) & ~rows.unsqueeze(-2)).to(dtype)
-    key = (k, m, dtype, torch.device(device))
-    if key not in _PAIR_MASKS:
-        with torch.inference_mode(False), torch.no_grad():
-            rows = torch.arange(k, device=device) < m
-            _PAIR_MASKS[key] = rows, (rows.unsqueeze(-1) & ~rows.unsqueeze(-2)).to(dtype)
-    return _PAIR_MASKS[key]
+
+    return cached(("pair_masks", k, m, dtype, torch.device(device)), build)
 
 
 def _per_env(value: Tensor) -> Tensor:

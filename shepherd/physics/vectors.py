@@ -2,23 +2,30 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 from torch import Tensor
 
-_CONSTANTS: dict[tuple, Tensor] = {}  # (values, dtype, device) -> a constant vector (constant())
+_CACHE: dict[tuple, object] = {}  # key -> what cached() built for it
+
+
+def cached(key: tuple, build: Callable[[], object]) -> object:
+    """``build()``'s tensors, built once per ``key`` (every step of a rollout would otherwise
+    build them again), outside inference mode so that autograd may use them after an evaluation
+    made them; inside a compiled region they are built in the graph."""
+    if torch.compiler.is_compiling():
+        return build()
+    if key not in _CACHE:
+        with torch.inference_mode(False), torch.no_grad():
+            _CACHE[key] = build()
+    return _CACHE[key]
 
 
 def constant(values: tuple[float, ...], dtype: torch.dtype, device: torch.device) -> Tensor:
-    """The vector ``values`` as a tensor, built once per dtype and device (every step of a rollout
-    would otherwise build it again), outside inference mode so that autograd may use it after an
-    evaluation made it; inside a compiled region it is built in the graph."""
-    if torch.compiler.is_compiling():
-        return torch.tensor(values, dtype=dtype, device=device)
-    key = (values, dtype, torch.device(device))
-    if key not in _CONSTANTS:
-        with torch.inference_mode(False), torch.no_grad():
-            _CONSTANTS[key] = torch.tensor(values, dtype=dtype, device=device)
-    return _CONSTANTS[key]
+    """The vector ``values`` as a tensor, once per dtype and device (:func:`cached`)."""
+    return cached(("constant", values, dtype, torch.device(device)),
+                  lambda: torch.tensor(values, dtype=dtype, device=device))
 
 
 def unit(x: Tensor, eps: float = 1e-9, norm: Tensor | None = None) -> Tensor:

@@ -6,8 +6,8 @@ from __future__ import annotations
 import torch
 
 from shepherd.physics import PhysicsParams
-from shepherd.physics.dynamics import _PAIR_MASKS, interaction_forces, pair_masks
-from shepherd.physics.vectors import perpendicular, saturate, unit
+from shepherd.physics.dynamics import interaction_forces, pair_masks
+from shepherd.physics.vectors import _CACHE, perpendicular, saturate, unit
 
 
 def test_unit_with_and_without_a_given_norm_and_at_zero() -> None:
@@ -38,13 +38,14 @@ def test_pair_masks_mark_target_rows_and_herder_columns() -> None:
 
 
 def test_physics_constants_built_under_inference_mode_serve_autograd_later() -> None:
-    _PAIR_MASKS.clear()
+    _CACHE.clear()
     p = PhysicsParams()
     g = torch.Generator().manual_seed(1)
     targets, herders = torch.randn(16, 5, 2, generator=g) * 3, torch.randn(16, 2, 2, generator=g) * 3
     with torch.inference_mode():  # an evaluation builds the cached masks first
         ref_t, ref_h = interaction_forces(targets, herders, p)
-    assert not any(t.is_inference() for pair in _PAIR_MASKS.values() for t in pair)
+    masks = [v for k, v in _CACHE.items() if k[0] == "pair_masks"]
+    assert masks and not any(t.is_inference() for pair in masks for t in pair)
     t = targets.clone().requires_grad_()
     force_t, force_h = interaction_forces(t, herders, p)  # APG differentiates through the same pass
     (force_t.square().sum() + force_h.square().sum()).backward()
