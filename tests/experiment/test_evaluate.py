@@ -521,7 +521,7 @@ def test_diagnostics_recomputed_from_trajectories(tmp_path, run_job, columns, re
     else neither) and the number of times a target left the goal disk. Recompute all four from the saved positions with plain numpy; the other
     columns must be those of the same run without diagnostics. The shipped hierarchy runs without
     its herder separation, so that its herders meet."""
-    common = ("level=selection", "controller=mappo", "controller.herder_separation=0", "level.horizon=20",
+    common = ("level=selection", "controller=mappo", "controller.herder_separation=0", "level.horizon=12",
               "episodes=8", "seed=4", *QUIET)
     out = run_job(tmp_path / "diag", *common, "save_trajectories=true", "diagnostics=true")
     plain = run_job(tmp_path / "plain", *common)

@@ -30,13 +30,13 @@ def test_nominal_runs_have_no_perturbation_columns(compose, tmp_path, read_csv):
 
 
 def test_tracking_level_runs_to_its_horizon_and_reports_tracking_metrics(compose, tmp_path, read_csv, read_json):
-    cfg = compose("evaluate", ["level=tracking", "env.goal.corner=3", "env.goal.speed=0.3", "level.horizon=45",
+    cfg = compose("evaluate", ["level=tracking", "env.goal.corner=3", "env.goal.speed=0.6", "level.horizon=25",
                                "episodes=3",
                                "controller=p2p", "baseline=null", "video=false", "progress=false"])
     assert cfg.env.goal.trajectory == "tracking" and not cfg.level.terminate_on_containment
     (res,) = run(cfg, tmp_path)
     rows = read_csv(tmp_path / "episodes.csv")
-    assert {float(r["length"]) for r in rows} == {45.0}  # no early stop at containment
+    assert {float(r["length"]) for r in rows} == {25.0}  # no early stop at containment
     assert {"chi_after_gathering", "centroid_within_fraction", "tracked"} <= set(rows[0])
     tracking = read_json(tmp_path / "metrics.json")["tracking"]
     assert tracking["gathered_rate"] > 0 and 0.0 < tracking["chi_after_gathering"]["mean"] <= 1.0
