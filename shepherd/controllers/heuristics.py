@@ -17,7 +17,7 @@ from shepherd.controllers.base import Controller, ScheduledController, polar, sa
 from shepherd.controllers.lookahead import Lookahead
 from shepherd.physics.angles import atan2, wrap_angle
 from shepherd.physics.simulator import ScenarioParams
-from shepherd.physics.vectors import perpendicular
+from shepherd.physics.vectors import perpendicular, scalar
 from shepherd.tasks.decisions import DecisionSchedule
 
 
@@ -56,10 +56,11 @@ def polar_drive(herders: Tensor, aim: Tensor, v_max: float, min_transit_radius: 
     r_h, r_a = r[0, ..., 0], r[1, ..., 0]
     th = atan2(both[..., 1], both[..., 0])
     dth = wrap_angle(th[1] - th[0])
-    aligned = dth.abs() < align_angle
+    aligned = dth.abs() < scalar(align_angle, dth)
     r_cmd = torch.where(aligned, r_a, r_a.clamp_min(min_transit_radius))
     e_r = unit(herders, norm=r[0])
     e_t = perpendicular(e_r)
+    k_r, k_t = scalar(k_r, r_h), scalar(k_t, r_h)
     v = (k_r * (r_cmd - r_h)).unsqueeze(-1) * e_r + (k_t * r_h.clamp_min(1.0) * dth).unsqueeze(-1) * e_t
     return saturate(v, v_max)
 
@@ -160,9 +161,9 @@ def aim_points(chased: Tensor, goal_radius: float, behind: float, park_margin: f
     """
     r = torch.linalg.vector_norm(chased, dim=-1, keepdim=True)  # the angle is not needed: polar() would compute it
     direction = unit(chased, norm=r)
-    behind_pt = chased + behind * direction
-    park_pt = (goal_radius + park_margin) * direction
-    return torch.where(r > goal_radius, behind_pt, park_pt)
+    behind_pt = chased + scalar(behind, direction) * direction
+    park_pt = scalar(goal_radius + park_margin, direction) * direction
+    return torch.where(r > scalar(goal_radius, r), behind_pt, park_pt)
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,7 @@ from shepherd.physics.initial import episode_initial_conditions
 from shepherd.physics.noise import episode_keys
 from shepherd.physics.perturbation import episode_physics
 from shepherd.physics.simulator import ScenarioParams, ShepherdSim
+from shepherd.physics.vectors import scalar
 from shepherd.tasks import HerdingTask, Task
 from shepherd.tasks.rewards import same_target_pairs
 
@@ -337,7 +338,7 @@ class _Batch:
         contacts = _contacts(before, sim.targets, sim.scenario.physics.r_c, selected) if self.diagnostics else None
         self.task.advance(sim, u, selected)
         step = torch.linalg.vector_norm(sim.herders - before, dim=-1)  # [B, N] (m)
-        jumped = step > self.jump_threshold
+        jumped = step > scalar(self.jump_threshold, step)
         if contacts is not None:
             # the short-range term acts on the state before the step (explicit Euler), so a herder
             # that jumped had an agent within r_c then: "neither" stays 0 unless something else moves herders
@@ -345,7 +346,7 @@ class _Batch:
             self.contact_jumps = torch.stack([jumped & near_herder, jumped & same_target,
                                               jumped & ~near_herder & near_target,
                                               jumped & ~near_herder & ~near_target], dim=-1).sum(dim=-2)
-        return selected, step.mean(dim=-1), jumped.sum(dim=-1)
+        return selected, step.sum(dim=-1) / scalar(float(step.shape[-1]), step), jumped.sum(dim=-1)  # the mean
 
     def keep(self, index: Tensor) -> None:
         self.sim.keep(index)
@@ -433,7 +434,8 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     lengths = torch.full((b,), k_max, dtype=torch.long, device=dev)
     done = torch.zeros(b, dtype=torch.bool, device=dev)
     rows = torch.arange(b, device=dev)  # batch row of each running environment
-    inside[:, 0] = sim.chi_now >= s.chi_star
+    chi_star = scalar(s.chi_star, sim.chi_now)
+    inside[:, 0] = sim.chi_now >= chi_star
     series = {k: torch.zeros(b, k_max + 1, device=dev) for k in SERIES} if record_series else None
     diagnostics = batch.diagnostics
     if diagnostics:  # jumps by contact kind [B, 4] and targets leaving the goal disk [B]
@@ -456,7 +458,7 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     k = 0
     for k in range(k_max):
         selected, step_length, step_jumps = batch.advance()
-        window.add(selected=selected, increment=step_length, inside=sim.chi_now >= s.chi_star, jumps=step_jumps,
+        window.add(selected=selected, increment=step_length, inside=sim.chi_now >= chi_star, jumps=step_jumps,
                    ended=sim.ended)
         if series:
             window.add(**dict(zip(SERIES, _series_values(sim))))

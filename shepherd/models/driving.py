@@ -19,6 +19,7 @@ import torch
 from torch import Tensor, nn
 
 from shepherd.models.mlp import mlp
+from shepherd.physics.vectors import scalar
 
 FEATURES = ("relative", "absolute", "relative_goal")
 GOAL_FEATURES = ("relative_goal",)  # the modes that read the goal radius
@@ -52,7 +53,7 @@ class DrivingFeatures(nn.Module):
         if self.mode == "absolute":
             return torch.cat([t, h], dim=-1) / self.scale
         if not self.goal_aware:
-            return torch.cat([t, t - h], dim=-1) / self.scale
+            return torch.cat([t, t - h], dim=-1) / scalar(self.scale, t)
         rg = self.goal_radius if goal_radius is None else goal_radius
         if rg is None:
             raise ValueError(f"features={self.mode!r} reads the goal radius, and none was given: pass "
@@ -75,7 +76,7 @@ class GaussianDrivingActor(nn.Module):
         self.log_std = nn.Parameter(torch.full((2,), float(log_std_init)))
 
     def mean(self, obs: Tensor, goal_radius: float | Tensor | None = None) -> Tensor:
-        return self.v_h * torch.tanh(self.net(self.features(obs, goal_radius)))
+        return scalar(self.v_h, obs) * torch.tanh(self.net(self.features(obs, goal_radius)))
 
     def forward(self, obs: Tensor) -> tuple[Tensor, Tensor]:
         loc = self.mean(obs)

@@ -40,6 +40,7 @@ from torch import Tensor, nn
 from shepherd.models.mlp import mlp
 from shepherd.models.selection import MASKED_LOGIT, SelectionPolicy
 from shepherd.physics.angles import atan2, wrap_angle
+from shepherd.physics.vectors import scalar
 
 ENTITY_FEATURES = 8  # per-entity input width of entity_features
 VELOCITY_FEATURES = 3  # per-target input width of velocity_features
@@ -86,7 +87,7 @@ def herder_frame(own: Tensor) -> Callable[[Tensor], Tensor]:
     vectors ``[..., K, 2]``: in that frame the herder lies on the +x axis. A herder on the goal
     centre keeps the world frame."""
     r_own = own.norm(dim=-1, keepdim=True)
-    safe = r_own > 1e-9
+    safe = r_own > scalar(1e-9, r_own)
     c = torch.where(safe, own[..., :1] / r_own.clamp_min(1e-9), torch.ones_like(r_own)).unsqueeze(-2)
     s = torch.where(safe, own[..., 1:] / r_own.clamp_min(1e-9), torch.zeros_like(r_own)).unsqueeze(-2)
 
@@ -113,10 +114,12 @@ def entity_features(own: Tensor, points: Tensor, scale: float, goal_radius: floa
     # every angle in one call, as selection.py does (shepherd's atan2 is batch-layout independent)
     every = torch.cat([own.unsqueeze(-2), points], dim=-2)
     th = atan2(every[..., 1], every[..., 0])
-    gap = wrap_angle(th[..., 1:] - th[..., :1]) / math.pi
+    gap = wrap_angle(th[..., 1:] - th[..., :1]) / scalar(math.pi, th)
     r = points.norm(dim=-1, keepdim=True)
+    scale = scalar(scale, r)  # 0-dim tensors: no conversion per op (vectors.scalar)
     return torch.cat([rotate(rel) / scale, rotate(points) / scale, r / scale,
-                      rel.norm(dim=-1, keepdim=True) / scale, gap.unsqueeze(-1), (r - goal_radius) / scale], dim=-1)
+                      rel.norm(dim=-1, keepdim=True) / scale, gap.unsqueeze(-1),
+                      (r - scalar(goal_radius, r)) / scale], dim=-1)
 
 
 def velocity_features(own: Tensor, points: Tensor, velocity: Tensor, scale: float = VELOCITY_SCALE) -> Tensor:
@@ -242,7 +245,8 @@ class MaskedAttention(nn.Module):
         # by hand rather than F.scaled_dot_product_attention: TorchRL's GAE runs the critic under
         # vmap, which has no batching rule for the fused CPU kernel (a slow fallback and a warning)
         q = split(self.q(self.norm_q(queries)))
-        w = (q @ split(k).transpose(-1, -2)) / math.sqrt(q.shape[-1])  # [L, heads, Q, K]
+        w = q @ split(k).transpose(-1, -2)
+        w = w / scalar(math.sqrt(q.shape[-1]), w)  # [L, heads, Q, K]
         w = w.masked_fill(~mask[..., None, None, :], float("-inf")).softmax(dim=-1)  # every row has self: no NaN
         a = w @ split(v)
         x = queries + self.out(a.transpose(-2, -3).flatten(-2))

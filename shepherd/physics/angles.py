@@ -15,6 +15,8 @@ import math
 import torch
 from torch import Tensor
 
+from shepherd.physics.vectors import scalar
+
 
 def atan2(y: Tensor, x: Tensor) -> Tensor:
     """The angle of ``(x, y)`` in ``[-pi, pi]`` (rad), as ``torch.atan2`` but batch-layout independent.
@@ -22,14 +24,16 @@ def atan2(y: Tensor, x: Tensor) -> Tensor:
     ``atan2(0, 0) = 0``; on the negative x axis ``y = +-0`` both give ``+pi``. (About 15 tensor
     ops: callers that need several angles stack their points and call it once.)
     """
-    base = torch.atan(y / x.masked_fill(x == 0, 1.0))
-    below = y < 0
+    zero, pi = scalar(0.0, x), scalar(math.pi, x)  # 0-dim tensors: no conversion per op (vectors.scalar)
+    base = torch.atan(y / x.masked_fill(x == zero, 1.0))
+    below = y < zero
     # masked fills rather than wheres with Python scalars, which each cost a tensor and a copy
-    half = torch.zeros_like(base).masked_fill_(y > 0, math.pi / 2).masked_fill_(below, -math.pi / 2)
-    left = torch.where(below, base - math.pi, base + math.pi)  # x < 0: the opposite half-plane
-    return torch.where(x > 0, base, torch.where(x < 0, left, half))
+    half = torch.zeros_like(base).masked_fill_(y > zero, math.pi / 2).masked_fill_(below, -math.pi / 2)
+    left = torch.where(below, base - pi, base + pi)  # x < 0: the opposite half-plane
+    return torch.where(x > zero, base, torch.where(x < zero, left, half))
 
 
 def wrap_angle(a: Tensor) -> Tensor:
     """Map angles (rad) to ``[-pi, pi)``."""
-    return torch.remainder(a + math.pi, 2.0 * math.pi) - math.pi
+    pi = scalar(math.pi, a)
+    return torch.remainder(a + pi, scalar(2.0 * math.pi, a)) - pi

@@ -18,7 +18,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-from shepherd.physics.vectors import cached
+from shepherd.physics.vectors import cached, scalar
 
 
 @dataclass(frozen=True)
@@ -211,10 +211,10 @@ def interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta:
     inv_r2 = r2.reciprocal()
     # long range acts on target rows from herder columns only
     rows, long_mask = pair_masks(x.shape[-2], m, x.dtype, x.device)
-    mag = ((p.beta if beta is None else _per_env(beta)) * inv_r2).clamp_max(p.force_cap) * long_mask
+    mag = ((scalar(p.beta, inv_r2) if beta is None else _per_env(beta)) * inv_r2).clamp_max(p.force_cap) * long_mask
     if p.alpha > 0.0:  # training physics (alpha = 0) skips the short-range term entirely
-        near = (r2 <= p.r_c**2).to(x.dtype)
-        mag = mag + (p.alpha * inv_r2).clamp_max(p.force_cap) * near
+        near = (r2 <= scalar(p.r_c**2, r2)).to(x.dtype)
+        mag = mag + (scalar(p.alpha, inv_r2) * inv_r2).clamp_max(p.force_cap) * near
     if p.cohesion is not None:  # env.targets.model=cohesive: target rows from target columns
         coh = p.cohesion
         same = (rows.unsqueeze(-1) & rows.unsqueeze(-2)).to(x.dtype)
@@ -267,7 +267,7 @@ def _inverse_cube(r2: Tensor) -> Tensor:
 def _shifted_kernel(inv_r3: Tensor, p: PhysicsParams) -> Tensor:
     """``contact=kernel_cap``'s short-range kernel ``min(1/r^3 - 1/r_c^3, kernel_cap)`` (1/m^3); the
     caller masks the pairs beyond ``r_c`` (where it is negative) and multiplies by ``alpha``."""
-    return (inv_r3 - p.r_c ** -3).clamp_max(p.kernel_cap)
+    return (inv_r3 - scalar(p.r_c ** -3, inv_r3)).clamp_max(p.kernel_cap)
 
 
 def _kernel_cap_interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams, beta: Tensor | None
@@ -280,11 +280,11 @@ def _kernel_cap_interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsP
     diff, r2 = _pair_differences(x, p.min_distance)
     inv_r3 = _inverse_cube(r2)
     rows, long_mask = pair_masks(x.shape[-2], m, x.dtype, x.device)  # True: a target; target rows, herder columns
-    c = (p.beta if beta is None else _per_env(beta)) * inv_r3.clamp_max(p.kernel_cap) * long_mask
+    c = (scalar(p.beta, inv_r3) if beta is None else _per_env(beta)) * inv_r3.clamp_max(p.kernel_cap) * long_mask
     if p.alpha > 0.0 and p.r_c > 0.0:
         felt = rows.unsqueeze(-1) | ~rows.unsqueeze(-2)  # targets feel everyone; herders feel herders
-        near = ((r2 <= p.r_c**2) & felt).to(x.dtype)
-        c = c + p.alpha * _shifted_kernel(inv_r3, p) * near
+        near = ((r2 <= scalar(p.r_c**2, r2)) & felt).to(x.dtype)
+        c = c + scalar(p.alpha, inv_r3) * _shifted_kernel(inv_r3, p) * near
     if p.cohesion is not None:
         coh = p.cohesion
         same = (rows.unsqueeze(-1) & rows.unsqueeze(-2)).to(x.dtype)
@@ -306,9 +306,9 @@ def _short_range_terms(d: Tensor, p: PhysicsParams) -> Tensor:
         if not p.r_c > 0.0:
             return torch.zeros_like(d)
         kernel = _shifted_kernel(_inverse_cube(r2), p)
-        return d * (p.alpha * kernel * (r2 <= p.r_c**2).to(d.dtype)).unsqueeze(-1)
+        return d * (scalar(p.alpha, r2) * kernel * (r2 <= scalar(p.r_c**2, r2)).to(d.dtype)).unsqueeze(-1)
     inv_r2 = r2.reciprocal()
-    c = (p.alpha * inv_r2).clamp_max(p.force_cap) * (r2 <= p.r_c**2).to(d.dtype) * inv_r2.sqrt()
+    c = (scalar(p.alpha, r2) * inv_r2).clamp_max(p.force_cap) * (r2 <= scalar(p.r_c**2, r2)).to(d.dtype) * inv_r2.sqrt()
     return d * c.unsqueeze(-1)
 
 
@@ -347,11 +347,11 @@ def _split_interaction_forces(targets: Tensor, herders: Tensor, p: PhysicsParams
     if p.contact == "kernel_cap":
         return _split_kernel_cap_forces(targets, herders, d, r2, p, beta)
     inv_r2 = r2.reciprocal()
-    long = ((p.beta if beta is None else _per_env(beta)) * inv_r2).clamp_max(p.force_cap)
+    long = ((scalar(p.beta, inv_r2) if beta is None else _per_env(beta)) * inv_r2).clamp_max(p.force_cap)
     inv_r = inv_r2.sqrt()
     if not p.alpha > 0.0:  # training physics: the long range only, herders feel nothing
         return (d * (long * inv_r).unsqueeze(-1)).sum(dim=-2), torch.zeros_like(herders)
-    short = (p.alpha * inv_r2).clamp_max(p.force_cap) * (r2 <= p.r_c**2).to(d.dtype)
+    short = (scalar(p.alpha, inv_r2) * inv_r2).clamp_max(p.force_cap) * (r2 <= scalar(p.r_c**2, r2)).to(d.dtype)
     force_t = (d * ((long + short) * inv_r).unsqueeze(-1)).sum(dim=-2)
     force_h = -(d * (short * inv_r).unsqueeze(-1)).sum(dim=-3)
     force_h = force_h + _short_range_terms(herders.unsqueeze(-2) - herders.unsqueeze(-3), p).sum(dim=-2)
@@ -363,10 +363,10 @@ def _split_kernel_cap_forces(targets: Tensor, herders: Tensor, d: Tensor, r2: Te
     """:func:`_split_interaction_forces` under ``contact=kernel_cap``: herder-target pairs
     (``d = T_i - H_j``, ``r2`` their squared distances) push targets only; herders feel herders."""
     inv_r3 = _inverse_cube(r2)
-    c = (p.beta if beta is None else _per_env(beta)) * inv_r3.clamp_max(p.kernel_cap)
+    c = (scalar(p.beta, inv_r3) if beta is None else _per_env(beta)) * inv_r3.clamp_max(p.kernel_cap)
     if not (p.alpha > 0.0 and p.r_c > 0.0):
         return (d * c.unsqueeze(-1)).sum(dim=-2), torch.zeros_like(herders)
-    c = c + p.alpha * _shifted_kernel(inv_r3, p) * (r2 <= p.r_c**2).to(d.dtype)
+    c = c + scalar(p.alpha, inv_r3) * _shifted_kernel(inv_r3, p) * (r2 <= scalar(p.r_c**2, r2)).to(d.dtype)
     force_t = (d * c.unsqueeze(-1)).sum(dim=-2) + _near_target_repulsion(targets, p)
     force_h = _short_range_terms(herders.unsqueeze(-2) - herders.unsqueeze(-3), p).sum(dim=-2)
     return force_t, force_h
@@ -374,7 +374,7 @@ def _split_kernel_cap_forces(targets: Tensor, herders: Tensor, d: Tensor, r2: Te
 
 def clip_control(u: Tensor, v_h: float) -> Tensor:
     """Eq. (5): each component of the herder control is bounded to ``[-v_h, v_h]``."""
-    return u.clamp(-v_h, v_h)
+    return u.clamp(scalar(-v_h, u), scalar(v_h, u))
 
 
 def dynamics_step(
@@ -404,8 +404,9 @@ def dynamics_step(
         # the scalar path rounds sigma * sqrt(dt) from float64; so does this one, to match it exactly
         damping = _per_env(-env.zeta)
         noise_scale = _per_env((env.sigma.double() * p.dt**0.5).to(noise.dtype))
-    accel = damping * velocities + force_t
-    new_velocities = velocities + accel * p.dt + noise_scale * noise
-    new_targets = targets + velocities * p.dt
-    new_herders = herders + (force_h + clip_control(u, p.v_h)) * p.dt
+    dt = scalar(p.dt, velocities)  # 0-dim tensors: no conversion per op (vectors.scalar)
+    accel = scalar(damping, velocities) * velocities + force_t
+    new_velocities = velocities + accel * dt + scalar(noise_scale, noise) * noise
+    new_targets = targets + velocities * dt
+    new_herders = herders + (force_h + clip_control(u, p.v_h)) * dt
     return new_herders, new_targets, new_velocities

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from shepherd.physics.vectors import scalar
+
 
 @dataclass(frozen=True)
 class StaticGoal:
@@ -106,9 +108,11 @@ GOAL_TRAJECTORIES = {"static": StaticGoal, "linear": LinearGoal, "sigmoid": Sigm
 
 def inside_goal(targets: Tensor, center: Tensor, radius: float) -> Tensor:
     """``[..., M]`` bool: each target ``[..., M, 2]`` within ``radius`` (m) of ``center`` ``[..., 2]``."""
-    return torch.linalg.vector_norm(targets - center.unsqueeze(-2), dim=-1) <= radius
+    dist = torch.linalg.vector_norm(targets - center.unsqueeze(-2), dim=-1)
+    return dist <= scalar(radius, dist)
 
 
 def fraction_inside(targets: Tensor, center: Tensor, radius: float) -> Tensor:
     """chi(t), eq. (6): fraction of targets ``[..., M, 2]`` within ``radius`` (m) of ``center`` ``[..., 2]``."""
-    return inside_goal(targets, center, radius).float().mean(dim=-1)
+    inside = inside_goal(targets, center, radius).float()
+    return inside.sum(dim=-1) / scalar(float(inside.shape[-1]), inside)  # the mean, without its per-call conversion

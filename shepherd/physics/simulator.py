@@ -19,6 +19,7 @@ from shepherd.physics.goal import StaticGoal, fraction_inside
 from shepherd.physics.initial import gather_targets, uniform_disk
 from shepherd.physics.noise import counter_normal
 from shepherd.physics.perturbation import Perturbation, draw_physics
+from shepherd.physics.vectors import scalar
 
 
 @dataclass(frozen=True)
@@ -198,7 +199,7 @@ class ShepherdSim:
             self.targets.shape, generator=self.generator, device=self.device)
         self.herders, self.targets, self.velocities = self._step_fn(
             self.herders, self.targets, self.velocities, u, noise, self.physics, self.env_physics)
-        self.last_u = u.clamp(-self.physics.v_h, self.physics.v_h)
+        self.last_u = u.clamp(scalar(-self.physics.v_h, u), scalar(self.physics.v_h, u))
         self.step_count += 1
         self._refresh()
         self.streak = (self.streak + 1) * self._inside_all()  # consecutive steps inside; 0 once out
@@ -235,4 +236,5 @@ class ShepherdSim:
         self.batch_size = int(index.shape[0])
 
     def _inside_all(self) -> Tensor:
-        return self.chi() >= self.scenario.chi_star
+        chi = self.chi()
+        return chi >= scalar(self.scenario.chi_star, chi)

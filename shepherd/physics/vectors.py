@@ -28,12 +28,37 @@ def constant(values: tuple[float, ...], dtype: torch.dtype, device: torch.device
                   lambda: torch.tensor(values, dtype=dtype, device=device))
 
 
+_SCALARS: dict[tuple, Tensor] = {}  # (value, dtype, device) -> its 0-dim tensor
+
+
+def scalar(value: float, like: Tensor) -> Tensor | float:
+    """``value`` as a 0-dim tensor of ``like``'s dtype and device, built once (:func:`cached`), for an
+    elementwise op with ``like``.
+
+    The same bits as the Python number: an op converts a Python number to the tensor's dtype before
+    it computes, as a separate tensor copy each time (about half of a 2.6 us op on a [16, 5, 2]
+    tensor), which a 0-dim tensor of that dtype skips. The hot paths of the physics and the
+    controllers, where a step is a hundred such ops, use it; inside a compiled region the number
+    itself is returned, so the graph keeps its constants. ``like`` must be the op's floating tensor
+    (for an integer tensor, the op would compute in floating point with the number and in integers
+    with the 0-dim tensor). Note that ``value / t`` is ``t.reciprocal() * value`` in torch, not a
+    division: write it that way with this helper to keep its bits.
+    """
+    if not isinstance(value, (float, int)) or torch.compiler.is_compiling():
+        return value  # a tensor (a per-environment value) is used as it is
+    key = (value, like.dtype, like.device)
+    out = _SCALARS.get(key)
+    if out is None:
+        out = _SCALARS[key] = cached(("scalar", *key), lambda: torch.tensor(value, dtype=like.dtype, device=like.device))
+    return out
+
+
 def unit(x: Tensor, eps: float = 1e-9, norm: Tensor | None = None) -> Tensor:
     """``x / |x|`` along the last dim; zero vectors map to +x so that aim points stay defined.
     ``norm``: ``|x|`` ``[..., 1]`` if the caller has it already (the same values, one op fewer)."""
     n = torch.linalg.vector_norm(x, dim=-1, keepdim=True) if norm is None else norm
     fallback = constant((1.0,) + (0.0,) * (x.shape[-1] - 1), x.dtype, x.device)  # broadcast
-    return torch.where(n > eps, x / n.clamp_min(eps), fallback)
+    return torch.where(n > scalar(eps, n), x / n.clamp_min(eps), fallback)
 
 
 def perpendicular(x: Tensor) -> Tensor:
@@ -44,4 +69,4 @@ def perpendicular(x: Tensor) -> Tensor:
 def saturate(u: Tensor, v_max: float) -> Tensor:
     """Scale ``u`` so that no component exceeds ``v_max`` (keeps the direction, unlike clipping)."""
     peak = u.abs().amax(dim=-1, keepdim=True)
-    return u * (v_max / peak.clamp_min(v_max))
+    return u * (peak.clamp_min(v_max).reciprocal() * scalar(v_max, peak))  # v_max / peak, as torch computes it

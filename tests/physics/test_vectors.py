@@ -7,7 +7,7 @@ import torch
 
 from shepherd.physics import PhysicsParams
 from shepherd.physics.dynamics import interaction_forces, pair_masks
-from shepherd.physics.vectors import _CACHE, perpendicular, saturate, unit
+from shepherd.physics.vectors import _CACHE, perpendicular, saturate, scalar, unit
 
 
 def test_unit_with_and_without_a_given_norm_and_at_zero() -> None:
@@ -51,3 +51,36 @@ def test_physics_constants_built_under_inference_mode_serve_autograd_later() -> 
     (force_t.square().sum() + force_h.square().sum()).backward()
     assert torch.equal(force_t.detach(), ref_t) and torch.equal(force_h.detach(), ref_h)
     assert t.grad is not None and bool(torch.isfinite(t.grad).all())
+
+
+def test_a_scalar_tensor_gives_the_bits_of_the_python_number() -> None:
+    """Every op the hot paths use it in, at values whose float32 rounding matters (0.1, pi, 1e-9),
+    in float32 and float64, including the reversed forms (number * t) and the reciprocal form of
+    number / t, which is what torch computes for a Python number over a tensor."""
+    g = torch.Generator().manual_seed(1)
+    for dtype in (torch.float32, torch.float64):
+        x = (torch.randn(257, 3, generator=g) * 30).to(dtype)
+        x[0, 0] = 0.0
+        for value in (0.1, 0.05, 3.0, -12.0, 1e-9, 3.141592653589793, 0.99, 2.5e-4):
+            c = scalar(value, x)
+            assert c.dim() == 0 and c.dtype == dtype
+            for op in (lambda a, b: a * b, lambda a, b: b * a, lambda a, b: a / b, lambda a, b: a + b,
+                       lambda a, b: a - b, lambda a, b: b - a, torch.remainder):
+                assert torch.equal(op(x, c), op(x, value))
+            for op in (torch.gt, torch.lt, torch.le, torch.ge, torch.eq):
+                assert torch.equal(op(x, c), op(x, value))
+            assert torch.equal(x.clamp(-c, c), x.clamp(-value, value))
+            assert torch.equal(x.abs().clamp_min(1e-3).reciprocal() * c, value / x.abs().clamp_min(1e-3))
+
+
+def test_a_scalar_tensor_is_built_once_and_a_tensor_passes_through() -> None:
+    x = torch.ones(3)
+    assert scalar(0.25, x) is scalar(0.25, x)
+    assert scalar(0.25, x.double()) is not scalar(0.25, x)  # one per dtype
+    per_env = torch.tensor([1.0, 2.0, 3.0])
+    assert scalar(per_env, x) is per_env
+    with torch.inference_mode():
+        c = scalar(0.375, x)
+    w = torch.ones(3, requires_grad=True)
+    (w * c).sum().backward()  # built outside inference mode: autograd may use it
+    assert torch.equal(w.grad, torch.full((3,), 0.375))
