@@ -39,6 +39,15 @@ import torch  # noqa: E402
 
 torch.set_num_threads(1)
 
+# Under pytest-xdist each worker process owns an equal share of the cores: an evaluation with
+# workers=null forks one process per core of that share (on 2 cores and 2 workers: none), instead
+# of every worker forking one per core of the machine beside execnet's I/O thread.
+_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "")
+if _WORKER.startswith("gw") and hasattr(os, "sched_setaffinity"):
+    _cores = sorted(os.sched_getaffinity(0))
+    _count, _index = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")), int(_WORKER[2:])
+    os.sched_setaffinity(0, _cores[_index::_count] or [_cores[_index % len(_cores)]])
+
 ROOT = Path(__file__).resolve().parents[1]
 CONF_DIR = ROOT / "conf"
 

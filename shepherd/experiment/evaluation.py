@@ -37,7 +37,7 @@ from shepherd.physics.initial import episode_initial_conditions
 from shepherd.physics.noise import episode_keys
 from shepherd.physics.perturbation import episode_physics
 from shepherd.physics.simulator import ScenarioParams, ShepherdSim
-from shepherd.physics.vectors import scalar
+from shepherd.physics.vectors import mean_last, scalar
 from shepherd.tasks import HerdingTask, Task
 from shepherd.tasks.rewards import same_target_pairs
 
@@ -346,7 +346,7 @@ class _Batch:
             self.contact_jumps = torch.stack([jumped & near_herder, jumped & same_target,
                                               jumped & ~near_herder & near_target,
                                               jumped & ~near_herder & ~near_target], dim=-1).sum(dim=-2)
-        return selected, step.sum(dim=-1) / scalar(float(step.shape[-1]), step), jumped.sum(dim=-1)  # the mean
+        return selected, mean_last(step), jumped.sum(dim=-1)
 
     def keep(self, index: Tensor) -> None:
         self.sim.keep(index)

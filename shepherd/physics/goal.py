@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from shepherd.physics.vectors import scalar
+from shepherd.physics.vectors import mean_last, scalar
 
 
 @dataclass(frozen=True)
@@ -114,5 +114,4 @@ def inside_goal(targets: Tensor, center: Tensor, radius: float) -> Tensor:
 
 def fraction_inside(targets: Tensor, center: Tensor, radius: float) -> Tensor:
     """chi(t), eq. (6): fraction of targets ``[..., M, 2]`` within ``radius`` (m) of ``center`` ``[..., 2]``."""
-    inside = inside_goal(targets, center, radius).float()
-    return inside.sum(dim=-1) / scalar(float(inside.shape[-1]), inside)  # the mean, without its per-call conversion
+    return mean_last(inside_goal(targets, center, radius).float())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import torch
@@ -28,29 +29,40 @@ def constant(values: tuple[float, ...], dtype: torch.dtype, device: torch.device
                   lambda: torch.tensor(values, dtype=dtype, device=device))
 
 
-_SCALARS: dict[tuple, Tensor] = {}  # (value, dtype, device) -> its 0-dim tensor
-
-
 def scalar(value: float, like: Tensor) -> Tensor | float:
-    """``value`` as a 0-dim tensor of ``like``'s dtype and device, built once (:func:`cached`), for an
-    elementwise op with ``like``.
+    """``value`` as a 0-dim tensor of ``like``'s dtype, built once (:func:`cached`), for an elementwise
+    op with a float32 or float64 CPU tensor ``like``; elsewhere ``value`` itself.
 
-    The same bits as the Python number: an op converts a Python number to the tensor's dtype before
-    it computes, as a separate tensor copy each time (about half of a 2.6 us op on a [16, 5, 2]
-    tensor), which a 0-dim tensor of that dtype skips. The hot paths of the physics and the
-    controllers, where a step is a hundred such ops, use it; inside a compiled region the number
-    itself is returned, so the graph keeps its constants. ``like`` must be the op's floating tensor
-    (for an integer tensor, the op would compute in floating point with the number and in integers
-    with the 0-dim tensor). Note that ``value / t`` is ``t.reciprocal() * value`` in torch, not a
-    division: write it that way with this helper to keep its bits.
+    On CPU an op converts a Python number to the tensor's dtype before it computes, as a separate
+    tensor copy each call (about half of a 2.6 us op on a [16, 5, 2] tensor); a 0-dim tensor of
+    that dtype skips the copy and gives the same bits. The hot paths of the physics and the
+    controllers, where a step is a hundred such ops, use it. On other devices the number is
+    returned: a CUDA 0-dim tensor would divide where the number multiplies by its reciprocal. Inside
+    a compiled region the number is returned too, so the graph keeps its constants. For config
+    constants only (each distinct value is kept); a tensor ``value`` (per-environment) is returned
+    as it is. ``value / t`` is ``t.reciprocal() * value`` in torch, not a division: write it that
+    way with this helper to keep its bits.
     """
-    if not isinstance(value, (float, int)) or torch.compiler.is_compiling():
-        return value  # a tensor (a per-environment value) is used as it is
-    key = (value, like.dtype, like.device)
-    out = _SCALARS.get(key)
+    if (not isinstance(value, (float, int)) or like.device.type != "cpu" or like.dtype not in _EXACT
+            or not math.isfinite(value) or torch.compiler.is_compiling()):
+        return value
+    # float.hex tells -0.0 from 0.0 (equal as dict keys): an op's sign of zero is kept too
+    key = ("scalar", float(value).hex(), like.dtype)
+    out = _CACHE.get(key)
     if out is None:
-        out = _SCALARS[key] = cached(("scalar", *key), lambda: torch.tensor(value, dtype=like.dtype, device=like.device))
+        out = cached(key, lambda: torch.tensor(value, dtype=like.dtype))
     return out
+
+
+_EXACT = (torch.float32, torch.float64)  # dtypes whose ops take a Python number at their own precision
+
+
+def mean_last(x: Tensor) -> Tensor:
+    """``x.mean(dim=-1)``; on CPU as ``sum / n`` with :func:`scalar`, which is how the CPU computes
+    the mean (the same bits) without converting ``n`` each call."""
+    if x.device.type != "cpu":
+        return x.mean(dim=-1)
+    return x.sum(dim=-1) / scalar(float(x.shape[-1]), x)
 
 
 def unit(x: Tensor, eps: float = 1e-9, norm: Tensor | None = None) -> Tensor:
@@ -69,4 +81,4 @@ def perpendicular(x: Tensor) -> Tensor:
 def saturate(u: Tensor, v_max: float) -> Tensor:
     """Scale ``u`` so that no component exceeds ``v_max`` (keeps the direction, unlike clipping)."""
     peak = u.abs().amax(dim=-1, keepdim=True)
-    return u * (peak.clamp_min(v_max).reciprocal() * scalar(v_max, peak))  # v_max / peak, as torch computes it
+    return u * (peak.clamp_min(v_max).reciprocal() * scalar(v_max, peak))  # v_max / peak, as torch computes it for a number

@@ -7,7 +7,7 @@ import torch
 
 from shepherd.physics import PhysicsParams
 from shepherd.physics.dynamics import interaction_forces, pair_masks
-from shepherd.physics.vectors import _CACHE, perpendicular, saturate, scalar, unit
+from shepherd.physics.vectors import _CACHE, mean_last, perpendicular, saturate, scalar, unit
 
 
 def test_unit_with_and_without_a_given_norm_and_at_zero() -> None:
@@ -79,8 +79,21 @@ def test_a_scalar_tensor_is_built_once_and_a_tensor_passes_through() -> None:
     assert scalar(0.25, x.double()) is not scalar(0.25, x)  # one per dtype
     per_env = torch.tensor([1.0, 2.0, 3.0])
     assert scalar(per_env, x) is per_env
+    # the number itself where a 0-dim tensor would not give its bits, and for a non-finite value
+    assert scalar(0.25, x.half()) == 0.25 and isinstance(scalar(0.25, x.half()), float)
+    assert isinstance(scalar(float("nan"), x), float) and scalar(float("inf"), x) == float("inf")
+    # -0.0 and 0.0 are equal keys of a dict, but not the same constant
+    assert scalar(-0.0, x).signbit() and not scalar(0.0, x).signbit()
     with torch.inference_mode():
         c = scalar(0.375, x)
     w = torch.ones(3, requires_grad=True)
     (w * c).sum().backward()  # built outside inference mode: autograd may use it
     assert torch.equal(w.grad, torch.full((3,), 0.375))
+
+
+def test_mean_last_is_the_mean_to_the_bit() -> None:
+    g = torch.Generator().manual_seed(2)
+    for m in (1, 2, 5, 7, 41, 50, 100):
+        for x in (torch.randn(33, m, generator=g), (torch.rand(33, m, generator=g) > 0.3).float(),
+                  torch.randn(4, 6, m, generator=g).double()):
+            assert torch.equal(mean_last(x), x.mean(dim=-1)), m
