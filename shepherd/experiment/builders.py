@@ -263,8 +263,9 @@ def build_training(cfg: DictConfig) -> TrainingSetup:
             options = {"chooser": getattr(a, "chooser", "p2p"), "seed": seed}
         sizes = list(getattr(a, "train_sizes", None) or [])
         # the other sizes' driver: algo.scaling_driver, as the deployed preset's scaling_driver
-        other = dict(options, driver=resolve_driver(a.scaling_driver, "algo.scaling_driver")[0]) if getattr(a, "scaling_driver", None) \
-            else options
+        other = options
+        if getattr(a, "scaling_driver", None):
+            other = dict(options, driver=resolve_driver(a.scaling_driver, "algo.scaling_driver")[0])
         # the level's size first, then one per algo.train_sizes entry (its own seed: other starts)
         envs = [_training_env(level.train_task(sc, reward, other if i else options), sc, a.num_envs, goal,
                               seed + 1000 * i, device, bool(cfg.env.compile))

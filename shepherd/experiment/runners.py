@@ -85,7 +85,7 @@ class CollectorRunner:
                 for c in carriers]
 
     def load_carrier(self, state: dict, which: int = 0) -> None:
-        """Write :meth:`carrier_state`'s ``state`` into collector ``which``'s freshly reset carrier
+        """Write one of :meth:`carrier_states`' ``state``s into collector ``which``'s freshly reset carrier
         (which already has the nested batch sizes), so its next batch continues the checkpointed episodes."""
         for key, value in state.items():
             self.collectors[which]._carrier.set(key, value)

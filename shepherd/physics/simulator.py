@@ -14,7 +14,7 @@ from typing import Callable
 import torch
 from torch import Tensor
 
-from shepherd.physics.dynamics import PERTURBABLE, EnvPhysics, PhysicsParams, dynamics_step
+from shepherd.physics.dynamics import PERTURBABLE, EnvPhysics, PhysicsParams, clip_control, dynamics_step
 from shepherd.physics.goal import StaticGoal, fraction_inside
 from shepherd.physics.initial import gather_targets, uniform_disk
 from shepherd.physics.noise import counter_normal
@@ -199,7 +199,7 @@ class ShepherdSim:
             self.targets.shape, generator=self.generator, device=self.device)
         self.herders, self.targets, self.velocities = self._step_fn(
             self.herders, self.targets, self.velocities, u, noise, self.physics, self.env_physics)
-        self.last_u = u.clamp(scalar(-self.physics.v_h, u), scalar(self.physics.v_h, u))
+        self.last_u = clip_control(u, self.physics.v_h)  # what the dynamics applied
         self.step_count += 1
         self._refresh()
         self.streak = (self.streak + 1) * self._inside_all()  # consecutive steps inside; 0 once out

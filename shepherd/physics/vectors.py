@@ -81,4 +81,5 @@ def perpendicular(x: Tensor) -> Tensor:
 def saturate(u: Tensor, v_max: float) -> Tensor:
     """Scale ``u`` so that no component exceeds ``v_max`` (keeps the direction, unlike clipping)."""
     peak = u.abs().amax(dim=-1, keepdim=True)
-    return u * (peak.clamp_min(v_max).reciprocal() * scalar(v_max, peak))  # v_max / peak, as torch computes it for a number
+    # v_max / peak, as torch computes it for a number v_max
+    return u * (peak.clamp_min(v_max).reciprocal() * scalar(v_max, peak))

@@ -382,7 +382,8 @@ MIXED_SIZES = ("algo.arch=set", "algo.warm_start=null", "algo.set_dim=16", "algo
                "algo.train_sizes=[[3,12,25,6]]")
 
 
-@pytest.mark.parametrize("algo", ["mappo", pytest.param("mappo+sizes", marks=pytest.mark.slow), "ppo", pytest.param("dqn_ps", marks=pytest.mark.slow),
+@pytest.mark.parametrize("algo", ["mappo", pytest.param("mappo+sizes", marks=pytest.mark.slow), "ppo",
+                                  pytest.param("dqn_ps", marks=pytest.mark.slow),
                                   pytest.param("dqn", marks=pytest.mark.slow)])
 def test_a_split_run_gives_the_same_counters_and_curve_as_an_unbroken_one(tmp_path: Path, train_cfg, read_csv,
                                                                           algo: str) -> None:
