@@ -34,7 +34,8 @@ from torch import Tensor
 
 from shepherd.algorithms.base import GradientLearner, LearnerConfig, register_algorithm
 from shepherd.controllers import P2PController, p2p_targets
-from shepherd.models.driving import DrivingFeatures, DrivingPolicy, GaussianDrivingActor
+from shepherd.models.driving import (VELOCITY_FEATURES, DrivingFeatures, DrivingPolicy, GaussianDrivingActor,
+                                     widen_to_velocity)
 from shepherd.physics.dynamics import EnvPhysics, dynamics_step
 from shepherd.physics.goal import StaticGoal
 from shepherd.physics.initial import uniform_disk
@@ -68,6 +69,8 @@ class APGConfig(LearnerConfig):
     # is inside the goal (tasks/commitment.py), so no heuristic is in the loop (preset apg_scratch)
     chooser: str = "p2p"
     hidden: list[int] = field(default_factory=lambda: [64] * 5)
+    # the driver's inputs (models/driving.py); with init_actor: its own, except that relative_velocity
+    # widens a relative driver with the chased target's velocity (zero weights at first)
     features: str = "relative"
 
 
@@ -88,6 +91,9 @@ class APG(GradientLearner):
                                       f"ppo driver (allowed: driving_ppo, driving_herd, driving_herd_bc, "
                                       f"driving_herd_goal, a ppo .pt or null)")
             self.actor_net = policy.net.to(self.device).train()
+            if cfg.features in VELOCITY_FEATURES and not self.actor_net.features.reads_velocity:
+                # the same driver with the chased target's velocity as two more inputs (zero weights at first)
+                self.actor_net = widen_to_velocity(self.actor_net).train()
             self.actor_net.features.goal_radius = scenario.goal_radius  # a goal-aware driver is tuned at this goal
             cfg.features = self.actor_net.features.mode
             cfg.hidden = [m.out_features for m in self.actor_net.net.modules() if isinstance(m, torch.nn.Linear)][:-1]
@@ -156,8 +162,11 @@ class APG(GradientLearner):
                 if bool(due.any()):
                     self.selected = torch.where(due.unsqueeze(-1), self._choose(h.detach() - c, t.detach() - c),
                                                 self.selected)
-            chosen = t.gather(1, self.selected.unsqueeze(-1).expand(b, self.n, 2))
-            u = self.actor_net.mean(torch.cat([h - c, chosen - c], dim=-1))
+            index = self.selected.unsqueeze(-1).expand(b, self.n, 2)
+            obs = [h - c, t.gather(1, index) - c]
+            if self.actor_net.features.reads_velocity:  # the gradient flows through the velocity too
+                obs.append(v.gather(1, index))
+            u = self.actor_net.mean(torch.cat(obs, dim=-1))
             noise = torch.randn(t.shape, generator=self.generator, device=self.device)
             h, t, v = dynamics_step(h, t, v, u, noise, p, self.env_physics)
             self.age = self.age + 1

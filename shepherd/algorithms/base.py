@@ -26,6 +26,8 @@ import torch
 from tensordict import TensorDictBase
 from torch import Tensor, nn
 
+from shepherd.config import ConfigError
+from shepherd.models.driving import FEATURES, VELOCITY_FEATURES
 from shepherd.physics.simulator import ScenarioParams
 
 GROUP = "herders"  # the TorchRL group every key of the envs lives under
@@ -179,3 +181,12 @@ def expand_done(batch: TensorDictBase) -> None:
     for key in ("done", "terminated"):
         flag = nxt.get(key)
         nxt.set((GROUP, key), flag.unsqueeze(-1).expand(*flag.shape[:-1], n, 1))
+
+
+def check_observed_features(mode: str, algo: str) -> None:
+    """Refuse, for a learner trained on the driving env's observation ``[H, T]``, a mode it cannot feed."""
+    if mode in VELOCITY_FEATURES:
+        raise ConfigError(f"algo.features={mode!r} reads the chased target's velocity, which the observation "
+                          f"algo={algo} trains on does not hold: allowed one of "
+                          f"{[f for f in FEATURES if f not in VELOCITY_FEATURES]}, or algo=apg (it differentiates "
+                          f"through the velocity)")

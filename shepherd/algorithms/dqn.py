@@ -20,7 +20,8 @@ from torchrl.data.replay_buffers.samplers import RandomSampler
 from torchrl.modules import EGreedyModule, QValueModule
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 
-from shepherd.algorithms.base import GROUP, CollectorLearner, LearnerConfig, expand_done, register_algorithm
+from shepherd.algorithms.base import (GROUP, CollectorLearner, LearnerConfig, check_observed_features, expand_done,
+                                     register_algorithm)
 from shepherd.models.driving import DrivingFeatures, DrivingPolicy, QDrivingNet
 from shepherd.policy_io import driving_arch
 
@@ -81,6 +82,7 @@ class DQN(CollectorLearner):
     def _q_net(self) -> tuple[nn.Module, int, nn.Module]:
         """``(Q-network, number of actions, one-hot -> env action)``."""
         cfg = self.cfg
+        check_observed_features(cfg.features, "dqn")
         q_net = QDrivingNet(cfg.hidden, self.scenario.physics.v_h, DrivingFeatures(cfg.features, self._feature_scale(),
                                                                                     self.scenario.goal_radius),
                             cfg.bins)

@@ -20,7 +20,8 @@ from torchrl.modules import IndependentNormal, ProbabilisticActor
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from shepherd.algorithms.base import GROUP, ClipPPOConfig, CollectorLearner, expand_done, register_algorithm
+from shepherd.algorithms.base import (GROUP, ClipPPOConfig, CollectorLearner, check_observed_features, expand_done,
+                                     register_algorithm)
 from shepherd.models.driving import DrivingFeatures, DrivingPolicy, GaussianDrivingActor
 from shepherd.models.mlp import mlp
 from shepherd.policy_io import PolicyFileError, driving_arch, load_driving_policy, resolve_policy
@@ -166,6 +167,7 @@ class PPO(ClipPPOLearner):
                                       f"driving_herd_goal or a ppo .pt)")
             cfg.hidden = [m.out_features for m in init.net.modules() if isinstance(m, nn.Linear)][:-1]
             cfg.features = init.net.features.mode  # and its inputs (a goal-aware driver has two more)
+        check_observed_features(cfg.features, "ppo")
         rg = scenario.goal_radius  # read only by a goal-aware feature mode
         self.actor_net = GaussianDrivingActor(cfg.hidden, v_h, DrivingFeatures(cfg.features, scale, rg),
                                               cfg.log_std_init).to(self.device)

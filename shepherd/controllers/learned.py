@@ -25,6 +25,16 @@ def _follow(module: torch.nn.Module, device: torch.device) -> None:
         module.to(device)
 
 
+def _target_velocities(td: TensorDictBase) -> Tensor:
+    """The env's ``target_vel [B, M, 2]`` (m/s), which a velocity-aware driver reads."""
+    velocities = td.get("target_vel", None)
+    if velocities is None:  # at rest would be a silent, wrong input
+        raise ValueError("this driver reads the chased target's velocity (features='relative_velocity'), and the "
+                         "state it was given has no target_vel: allowed a caller that passes the env's raw state "
+                         "(evaluate.py, train.py, the TorchRL env, the Robotarium transfer)")
+    return velocities
+
+
 class DrivingController(ScheduledController):
     """A trained driver for every herder. With one target it drives it; with several, each
     herder's target comes from P2P selection (Auletta et al.), re-decided every 0.3 s, or, with
@@ -57,7 +67,10 @@ class DrivingController(ScheduledController):
         else:
             due = self.schedule.due(b, n, herders.device)
             selected = self.schedule.update_lazily(due, lambda: self.p2p.select(herders, targets))
-        return self.policy(herders, self.chase(targets, selected), self.scenario.goal_radius), selected
+        chased, velocity = self.chase(targets, selected), None
+        if self.policy.reads_velocity:  # the chased target's (a herder with none: the herd's mean)
+            velocity = self.chase(_target_velocities(td), selected)
+        return self.policy(herders, chased, self.scenario.goal_radius, velocity), selected
 
 
 class HierarchicalController(ScheduledController):
@@ -158,7 +171,8 @@ class HierarchicalController(ScheduledController):
         seen = None if self.lookahead is None else self.lookahead(targets)
         # with decision_interval > 0 the selector runs only when some environment decides
         selected = self.schedule.update_lazily(due, lambda: self._decide(herders, targets, td, due, seen))
-        u = drive_selected(self.driver, herders, targets, selected, self.driver_goal_radius)
+        velocities = _target_velocities(td) if self.driver.reads_velocity else None
+        u = drive_selected(self.driver, herders, targets, selected, self.driver_goal_radius, velocities)
         return separate(herders, u, self.separation, self.scenario.physics.v_h), selected
 
 

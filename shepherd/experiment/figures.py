@@ -147,7 +147,9 @@ def driving_fields(out: Path, policies: list[str], target_radius: float = 10.0, 
         ax = fig.add_subplot(1, len(policies), k + 1)
         policy = load_driving_policy(resolve_policy(name, key="--policies", prefix="driving_"))
         with torch.no_grad():
-            u = policy(herders, target.expand_as(herders), goal_radius)  # read by a goal-aware driver only
+            # the goal radius is read by a goal-aware driver only; a velocity-aware one sees the target at rest
+            at_rest = torch.zeros_like(herders) if policy.reads_velocity else None
+            u = policy(herders, target.expand_as(herders), goal_radius, at_rest)
         speed = u.norm(dim=-1)
         direction = u / speed.clamp_min(1e-9).unsqueeze(-1)
         q = ax.quiver(herders[:, 0], herders[:, 1], direction[:, 0], direction[:, 1], speed, angles="xy",

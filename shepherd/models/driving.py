@@ -2,13 +2,18 @@
 
 All of them read the pair ``(H, T)`` of goal-centred positions (m), which is the env's
 ``("herders", "observation")`` at N = M = 1 and what the hierarchy feeds a driver for the
-chosen target. The feature map turns it into the paper's inputs:
+chosen target; a velocity-aware mode also reads the chosen target's velocity ``V`` (m/s, the
+env's ``target_vel``). The feature map turns them into the network's inputs:
 - ``relative`` (PPO): ``[T, T - H] / rho_0``;
 - ``absolute`` (DQN): ``[T, H] / scale`` (the paper feeds raw positions: ``scale = 1``);
 - ``relative_goal``: ``[T, T - H, rho_G, |T| - rho_G] / rho_0``, the relative features plus the goal
   radius, so that one network drives for any goal (P2P's polar driving pushes from behind outside
   the goal and parks at ``rho_G + margin`` inside it: the same ``(H, T)`` needs a different velocity
-  at rho_G = 5 m and 14 m). The goal radius is the caller's: :class:`DrivingPolicy` takes it per call.
+  at rho_G = 5 m and 14 m). The goal radius is the caller's: :class:`DrivingPolicy` takes it per call;
+- ``relative_velocity``: ``[T, T - H] / rho_0`` and ``V / (1 m/s)``: the relative features plus the
+  target's velocity, so that a driver can tell a target that coasts (low damping zeta) from one that
+  stops, and hold back from one already moving towards the goal. ``relative`` weights widen into it
+  with zero columns (:func:`widen_to_velocity`), which starts it as the same function.
 """
 
 from __future__ import annotations
@@ -21,12 +26,15 @@ from torch import Tensor, nn
 from shepherd.models.mlp import mlp
 from shepherd.physics.vectors import scalar
 
-FEATURES = ("relative", "absolute", "relative_goal")
+FEATURES = ("relative", "absolute", "relative_goal", "relative_velocity")
 GOAL_FEATURES = ("relative_goal",)  # the modes that read the goal radius
+VELOCITY_FEATURES = ("relative_velocity",)  # the modes that read the chased target's velocity
+VELOCITY_SCALE = 1.0  # m/s: a velocity feature is V / VELOCITY_SCALE (targets move at about 0.5 to 3 m/s)
 
 
 class DrivingFeatures(nn.Module):
-    """``[..., 4] = [H, T]`` -> the ``dim`` input features of the chosen ``mode``.
+    """``[..., obs_dim]`` = ``[H, T]`` (or ``[H, T, V]`` for a velocity mode) -> the ``dim`` input
+    features of the chosen ``mode``.
 
     ``goal_radius`` (m) is what a goal-aware mode reads when a call gives none: the radius of the
     goal a driver is trained on. Other modes ignore it.
@@ -44,14 +52,27 @@ class DrivingFeatures(nn.Module):
         return self.mode in GOAL_FEATURES
 
     @property
+    def reads_velocity(self) -> bool:
+        return self.mode in VELOCITY_FEATURES
+
+    @property
+    def obs_dim(self) -> int:
+        """Width of the observation it reads: ``[H, T]`` (4) or ``[H, T, V]`` (6)."""
+        return 6 if self.reads_velocity else 4
+
+    @property
     def dim(self) -> int:
-        return 6 if self.goal_aware else 4
+        return 6 if self.goal_aware or self.reads_velocity else 4
 
     def forward(self, obs: Tensor, goal_radius: float | Tensor | None = None) -> Tensor:
         """``goal_radius``: a number, or a tensor of ``obs``'s leading shape (one radius per pair)."""
         h, t = obs[..., :2], obs[..., 2:4]
         if self.mode == "absolute":
             return torch.cat([t, h], dim=-1) / self.scale
+        if self.reads_velocity:
+            v = obs[..., 4:6]
+            return torch.cat([t / scalar(self.scale, t), (t - h) / scalar(self.scale, t),
+                              v / scalar(VELOCITY_SCALE, v)], dim=-1)
         if not self.goal_aware:
             return torch.cat([t, t - h], dim=-1) / scalar(self.scale, t)
         rg = self.goal_radius if goal_radius is None else goal_radius
@@ -126,10 +147,44 @@ class DrivingPolicy(nn.Module):
     def goal_aware(self) -> bool:
         return self.net.features.goal_aware
 
-    def forward(self, herder: Tensor, target: Tensor, goal_radius: float | Tensor | None = None) -> Tensor:
-        obs = torch.cat([herder, target], dim=-1)
+    @property
+    def reads_velocity(self) -> bool:
+        """Whether it reads the chased target's velocity: callers then pass ``velocity``."""
+        return self.net.features.reads_velocity
+
+    def forward(self, herder: Tensor, target: Tensor, goal_radius: float | Tensor | None = None,
+                velocity: Tensor | None = None) -> Tensor:
+        """``herder``, ``target`` ``[..., 2]`` (m, goal-centred), ``velocity`` ``[..., 2]`` (m/s, the
+        target's; read only when ``reads_velocity``) -> ``u`` ``[..., 2]`` (m/s)."""
+        if self.reads_velocity:
+            if velocity is None:  # at rest would be a silent, wrong input
+                raise ValueError(f"this driver reads the chased target's velocity (features="
+                                 f"{self.net.features.mode!r}), and none was given: pass velocity (m/s, the env's "
+                                 f"target_vel)")
+            obs = torch.cat([herder, target, velocity.to(target)], dim=-1)
+        else:
+            obs = torch.cat([herder, target], dim=-1)
         lead = obs.shape[:-1]
-        obs = obs.reshape(-1, 4)  # one 2-D matmul per layer (what F.linear does with N-D input, minus its reshapes)
+        obs = obs.reshape(-1, obs.shape[-1])  # one 2-D matmul per layer (what F.linear does with N-D input, minus its reshapes)
         if self.kind == "ppo":
             return self.net.mean(obs, goal_radius).reshape(*lead, 2)
         return self.net.grid[self.net(obs, goal_radius).argmax(dim=-1)].reshape(*lead, 2)
+
+
+def widen_to_velocity(actor: GaussianDrivingActor) -> GaussianDrivingActor:
+    """A ``relative`` PPO actor as a ``relative_velocity`` one computing the same function: its first
+    layer gains two zero input columns for ``V``, so training starts from the driver it was."""
+    mode = actor.features.mode
+    if mode != "relative":
+        raise ValueError(f"features='relative_velocity' widens a driver with features='relative' (it adds V to "
+                         f"[T, T - H]); this one has features={mode!r}: allowed a relative driver, or the same "
+                         f"features as it has")
+    first = next(m for m in actor.net.modules() if isinstance(m, nn.Linear))
+    hidden = [m.out_features for m in actor.net.modules() if isinstance(m, nn.Linear)][:-1]
+    wide = GaussianDrivingActor(hidden, actor.v_h, DrivingFeatures("relative_velocity", actor.features.scale,
+                                                                    actor.features.goal_radius))
+    state = {k: v.clone() for k, v in actor.state_dict().items()}
+    key = next(k for k, v in actor.named_parameters() if v is first.weight)
+    state[key] = torch.cat([first.weight.detach(), first.weight.new_zeros(first.out_features, 2)], dim=1)
+    wide.load_state_dict(state)
+    return wide.to(first.weight.device)

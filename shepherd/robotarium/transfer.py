@@ -30,7 +30,6 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from shepherd.config import ConfigError
 from shepherd.controllers import Controller, make_controller
 from shepherd.envs.levels import get_level
 from shepherd.metrics import cooperation_series, episode_metrics
@@ -99,25 +98,24 @@ class PolicyFrameController:
         if p.checkpoint is not None:
             cfg["checkpoint"] = p.checkpoint
         self.controller: Controller = make_controller(cfg, self.scenario)
-        selector = getattr(self.controller, "selector", None)
-        if getattr(getattr(selector, "net", None), "velocities", False):
-            raise ConfigError(f"checkpoint={p.checkpoint!r} holds a selector that reads the targets' velocities, "
-                              f"which this transfer (robot positions only) does not estimate: allowed a selector "
-                              f"trained without algo.set_velocities")
         self.task = get_level(level).eval_task(self.scenario)
         self.sim = ShepherdSim(self.scenario, 1)
         self.controller.reset(None)
 
     @torch.no_grad()
-    def __call__(self, herders: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Robot positions ``[N, 2]``, ``[M, 2]`` (m, goal at the origin) -> (velocities ``[N, 2]`` (m/s,
-        robot frame), selected target ``[N]``)."""
+    def __call__(self, herders: np.ndarray, targets: np.ndarray, target_velocities: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Robot positions ``[N, 2]``, ``[M, 2]`` (m, goal at the origin) and the targets' velocity state
+        ``[M, 2]`` (m/s, robot frame; read by controllers that see velocities) -> (velocities ``[N, 2]``
+        (m/s, robot frame), selected target ``[N]``)."""
         s = self.scaling
         h = torch.as_tensor(s.to_policy(herders), dtype=torch.float32)[None]
         t = torch.as_tensor(s.to_policy(targets), dtype=torch.float32)[None]
         self.sim.reset(None, herders=h, targets=t)
         center = self.sim.center
         obs = {("herders", k): v for k, v in self.task.observations(self.sim).items()}
+        if target_velocities is not None:
+            obs["target_vel"] = torch.as_tensor(s.velocity_to_policy(target_velocities), dtype=torch.float32)[None]
         u, selected = self.controller.act(self.sim.herders - center.unsqueeze(-2),
                                           self.sim.targets - center.unsqueeze(-2), center, obs)
         return s.velocity_to_robot(u[0].double().numpy()), selected[0].numpy().copy()
@@ -160,7 +158,7 @@ def run_transfer(p: TransferParams, seed: int, *, progress: bool = False) -> Run
                   mininterval=0.5):
         x = np.array(robotarium.get_poses(), dtype=np.float64)
         poses[k] = x
-        u, selected[k] = policy(x[:2, :n].T, x[:2, n:].T)
+        u, selected[k] = policy(x[:2, :n].T, x[:2, n:].T, targets.velocity)
         v = targets.step(x[:2, n:].T, x[:2, :n].T, dt)
         nominal[k] = np.concatenate([u, v]).T
         dxu, safe, limited[k] = certify(nominal[k], x)

@@ -29,15 +29,22 @@ from shepherd.tasks.separation import check_separation, separate
 
 
 def drive_selected(driver: DrivingPolicy, herders: Tensor, targets: Tensor, selected: Tensor,
-                   goal_radius: float | None = None) -> Tensor:
+                   goal_radius: float | None = None, velocities: Tensor | None = None) -> Tensor:
     """Velocities ``[B, N, 2]`` (m/s) for goal-centred herders ``[B, N, 2]`` chasing ``targets[selected]``.
 
     One call of ``driver`` for all herders and environments (the driver is batched over leading dims).
-    ``goal_radius`` (m) is the scenario's, read by a goal-aware driver only.
+    ``goal_radius`` (m) is the scenario's, read by a goal-aware driver only; ``velocities`` ``[B, M, 2]``
+    (m/s, every target's) are read by a velocity-aware driver only, which then needs them.
     """
     b, n, _ = herders.shape
-    chosen = targets.gather(1, selected.long().unsqueeze(-1).expand(b, n, 2))
-    return driver(herders, chosen, goal_radius)
+    index = selected.long().unsqueeze(-1).expand(b, n, 2)
+    chosen = targets.gather(1, index)
+    if not driver.reads_velocity:
+        return driver(herders, chosen, goal_radius)
+    if velocities is None:
+        raise ValueError("this driver reads the chased target's velocity (features='relative_velocity'), and the "
+                         "caller passed no target velocities: allowed a caller with the env's target_vel")
+    return driver(herders, chosen, goal_radius, velocities.gather(1, index))
 
 
 class SelectionTask(HerdingTask):
@@ -98,7 +105,7 @@ class SelectionTask(HerdingTask):
         for _ in range(self.decision_steps):  # time steps of one decision; environments and herders stay batched
             running = ~(terminated | truncated)
             herders, targets = goal_frame(sim)
-            u = drive_selected(self.driver, herders, targets, selected, self.scenario.goal_radius)
+            u = drive_selected(self.driver, herders, targets, selected, self.scenario.goal_radius, sim.velocities)
             sim.step(separate(herders, u, self.separation, self.scenario.physics.v_h))
             total += torch.where(running.unsqueeze(-1), herder_rewards(sim, self.reward_params, selected),
                                  torch.zeros_like(total))

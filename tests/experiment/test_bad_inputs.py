@@ -73,6 +73,9 @@ CASES: dict[str, Case] = {
                               needles=("controller.checkpoint", "text.pt", "not a readable torch file"),
                               subprocess=True),
     "train-resume-garbage": T("resume={garbage_run}", needles=("resume", "garbage_run", "torch file"), subprocess=True),
+    # the driving env observes [H, T]: a velocity-aware driver trains only by APG, which sees V
+    "train-ppo-velocity-features": T("algo.features=relative_velocity",
+                                     needles=("algo.features", "relative_velocity", "'relative_goal'", "algo=apg")),
     "eval-checkpoint-code": E("controller=ppo", "controller.checkpoint={evil}",
                               needles=("controller.checkpoint", "evil.pt", "weights_only=True"), subprocess=True),
     "train-resume-code": T("resume={evil_run}", needles=("resume", "evil_run", "weights_only=True")),
