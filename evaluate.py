@@ -12,7 +12,7 @@ from omegaconf import DictConfig
 
 from shepherd.experiment.hydra_setup import register_configs, run_job
 
-register_configs()
+register_configs(algorithms=False)  # an evaluation composes no algo/: TorchRL is not imported
 
 
 @hydra.main(config_path="conf", config_name="evaluate", version_base="1.3")

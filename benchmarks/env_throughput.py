@@ -19,7 +19,7 @@ import torch
 
 from shepherd.envs import ShepherdEnv
 from shepherd.physics import PhysicsParams, ScenarioParams
-from shepherd.physics.dynamics import dynamics_step
+from shepherd.physics.dynamics import compiled_dynamics_step, dynamics_step
 
 
 def numpy_step(h: np.ndarray, t: np.ndarray, v: np.ndarray, u: np.ndarray, rng: np.random.Generator,
@@ -68,7 +68,7 @@ def bench(batch: int, seconds: float) -> dict[str, float]:
         return call
 
     out["raw eager"] = _rate(raw(dynamics_step), batch, seconds)
-    compiled = torch.compile(dynamics_step, dynamic=False)
+    compiled = compiled_dynamics_step(dynamic=False)
     out["raw compiled"] = _rate(raw(compiled), batch, seconds)
     for compile_ in (False, True):
         env = ShepherdEnv(ScenarioParams(), batch, seed=0, compile_physics=compile_)

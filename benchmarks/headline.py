@@ -31,7 +31,7 @@ import torch
 from shepherd.controllers import controller_config, make_controller
 from shepherd.experiment.allocator import keep_freed_memory
 from shepherd.physics import PhysicsParams, ScenarioParams
-from shepherd.physics.dynamics import dynamics_step
+from shepherd.physics.dynamics import compiled_dynamics_step, dynamics_step
 from shepherd.physics.noise import episode_keys
 from shepherd.physics.simulator import ShepherdSim
 from shepherd.tasks import HerdingTask, drive_selected
@@ -52,7 +52,7 @@ def raw_physics(batch: int, compiled: bool) -> float:
     g = torch.Generator().manual_seed(0)
     h, t = torch.randn(batch, 2, 2, generator=g) * 10, torch.randn(batch, 5, 2, generator=g) * 10
     v, u, xi = torch.zeros(batch, 5, 2), torch.zeros(batch, 2, 2), torch.randn(batch, 5, 2, generator=g)
-    step = torch.compile(dynamics_step, dynamic=False) if compiled else dynamics_step
+    step = compiled_dynamics_step(dynamic=False) if compiled else dynamics_step
     return batch / per_call(lambda: step(h, t, v, u, xi, p))
 
 

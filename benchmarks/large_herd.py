@@ -18,7 +18,7 @@ import argparse
 import torch
 
 from shepherd.physics import PhysicsParams, dynamics
-from shepherd.physics.dynamics import dynamics_step
+from shepherd.physics.dynamics import compiled_dynamics_step, dynamics_step
 from shepherd.physics.initial import uniform_disk
 
 from env_throughput import _rate  # noqa: E402  (same timing helper, same directory)
@@ -39,7 +39,7 @@ def bench(n: int, m: int, goal_radius: float, batch: int, seconds: float) -> dic
         saved, dynamics.SPLIT_MIN_TARGETS = dynamics.SPLIT_MIN_TARGETS, threshold
         try:
             forces[form] = dynamics.interaction_forces(t, h, p)[0]
-            for label, fn in (("eager", dynamics_step), ("compiled", torch.compile(dynamics_step, dynamic=False))):
+            for label, fn in (("eager", dynamics_step), ("compiled", compiled_dynamics_step(dynamic=False))):
                 def call(fn=fn):
                     fn(h, t, v, u, torch.randn(t.shape, generator=g), p)
                 out[f"{form}, {label}"] = _rate(call, batch, seconds)

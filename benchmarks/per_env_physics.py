@@ -15,7 +15,7 @@ import argparse
 import torch
 
 from shepherd.physics import PhysicsParams, Perturbation, draw_physics
-from shepherd.physics.dynamics import dynamics_step
+from shepherd.physics.dynamics import compiled_dynamics_step, dynamics_step
 
 from env_throughput import _rate  # noqa: E402  (same timing helper, same directory)
 
@@ -27,7 +27,7 @@ def bench(batch: int, seconds: float) -> dict[str, float]:
     v, u = torch.zeros(batch, 5, 2), torch.randn(batch, 2, 2, generator=g) * 12
     env, _ = draw_physics(p, Perturbation(scale=0.2), batch, g)
     out = {}
-    for label, fn in (("eager", dynamics_step), ("compiled", torch.compile(dynamics_step, dynamic=False))):
+    for label, fn in (("eager", dynamics_step), ("compiled", compiled_dynamics_step(dynamic=False))):
         for kind, extra in (("scalars", None), ("per-env", env)):
             def call(fn=fn, extra=extra):
                 fn(h, t, v, u, torch.randn(t.shape, generator=g), p, extra)

@@ -9,13 +9,17 @@ keep per-environment state and clear it in :meth:`Controller.reset`.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import torch
-from tensordict import TensorDictBase
 from torch import Tensor
 
 from shepherd.physics.angles import atan2
 from shepherd.physics.vectors import saturate, unit  # noqa: F401  (re-exported: the controllers' helpers)
 from shepherd.tasks.decisions import DecisionSchedule
+
+if TYPE_CHECKING:  # the TorchRL env passes a TensorDict; evaluate.py a dict of the same keys
+    from tensordict import TensorDictBase
 
 
 class Controller:

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
-from tensordict import TensorDictBase
 from torch import Tensor
 
 from shepherd.controllers.base import Controller, ScheduledController, polar, saturate, unit
@@ -19,6 +19,9 @@ from shepherd.physics.angles import atan2, wrap_angle
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.physics.vectors import perpendicular, scalar
 from shepherd.tasks.decisions import DecisionSchedule
+
+if TYPE_CHECKING:  # the TorchRL env passes a TensorDict; evaluate.py a dict of the same keys
+    from tensordict import TensorDictBase
 
 
 @dataclass(frozen=True)

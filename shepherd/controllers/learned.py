@@ -4,8 +4,9 @@ learned driver). The files they load are read by :mod:`shepherd.policy_io`."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import torch
-from tensordict import TensorDictBase
 from torch import Tensor
 
 from shepherd.controllers.base import ScheduledController
@@ -18,6 +19,9 @@ from shepherd.tasks import DecisionSchedule, drive_selected
 from shepherd.tasks.base import herder_observations, observation_permutation
 from shepherd.tasks.commitment import CHOOSERS, Commitment, RandomCommitChooser
 from shepherd.tasks.separation import check_separation, separate
+
+if TYPE_CHECKING:  # the TorchRL env passes a TensorDict; evaluate.py a dict of the same keys
+    from tensordict import TensorDictBase
 
 
 def _follow(module: torch.nn.Module, device: torch.device) -> None:

@@ -28,15 +28,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
-from tensordict import TensorDictBase
 from torch import Tensor
 
 from shepherd.controllers.base import Controller
 from shepherd.controllers.heuristics import polar_drive
 from shepherd.physics.angles import atan2, wrap_angle
 from shepherd.physics.simulator import ScenarioParams
+
+if TYPE_CHECKING:  # the TorchRL env passes a TensorDict; evaluate.py a dict of the same keys
+    from tensordict import TensorDictBase
 
 TABLE_POINTS = 4097  # samples of v(Delta) on [0, Delta_max]; linear interpolation between them
 

@@ -18,11 +18,10 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import torch
-from tensordict import TensorDict, TensorDictBase
 from torch import Tensor
 from tqdm.auto import tqdm
 
@@ -41,7 +40,10 @@ from shepherd.physics.vectors import mean_last, scalar
 from shepherd.tasks import HerdingTask, Task
 from shepherd.tasks.rewards import same_target_pairs
 
-Policy = Callable[[TensorDictBase], TensorDictBase]
+if TYPE_CHECKING:  # a TensorDict only for a plain callable (_as_tensordict); controllers read a dict
+    from tensordict import TensorDictBase
+
+Policy = Callable[["TensorDictBase"], "TensorDictBase"]
 
 
 @dataclass
@@ -397,6 +399,8 @@ class _Observations:
 
 def _as_tensordict(sim: ShepherdSim, obs: _Observations) -> TensorDictBase:
     """The raw-state keys of :class:`ShepherdEnv`'s TensorDict (for controllers that read it)."""
+    from tensordict import TensorDict
+
     b, n = sim.batch_size, sim.scenario.n_herders
     herders = TensorDict({k[1]: v for k, v in obs.items()}, batch_size=(b, n))
     return TensorDict({"herders": herders, "herder_pos": sim.herders, "target_pos": sim.targets,

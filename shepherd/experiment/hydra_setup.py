@@ -17,13 +17,16 @@ from hydra.experimental.callback import Callback
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-import shepherd.algorithms  # noqa: F401  (registers algo/<name>)
 import shepherd.controllers  # noqa: F401  (registers controller_schema/<schema>)
 from shepherd.config import ConfigError, EvaluateConfig, TrainConfig
 from shepherd.policy_io import PolicyFileError, ShippedWriteError, WriteError, in_pretrained, unwritable_reason
 
 
-def register_configs() -> None:
+def register_configs(algorithms: bool = True) -> None:
+    """Store the schemas of ``conf/``. ``algorithms``: also every algorithm's ``algo/<name>``, which
+    imports TorchRL (seconds); ``evaluate.py`` composes none and passes False."""
+    if algorithms:
+        import shepherd.algorithms  # noqa: F401  (registers algo/<name>)
     cs = ConfigStore.instance()
     cs.store(name="evaluate_schema", node=EvaluateConfig)
     cs.store(name="train_schema", node=TrainConfig)

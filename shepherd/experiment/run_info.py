@@ -65,9 +65,9 @@ def command_line() -> str:
 
 
 def run_info(cfg: DictConfig) -> dict[str, Any]:
-    import tensordict
+    from importlib.metadata import version  # the installed versions, without importing TorchRL (seconds)
+
     import torch
-    import torchrl
 
     return {
         "config": json_safe(OmegaConf.to_container(cfg, resolve=True)),
@@ -76,5 +76,5 @@ def run_info(cfg: DictConfig) -> dict[str, Any]:
         "command": command_line(),
         "started_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "versions": {"python": platform.python_version(), "torch": torch.__version__,
-                     "torchrl": torchrl.__version__, "tensordict": tensordict.__version__},
+                     "torchrl": version("torchrl"), "tensordict": version("tensordict")},
     }

@@ -15,7 +15,6 @@ import math
 
 import torch
 from torch import Tensor, nn
-from torchrl.modules import MultiAgentMLP
 
 from shepherd.models.mlp import mlp
 from shepherd.physics.angles import atan2, wrap_angle
@@ -66,6 +65,8 @@ class SelectionActor(nn.Module):
         super().__init__()
         self.n_herders, self.n_targets, self.hidden, self.scale = n_herders, n_targets, list(hidden), float(scale)
         self.features = SelectionFeatures(n_herders, n_targets, scale, features)
+        from torchrl.modules import MultiAgentMLP  # here: importing TorchRL costs seconds that evaluate.py need not
+
         self.net = MultiAgentMLP(self.features.dim, n_targets, n_herders, centralized=False,
                                  share_params=True, depth=len(hidden), num_cells=list(hidden),
                                  activation_class=nn.ReLU)
@@ -100,6 +101,8 @@ class CentralCritic(nn.Module):
         if inputs == "global":
             self.net = mlp(2 * (n_herders + n_targets) + n_herders * extra, 1, hidden)
         else:
+            from torchrl.modules import MultiAgentMLP
+
             self.net = MultiAgentMLP(2 * (n_herders + n_targets) + extra, 1, n_herders, centralized=True,
                                      share_params=True, depth=len(hidden), num_cells=list(hidden),
                                      activation_class=nn.ReLU)

@@ -12,6 +12,7 @@ state at ``t`` (positions move with the velocity at ``t``), and the target noise
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -312,7 +313,6 @@ def _short_range_terms(d: Tensor, p: PhysicsParams) -> Tensor:
     return d * c.unsqueeze(-1)
 
 
-@torch.compiler.disable  # data-dependent pair lists: left out of a compiled step, run eagerly
 def _near_target_repulsion(targets: Tensor, p: PhysicsParams) -> Tensor:
     """Eq. (4) among targets only, ``[B, M, 2]``, from the pairs within r_c found by sort-and-sweep.
 
@@ -410,3 +410,18 @@ def dynamics_step(
     new_targets = targets + velocities * dt
     new_herders = herders + (force_h + clip_control(u, p.v_h)) * dt
     return new_herders, new_targets, new_velocities
+
+
+def compiled_dynamics_step(dynamic: bool | None = None) -> Callable[..., tuple[Tensor, Tensor, Tensor]]:
+    """``torch.compile(dynamics_step, dynamic=dynamic)`` with the sort-and-sweep pair search of
+    :func:`_near_target_repulsion` left out of the graph and run eagerly (its pair lists are
+    data-dependent). ``torch.compiler.disable`` is applied here, at the first compile, rather than
+    as a decorator: it imports ``torch._dynamo`` (about 2 s), which an eager process never needs."""
+    global _near_target_repulsion, _pairs_eager
+    if not _pairs_eager:
+        _near_target_repulsion = torch.compiler.disable(_near_target_repulsion)
+        _pairs_eager = True
+    return torch.compile(dynamics_step, dynamic=dynamic)
+
+
+_pairs_eager = False  # True once _near_target_repulsion is kept out of compiled graphs

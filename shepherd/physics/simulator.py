@@ -14,7 +14,8 @@ from typing import Callable
 import torch
 from torch import Tensor
 
-from shepherd.physics.dynamics import PERTURBABLE, EnvPhysics, PhysicsParams, clip_control, dynamics_step
+from shepherd.physics.dynamics import (PERTURBABLE, EnvPhysics, PhysicsParams, clip_control, compiled_dynamics_step,
+                                      dynamics_step)
 from shepherd.physics.goal import StaticGoal, fraction_inside
 from shepherd.physics.initial import gather_targets, uniform_disk
 from shepherd.physics.noise import counter_normal
@@ -92,7 +93,7 @@ class ShepherdSim:
         self._step_fn = dynamics_step
         if compile_physics:
             # dynamic=None: static at first, one dynamic recompile once the evaluator shrinks the batch
-            self._step_fn = torch.compile(dynamics_step, dynamic=None)
+            self._step_fn = compiled_dynamics_step(dynamic=None)
 
     def seed(self, seed: int) -> None:
         self.generator.manual_seed(int(seed))

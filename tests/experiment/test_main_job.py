@@ -51,3 +51,18 @@ def check_the_documented_ordering(run_dir: Path, read_csv, read_json) -> None:
     p = comparison["mann_whitney_p"]["mappo_vs_p2p"]["settling_time"]
     assert p < 0.01, f"t*: Mann-Whitney p = {p:.2g} over {EPISODES} episodes each (4e-4 for the shipped hierarchy)"
     assert (run_dir / "comparison.png").exists() and (run_dir / "mappo" / "episode.gif").exists()
+
+
+@pytest.mark.slow  # a fresh interpreter: about 10 s
+def test_the_main_job_imports_neither_torchrl_nor_dynamo(run_script, tmp_path: Path) -> None:
+    """``python evaluate.py`` steps the simulator itself, so importing TorchRL, tensordict or
+    ``torch._dynamo`` (together about 3 s of every run) is a regression; ``env.compile=true`` and
+    ``train.py`` still import them."""
+    code = ("import runpy, sys; sys.argv = ['evaluate.py', 'episodes=2', 'level.horizon=2', 'progress=false', "
+            f"'video=false', 'plots=false', 'workers=1', 'hydra.run.dir={tmp_path}']\n"
+            "try:\n    runpy.run_path('evaluate.py', run_name='__main__')\nexcept SystemExit as e:\n    assert not e.code\n"
+            "print('LOADED', sorted(m for m in ('torchrl', 'tensordict', 'torch._dynamo') if m in sys.modules))")
+    proc = run_script("-c", code)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "LOADED []" in proc.stdout, proc.stdout[-500:]
+    assert (tmp_path / "comparison.json").exists()

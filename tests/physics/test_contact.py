@@ -16,6 +16,7 @@ from shepherd.config import ConfigError
 from shepherd.physics.dynamics import (
     SPLIT_MIN_TARGETS,
     PhysicsParams,
+    compiled_dynamics_step,
     dynamics_step,
     herder_target_repulsion,
     interaction_forces,
@@ -217,7 +218,7 @@ def test_kernel_cap_compiles(m: int) -> None:
     herders, targets, vel, noise = contact_batch(m)
     args = (herders, targets, vel, torch.zeros_like(herders), noise)
     eager = dynamics_step(*args, p)
-    compiled = torch.compile(dynamics_step, dynamic=False)(*args, p)
+    compiled = compiled_dynamics_step(dynamic=False)(*args, p)
     for a, b in zip(compiled, eager):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-4)
 

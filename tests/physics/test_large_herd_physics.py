@@ -12,8 +12,9 @@ import pytest
 import torch
 
 from shepherd.physics import dynamics
-from shepherd.physics.dynamics import (SPLIT_MIN_TARGETS, SWEEP_WINDOW, EnvPhysics, PhysicsParams, dynamics_step,
-                                       herder_target_repulsion, interaction_forces, short_range_repulsion)
+from shepherd.physics.dynamics import (SPLIT_MIN_TARGETS, SWEEP_WINDOW, EnvPhysics, PhysicsParams,
+                                       compiled_dynamics_step, dynamics_step, herder_target_repulsion,
+                                       interaction_forces, short_range_repulsion)
 
 
 def reference(targets: torch.Tensor, herders: torch.Tensor, p: PhysicsParams) -> tuple[torch.Tensor, torch.Tensor]:
@@ -112,6 +113,6 @@ def test_large_herd_step_compiles(gen) -> None:
     v, noise = torch.zeros_like(targets), torch.zeros_like(targets)
     f32 = [x.float() for x in (herders, targets, v, torch.ones_like(herders), noise)]
     eager = dynamics_step(*f32, p)
-    compiled = torch.compile(dynamics_step, dynamic=False)(*f32, p)
+    compiled = compiled_dynamics_step(dynamic=False)(*f32, p)
     for a, b in zip(compiled, eager):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-4)
