@@ -18,9 +18,12 @@
 #              step runs seeds 0, 1, 2... until one's best validation reaches ROBUST_BAR (0.99;
 #              0.7 in the heuristic-free variant, which validates under random committed choices),
 #              at most ROBUST_SEEDS (5) of them; robust/ (robust_free/) links to the run it keeps.
-#   6. goal    driving_herd_goal: P2P's driving distilled at 14 goal radii (the driver the
+#   6. velocity driving_herd_velocity: step 5's driver given the chased target's velocity
+#              (algo.features=relative_velocity, zero weights at first), APG under per-episode
+#              physics at +-30%, P2P's choices                                       6,144,000 frames
+#   7. goal    driving_herd_goal: P2P's driving distilled at 14 goal radii (the driver the
 #              mappo preset runs at the scaling levels, scaling_driver)
-#   7. pair    step 3's selector over step 5's driver, validated at nominal and +-20% physics
+#   8. pair    step 3's selector over step 6's driver, validated at nominal and +-20% physics
 #              (python -m shepherd.experiment.pair): selection_mappo.pt
 #
 # VARIANT=heuristic_free: nothing of P2P runs in any step. Step 3 (sel_free, algo=mappo_scratch) has no warm
@@ -100,11 +103,14 @@ if [ "$variant" = warm_started ]; then
     step bc "$out/bc.json" python -m shepherd.experiment.imitation --out "$out/bc.pt"
     # shellcheck disable=SC2086
     robust_search robust algo=apg algo.init_actor="$out/bc.pt" $robust_args
+    train velocity level=herd_driving algo=apg env=training_herd env.perturbation.scale=0.3 env@eval_env=robust \
+        algo.init_actor="$out/robust/policy.pt" algo.features=relative_velocity algo.lr=2e-5 algo.k_u=0.02 \
+        algo.episode_time=60 algo.total_frames=6144000 validation.every_frames=1500000 seed=0
     step goal "$out/goal.json" python -m shepherd.experiment.imitation --out "$out/goal.pt" \
         --goal-radii 3 4 5 6 7 8 9 10 11 12 13 14 15 16 --aim-fraction 0.7 --samples 4000000 --steps 20000
     mkdir -p "$out/pair"
     step pair "$out/pair/selection_mappo.json" python -m shepherd.experiment.pair --selector "$out/sel/policy.pt" \
-        --driver "$out/robust/policy.pt" --out "$out/pair/selection_mappo.pt"
+        --driver "$out/velocity/policy.pt" --out "$out/pair/selection_mappo.pt"
 else
     # shellcheck disable=SC2086
     train sel_free level=selection algo=mappo_scratch algo.driver="$out/herd/policy.pt" algo.total_frames=3022848 \

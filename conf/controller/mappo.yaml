@@ -1,9 +1,10 @@
 # The shipped hierarchy, the default of evaluate.py (selection_mappo): the size-agnostic set
-# selector (one set of weights for any N herders and M targets) over driving_herd_robust, the APG
-# driver tuned under per-episode physics at +-20% (python -m shepherd.experiment.pair made the
-# file). At the scaling levels it drives with the goal-aware distilled driver, which reads rho_G
-# (the APG tuning pushes from close behind a target, which among 50 or 100 targets makes the
-# herders collide), keeps herders apart and senses its nearest entities (docs/scaling.md).
+# selector (one set of weights for any N herders and M targets) over driving_herd_velocity, the APG
+# driver that reads the chased target's velocity, tuned under per-episode physics at +-30%
+# (python -m shepherd.experiment.pair made the file). At the scaling levels it drives with the
+# goal-aware distilled driver, which reads rho_G (the APG tuning pushes from close behind a target,
+# which among 50 or 100 targets makes the herders collide), keeps herders apart and senses its
+# nearest entities (docs/scaling.md).
 defaults:
   - /controller_schema/hierarchy@_here_
   - _self_

@@ -93,7 +93,7 @@ def test_the_set_hierarchy_aims_by_crowding_at_the_scaling_levels() -> None:
     assert make_controller("mappo", sparse).driver_goal_radius == 10.0
     fixed = make_controller({"name": "mappo", "driver_aim": 0.9}, sparse)
     assert fixed.driver_goal_radius == pytest.approx(10.0 * 0.9 / 0.7)
-    # at 2x5 the set hierarchy drives with its stored driver (driving_herd_robust), which records
+    # at 2x5 the set hierarchy drives with its stored driver (driving_herd_velocity), which records
     # no aim: told rho_G
     assert make_controller("mappo", ScenarioParams()).driver_goal_radius == 5.0
     with pytest.raises(ConfigError, match="controller.driver_aim=0.9 needs a goal-aware driver"):

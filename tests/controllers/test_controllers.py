@@ -107,7 +107,7 @@ def test_topological_hierarchy_runs_over_its_scaling_driver_only_at_scale() -> N
 def test_set_hierarchy_drives_with_the_goal_aware_driver_only_at_the_scaling_levels() -> None:
     """controller=mappo (the set selector) at a scaling level (level.sensed_targets set) runs over
     controller.scaling_driver, driving_herd_goal, told the scenario's goal radius, even with
-    controller.driver set; at N=2, M=5 it keeps the stored driver (driving_herd_robust) or
+    controller.driver set; at N=2, M=5 it keeps the stored driver (driving_herd_velocity) or
     controller.driver, and with scaling_driver=null those drive at scale too."""
     from shepherd.controllers import make_controller
     from shepherd.policy_io import load_driving_policy, shipped_policy_path
@@ -119,9 +119,9 @@ def test_set_hierarchy_drives_with_the_goal_aware_driver_only_at_the_scaling_lev
     scale = ScenarioParams(n_herders=10, n_targets=100, start_radius=35.36, goal_radius=14.14, sensed_targets=5)
     ctrl = make_controller("mappo", scale)
     assert same(ctrl, "driving_herd_goal") and ctrl.driver.goal_aware
-    assert same(make_controller("mappo", ScenarioParams()), "driving_herd_robust")  # 2x5: the stored driver
+    assert same(make_controller("mappo", ScenarioParams()), "driving_herd_velocity")  # 2x5: the stored driver
     assert not same(make_controller("mappo", ScenarioParams()), "driving_herd_goal")
-    assert same(make_controller({"name": "mappo", "scaling_driver": None}, scale), "driving_herd_robust")
+    assert same(make_controller({"name": "mappo", "scaling_driver": None}, scale), "driving_herd_velocity")
     assert same(make_controller({"name": "mappo", "driver": "driving_herd_bc"}, scale), "driving_herd_goal")
     assert same(make_controller({"name": "mappo", "driver": "driving_herd_bc"}, ScenarioParams()), "driving_herd_bc")
     assert same(make_controller({"name": "mappo", "driver": "driving_herd_bc", "scaling_driver": None}, scale),
@@ -131,9 +131,9 @@ def test_set_hierarchy_drives_with_the_goal_aware_driver_only_at_the_scaling_lev
     assert not torch.allclose(ctrl.driver(h, t, 14.14), ctrl.driver(h, t, 5.0))
 
 
-def test_default_preset_is_the_set_selector_paired_with_the_robust_driver_with_separation() -> None:
+def test_default_preset_is_the_set_selector_paired_with_the_velocity_driver_with_separation() -> None:
     """controller=mappo: selection_mappo_set's selector weights (shepherd.experiment.pair) over
-    driving_herd_robust, herders kept 1 m apart, deciding every 0.05 s; controller.driver and
+    driving_herd_velocity (which reads the chased target's velocity), herders kept 1 m apart, deciding every 0.05 s; controller.driver and
     controller.herder_separation swap the driver under the same weights and change the distance;
     the MLP presets keep no separation; a negative distance is refused with the key and the range."""
     from shepherd.config import ConfigError
@@ -147,8 +147,9 @@ def test_default_preset_is_the_set_selector_paired_with_the_robust_driver_with_s
     want = trained.state_dict()
     assert want.keys() == plain.selector.state_dict().keys()
     assert all(torch.equal(plain.selector.state_dict()[k], v) for k, v in want.items())
-    robust = load_driving_policy(shipped_policy_path("driving_herd_robust")).state_dict()
+    robust = load_driving_policy(shipped_policy_path("driving_herd_velocity")).state_dict()
     assert all(torch.equal(plain.driver.state_dict()[k], v) for k, v in robust.items())
+    assert plain.driver.reads_velocity
     # paired: not the driver the selector trained over (driving_herd_scratch)
     assert not all(torch.equal(trained_driver.state_dict()[k], v) for k, v in robust.items())
     assert not plain.driver.goal_aware

@@ -78,16 +78,17 @@ def test_set_hierarchy_selects_from_the_shifted_targets_and_drives_the_real_ones
     t0 = t0 * (4.0 / t0.norm(dim=-1, keepdim=True).clamp_min(4.0))  # every target inside the 5 m goal
     herders = torch.randn(256, 2, 2, generator=g) * 6
     ctrl.reset()
-    ctrl.act(herders, t0, torch.zeros(256, 2), None)
+    ctrl.act(herders, t0, torch.zeros(256, 2), {"target_vel": torch.zeros_like(t0)})
     velocity = torch.randn(256, 5, 2, generator=g) * 3  # m/s
     t1 = t0 + velocity * sc.physics.dt
-    u, sel = ctrl.act(herders, t1, torch.zeros(256, 2), None)
+    # the driver reads the chased target's velocity (the env's target_vel), the lookahead its own estimate
+    u, sel = ctrl.act(herders, t1, torch.zeros(256, 2), {"target_vel": velocity})
     seen = t1 + TAU * velocity
     want = ctrl.selector(herder_observations(herders, seen, observation_permutation(2, herders.device)))
     assert torch.equal(sel, want)
     unshifted = ctrl.selector(herder_observations(herders, t1, observation_permutation(2, herders.device)))
     assert not torch.equal(sel, unshifted)  # the shift changes some choices
-    raw = drive_selected(ctrl.driver, herders, t1, sel, ctrl.driver_goal_radius)
+    raw = drive_selected(ctrl.driver, herders, t1, sel, ctrl.driver_goal_radius, velocity)
     torch.testing.assert_close(u, separate(herders, raw, 1.0, sc.physics.v_h))
     with pytest.raises(ConfigError, match=r"^controller\.lookahead=3\.0 is out of range: allowed 0 to 2"):
         make_controller({**ahead, "lookahead": 3}, sc)

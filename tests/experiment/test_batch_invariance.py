@@ -17,7 +17,7 @@ from shepherd.physics.noise import episode_keys
 from shepherd.physics.simulator import ScenarioParams
 
 # short episodes: some settle (and leave the batch early), some reach the horizon
-SCENARIO = ScenarioParams(horizon=16.0, containment_time=3.0)
+SCENARIO = ScenarioParams(horizon=12.0, containment_time=3.0)  # both kinds of episode end, for P2P and the hierarchy
 
 
 # (batch_size, workers): one batch, batches of 12 and 5 in this process, then in 2 or 3 forked workers
@@ -107,7 +107,7 @@ def test_the_records_do_not_depend_on_how_often_the_batch_syncs(name):
     from shepherd.experiment import evaluation as ev
     from shepherd.tasks import HerdingTask
 
-    scenario = ScenarioParams(horizon=16.13, containment_time=1.0)
+    scenario = ScenarioParams(horizon=10.13, containment_time=1.0)
     ctrl = make_controller(controller_config(name, "controller"), scenario, "controller")
     episodes = torch.arange(17, 57)  # seed 0's episode 17 settles within 10 s under either controller
     recs = {}

@@ -197,6 +197,29 @@ def test_the_heuristic_free_pipeline_pins_the_shipped_runs_seeds_and_frames(repo
             assert training["frames"] == cfg.algo.total_frames, name
 
 
+def test_the_pipelines_velocity_step_is_the_shipped_velocity_drivers_command(repo_root: Path, compose) -> None:
+    """The warm-started pipeline's velocity step runs the command recorded in driving_herd_velocity.json
+    (the same overrides, over the pipeline's own robust driver instead of the shipped one), and the
+    pair deploys the default's selector over that step's driver."""
+    steps = _pipeline_trains(repo_root / "benchmarks" / "default_pipeline.sh", "warm_started")
+    assert list(steps) == ["drv", "herd", "sel", "robust", "velocity"]
+    assert "algo.init_actor=$out/robust/policy.pt" in steps["velocity"]
+    record = json.loads((repo_root / "shepherd" / "pretrained" / "driving_herd_velocity.json").read_text())
+    shipped = shlex.split(record["training_command"])[1:]
+
+    def own(overrides: list[str]) -> list[str]:  # less where it reads and writes
+        return sorted(o for o in overrides if not o.startswith(("hydra.", "resume=", "algo.init_actor=")))
+
+    assert own(steps["velocity"]) == own(shipped)
+    assert "algo.init_actor=driving_herd_robust" in shipped
+    cfg = compose("train", [o.replace("$out/robust/policy.pt", "driving_herd_robust") for o in steps["velocity"]
+                            if not o.startswith(("hydra.", "resume="))])
+    assert cfg.algo.features == "relative_velocity" == record["arch"]["features"]
+    assert cfg.seed == record["seed"] and record["frames"] <= cfg.algo.total_frames
+    text = (repo_root / "benchmarks" / "default_pipeline.sh").read_text()
+    assert '--selector "$out/sel/policy.pt" \\\n        --driver "$out/velocity/policy.pt"' in text
+
+
 @pytest.mark.parametrize("env, message", [
     ({"VARIANT": "warm"}, "VARIANT=warm is not a variant: allowed warm_started, heuristic_free"),
     ({"ROBUST_BAR": "1.5"}, "ROBUST_BAR=1.5 is out of range: allowed a number in [0, 1]"),

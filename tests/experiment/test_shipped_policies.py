@@ -52,6 +52,7 @@ CASES: dict[str, tuple[str, dict, int, int]] = {
     "driving_herd_bc": ("herd_driving", {"name": "ppo", "checkpoint": "driving_herd_bc"}, 1000, 10),
     "driving_herd_goal": ("herd_driving", {"name": "ppo", "checkpoint": "driving_herd_goal"}, 1000, 10),
     "driving_herd_robust": ("herd_driving", {"name": "ppo", "checkpoint": "driving_herd_robust"}, 1000, 10),
+    "driving_herd_velocity": ("herd_driving", {"name": "ppo", "checkpoint": "driving_herd_velocity"}, 1000, 10),
     "driving_herd_scratch": ("herd_driving", {"name": "random_commit", "checkpoint": "driving_herd_scratch"}, 1000, 10),
     "driving_herd_robust_free": ("herd_driving", {"name": "random_commit", "checkpoint": "driving_herd_robust_free"},
                                  1000, 10),

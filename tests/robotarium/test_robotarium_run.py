@@ -53,7 +53,7 @@ def test_the_hierarchy_chooses_and_drives_in_the_policy_frame(short_run):
 
     policy = PolicyFrameController(SHORT)
     x = start_layout(SHORT, 0)
-    u, sel = policy(x[:2, :2].T, x[:2, 2:].T)
+    u, sel = policy(x[:2, :2].T, x[:2, 2:].T, np.zeros((5, 2)))  # the targets start at rest, as in the run
     assert u.shape == (2, 2) and sel.shape == (2,)
     np.testing.assert_array_equal(sel, short_run.series["selected"][0])
     nominal = short_run.series["nominal"][0, :, :2].T.astype(np.float64)

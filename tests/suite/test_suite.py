@@ -256,7 +256,7 @@ def test_a_result_made_with_another_preset_or_policy_file_is_stale(tmp_path: Pat
     exp = load_specs(["hierarchy"])["hierarchy"]
     inputs = runner.controller_inputs(exp, None)
     assert set(inputs) == {"mappo", "p2p", "lama", "mappo_scratch"}
-    assert {"selection_mappo", "driving_herd_robust", "driving_herd_goal"} <= set(inputs["mappo"]["policies"])
+    assert {"selection_mappo", "driving_herd_velocity", "driving_herd_goal"} <= set(inputs["mappo"]["policies"])
     result = tmp_path / "hierarchy.json"
 
     def write(**extra) -> None:

@@ -47,8 +47,8 @@ def test_every_preset_has_a_row_naming_its_policies() -> None:
 
     assert set(rows) == {p.stem for p in PRESETS.glob("*.yaml")}
     # the driver stored with a hierarchy and the drivers a preset sets count (controller=mappo: its
-    # stored driving_herd_robust and its scaling_driver), and so does the driver a rule-free chooser loads
-    assert rows["mappo"].endswith("| `selection_mappo`, `driving_herd_robust`, `driving_herd_goal` | no |")
+    # stored driving_herd_velocity and its scaling_driver), and so does the driver a rule-free chooser loads
+    assert rows["mappo"].endswith("| `selection_mappo`, `driving_herd_velocity`, `driving_herd_goal` | no |")
     assert rows["random_commit"].endswith("| `driving_herd` | no |")
     assert rows["mappo_scratch"].endswith("| `selection_mappo_scratch`, `driving_herd_robust_free` | yes |")
 
