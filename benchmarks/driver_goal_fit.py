@@ -48,7 +48,8 @@ def main() -> None:
         inside = t.norm(dim=-1) < rg
         for name, policy in drivers.items():
             with torch.no_grad():
-                u = policy(h, t, rg)
+                # P2P's labels do not depend on the target's velocity: a velocity-aware driver sees it at rest
+                u = policy(h, t, rg, torch.zeros_like(t) if policy.reads_velocity else None)
             err, err_aim = (u - true).square().mean(-1), (u - aimed).square().mean(-1)
             print(f"{name:24s} {preset:7s} {err.mean():9.3f} {err[inside].mean():9.3f} {err_aim.mean():13.3f}")
 

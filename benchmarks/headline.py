@@ -103,10 +103,11 @@ def parts(batch: int) -> dict[str, float]:
     h, t = sim.herders - center.unsqueeze(-2), sim.targets - center.unsqueeze(-2)
     obs = ev._Observations(task, sim)
     choice = ctrl.choose(h, t, obs)
-    u = drive_selected(ctrl.driver, h, t, choice)
+    v, rg = sim.velocities, ctrl.driver_goal_radius  # read by a velocity-aware (goal-aware) driver only
+    u = drive_selected(ctrl.driver, h, t, choice, rg, v)
     every = ctrl.schedule.decision_steps
     selector = per_call(lambda: ctrl.choose(h, t, ev._Observations(task, sim)))
-    out = {"driver": per_call(lambda: drive_selected(ctrl.driver, h, t, choice))}
+    out = {"driver": per_call(lambda: drive_selected(ctrl.driver, h, t, choice, rg, v))}
     state = [x.clone() for x in (sim.herders, sim.targets, sim.velocities, sim.step_count, sim.streak)]
 
     def physics():

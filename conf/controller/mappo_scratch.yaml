@@ -1,5 +1,5 @@
-# The heuristic-free hierarchy: the default's recipe with no warm start, no distilled driver and no heuristic labels
-# anywhere in training (VARIANT=heuristic_free bash benchmarks/default_pipeline.sh trains it end to end): the set
+# The heuristic-free hierarchy: the default's recipe with no warm start, no distilled driver, no heuristic labels
+# anywhere in training and no velocity step (VARIANT=heuristic_free bash benchmarks/default_pipeline.sh trains it end to end): the set
 # selector with commitment over the APG driver tuned under per-episode physics at +-20%.
 defaults:
   - /controller_schema/hierarchy@_here_

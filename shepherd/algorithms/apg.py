@@ -33,6 +33,7 @@ import torch
 from torch import Tensor
 
 from shepherd.algorithms.base import GradientLearner, LearnerConfig, register_algorithm
+from shepherd.config import ConfigError
 from shepherd.controllers import P2PController, p2p_targets
 from shepherd.models.driving import (VELOCITY_FEATURES, DrivingFeatures, DrivingPolicy, GaussianDrivingActor,
                                      widen_to_velocity)
@@ -92,6 +93,11 @@ class APG(GradientLearner):
                                       f"driving_herd_goal, a ppo .pt or null)")
             self.actor_net = policy.net.to(self.device).train()
             if cfg.features in VELOCITY_FEATURES and not self.actor_net.features.reads_velocity:
+                if self.actor_net.features.mode != "relative":
+                    raise ConfigError(f"algo.features={cfg.features!r} widens a driver with features='relative' "
+                                      f"(it adds V to [T, T - H]); algo.init_actor={cfg.init_actor!r} has features="
+                                      f"{self.actor_net.features.mode!r}: allowed a relative driver (driving_herd_bc, "
+                                      f"driving_herd_robust), a relative_velocity one, or algo.features=relative")
                 # the same driver with the chased target's velocity as two more inputs (zero weights at first)
                 self.actor_net = widen_to_velocity(self.actor_net).train()
             self.actor_net.features.goal_radius = scenario.goal_radius  # a goal-aware driver is tuned at this goal

@@ -183,10 +183,12 @@ def expand_done(batch: TensorDictBase) -> None:
         nxt.set((GROUP, key), flag.unsqueeze(-1).expand(*flag.shape[:-1], n, 1))
 
 
-def check_observed_features(mode: str, algo: str) -> None:
-    """Refuse, for a learner trained on the driving env's observation ``[H, T]``, a mode it cannot feed."""
+def check_observed_features(mode: str, algo: str, init_actor: str | None = None) -> None:
+    """Refuse, for a learner trained on the driving env's observation ``[H, T]``, a mode it cannot feed
+    (``init_actor``: the file the mode came from, named instead of ``algo.features``)."""
     if mode in VELOCITY_FEATURES:
-        raise ConfigError(f"algo.features={mode!r} reads the chased target's velocity, which the observation "
+        key = f"algo.init_actor={init_actor!r} has features" if init_actor else "algo.features"
+        raise ConfigError(f"{key}={mode!r}, which reads the chased target's velocity, which the observation "
                           f"algo={algo} trains on does not hold: allowed one of "
                           f"{[f for f in FEATURES if f not in VELOCITY_FEATURES]}, or algo=apg (it differentiates "
                           f"through the velocity)")

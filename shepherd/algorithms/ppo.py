@@ -167,7 +167,7 @@ class PPO(ClipPPOLearner):
                                       f"driving_herd_goal or a ppo .pt)")
             cfg.hidden = [m.out_features for m in init.net.modules() if isinstance(m, nn.Linear)][:-1]
             cfg.features = init.net.features.mode  # and its inputs (a goal-aware driver has two more)
-        check_observed_features(cfg.features, "ppo")
+        check_observed_features(cfg.features, "ppo", cfg.init_actor)
         rg = scenario.goal_radius  # read only by a goal-aware feature mode
         self.actor_net = GaussianDrivingActor(cfg.hidden, v_h, DrivingFeatures(cfg.features, scale, rg),
                                               cfg.log_std_init).to(self.device)

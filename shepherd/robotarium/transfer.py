@@ -103,19 +103,18 @@ class PolicyFrameController:
         self.controller.reset(None)
 
     @torch.no_grad()
-    def __call__(self, herders: np.ndarray, targets: np.ndarray, target_velocities: np.ndarray | None = None
+    def __call__(self, herders: np.ndarray, targets: np.ndarray, target_velocities: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:
         """Robot positions ``[N, 2]``, ``[M, 2]`` (m, goal at the origin) and the targets' velocity state
-        ``[M, 2]`` (m/s, robot frame; read by controllers that see velocities) -> (velocities ``[N, 2]``
-        (m/s, robot frame), selected target ``[N]``)."""
+        ``[M, 2]`` (m/s, robot frame; read by controllers that see velocities, as the default's driver)
+        -> (velocities ``[N, 2]`` (m/s, robot frame), selected target ``[N]``)."""
         s = self.scaling
         h = torch.as_tensor(s.to_policy(herders), dtype=torch.float32)[None]
         t = torch.as_tensor(s.to_policy(targets), dtype=torch.float32)[None]
         self.sim.reset(None, herders=h, targets=t)
         center = self.sim.center
         obs = {("herders", k): v for k, v in self.task.observations(self.sim).items()}
-        if target_velocities is not None:
-            obs["target_vel"] = torch.as_tensor(s.velocity_to_policy(target_velocities), dtype=torch.float32)[None]
+        obs["target_vel"] = torch.as_tensor(s.velocity_to_policy(target_velocities), dtype=torch.float32)[None]
         u, selected = self.controller.act(self.sim.herders - center.unsqueeze(-2),
                                           self.sim.targets - center.unsqueeze(-2), center, obs)
         return s.velocity_to_robot(u[0].double().numpy()), selected[0].numpy().copy()
@@ -158,6 +157,7 @@ def run_transfer(p: TransferParams, seed: int, *, progress: bool = False) -> Run
                   mininterval=0.5):
         x = np.array(robotarium.get_poses(), dtype=np.float64)
         poses[k] = x
+        # the velocity state that moved the targets over the last step (zeta = 60 relaxes it within a step)
         u, selected[k] = policy(x[:2, :n].T, x[:2, n:].T, targets.velocity)
         v = targets.step(x[:2, n:].T, x[:2, :n].T, dt)
         nominal[k] = np.concatenate([u, v]).T

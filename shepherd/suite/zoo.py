@@ -43,8 +43,9 @@ def heuristics(name: str, records: dict[str, dict[str, Any]], seen: frozenset = 
         out.append("distilled from P2P's polar driving")
     if "warm_start" in record or (name.startswith("selection_") and record.get("preset") == "fast"):
         out.append("warm start: behaviour cloning of P2P's choices")
-    if re.search(r"algo=apg(\s|$)", command):
-        out.append("P2P's choices while it trained in the herd, from driving_herd_bc")
+    if re.search(r"algo=apg(\s|$)", command):  # from algo.init_actor, APG's default when the command names none
+        init = re.search(r"algo\.init_actor=(\S+)", command)
+        out.append(f"P2P's choices while it trained in the herd, from {init.group(1) if init else 'driving_herd_bc'}")
     driver = record.get("driver")
     if driver and heuristics(driver, records, seen | {name}):
         out.append(f"over {driver}")

@@ -76,6 +76,11 @@ CASES: dict[str, Case] = {
     # the driving env observes [H, T]: a velocity-aware driver trains only by APG, which sees V
     "train-ppo-velocity-features": T("algo.features=relative_velocity",
                                      needles=("algo.features", "relative_velocity", "'relative_goal'", "algo=apg")),
+    # APG widens only a relative driver: a goal-aware one has no [T, T - H]-only first layer to widen
+    "train-apg-velocity-from-goal-driver": T("level=herd_driving", "algo=apg", "algo.init_actor=driving_herd_goal",
+                                             "algo.features=relative_velocity",
+                                             needles=("algo.features", "algo.init_actor='driving_herd_goal'",
+                                                      "'relative_goal'", "allowed a relative driver")),
     "eval-checkpoint-code": E("controller=ppo", "controller.checkpoint={evil}",
                               needles=("controller.checkpoint", "evil.pt", "weights_only=True"), subprocess=True),
     "train-resume-code": T("resume={evil_run}", needles=("resume", "evil_run", "weights_only=True")),

@@ -2,10 +2,9 @@
 shell (``evaluate.py``'s ``__main__`` in-process: Hydra, ``run_job``, forked workers, plots, GIF) on
 20 of its episodes, reaches the documented ordering.
 
-The documented 1000-episode run (seed 0; docs/notes/measurements.md): success 100.0% for both;
-medians t* 14.16 s against 23.86 s, t_g 10.15 s against 19.50 s, d_f 167.70 m against 216.36 m. On the first 20 episodes: t* 13.97 s
-against 24.20 s (Mann-Whitney p = 4e-4), t_g 9.50 against 17.96 s, d_f 161.8 against 227.6 m. The
-medians are recomputed here from each controller's ``episodes.csv``, not read from the summaries.
+The documented 1000-episode run (results/paper/hierarchy.json, rendered into docs/results.md): both
+succeed in every episode, and the hierarchy's t*, t_g and d_f medians are below P2P's at p < 0.001.
+The medians are recomputed here from each controller's ``episodes.csv``, not read from the summaries.
 Checked by hand that it fails when the hierarchy is broken or slowed: with the selector's weights
 shuffled (tests/experiment/test_shipped_policies.py's ``scrambled_copy``) no episode succeeds; over the
 distilled driver before its APG tuning (``controller.driver=driving_herd_bc``) t* is 21.4 s against
@@ -45,11 +44,11 @@ def check_the_documented_ordering(run_dir: Path, read_csv, read_json) -> None:
         assert mappo < p2p, f"{key}: median {mappo:.2f} for the hierarchy against {p2p:.2f} for P2P"
         # episodes.csv writes 6 significant digits (report.py, ``:.6g``): each value within 5e-6 of itself
         assert comparison["summaries"]["mappo"][key]["median"] == pytest.approx(mappo, rel=5e-6)
-    # t*: the documented gap (0.59 of P2P's median), not a tie broken by noise
+    # t*: the documented gap (well under 0.75 of P2P's median), not a tie broken by noise
     t_mappo, t_p2p = np.median(column("mappo", "settling_time")), np.median(column("p2p", "settling_time"))
     assert t_mappo <= 0.75 * t_p2p, f"t* median {t_mappo:.2f} s against P2P's {t_p2p:.2f} s"
     p = comparison["mann_whitney_p"]["mappo_vs_p2p"]["settling_time"]
-    assert p < 0.01, f"t*: Mann-Whitney p = {p:.2g} over {EPISODES} episodes each (4e-4 for the shipped hierarchy)"
+    assert p < 0.01, f"t*: Mann-Whitney p = {p:.2g} over {EPISODES} episodes each"
     assert (run_dir / "comparison.png").exists() and (run_dir / "mappo" / "episode.gif").exists()
 
 
