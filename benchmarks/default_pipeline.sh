@@ -20,7 +20,7 @@
 #              at most ROBUST_SEEDS (5) of them; robust/ (robust_free/) links to the run it keeps.
 #   6. velocity driving_herd_velocity: step 5's driver given the chased target's velocity
 #              (algo.features=relative_velocity, zero weights at first), APG under per-episode
-#              physics at +-30%, P2P's choices                                       6,144,000 frames
+#              physics at +-30%, P2P's choices; the same seed search as step 5          6,144,000 frames
 #   7. goal    driving_herd_goal: P2P's driving distilled at 14 goal radii (the driver the
 #              mappo preset runs at the scaling levels, scaling_driver)
 #   8. pair    step 3's selector over step 6's driver, validated at nominal and +-20% physics
@@ -103,9 +103,10 @@ if [ "$variant" = warm_started ]; then
     step bc "$out/bc.json" python -m shepherd.experiment.imitation --out "$out/bc.pt"
     # shellcheck disable=SC2086
     robust_search robust algo=apg algo.init_actor="$out/bc.pt" $robust_args
-    train velocity level=herd_driving algo=apg env=training_herd env.perturbation.scale=0.3 env@eval_env=robust \
-        algo.init_actor="$out/robust/policy.pt" algo.features=relative_velocity algo.lr=2e-5 algo.k_u=0.02 \
-        algo.episode_time=60 algo.total_frames=6144000 validation.every_frames=1500000 seed=0
+    # the same seed search as step 5 (seed 0 first, which the shipped driver is): a collapse shows as its validation
+    robust_search velocity level=herd_driving algo=apg env=training_herd env.perturbation.scale=0.3 \
+        env@eval_env=robust algo.init_actor="$out/robust/policy.pt" algo.features=relative_velocity algo.lr=2e-5 \
+        algo.k_u=0.02 algo.episode_time=60 algo.total_frames=6144000 validation.every_frames=1500000
     step goal "$out/goal.json" python -m shepherd.experiment.imitation --out "$out/goal.pt" \
         --goal-radii 3 4 5 6 7 8 9 10 11 12 13 14 15 16 --aim-fraction 0.7 --samples 4000000 --steps 20000
     mkdir -p "$out/pair"

@@ -207,13 +207,13 @@ def test_the_pipelines_velocity_step_is_the_shipped_velocity_drivers_command(rep
     record = json.loads((repo_root / "shepherd" / "pretrained" / "driving_herd_velocity.json").read_text())
     shipped = shlex.split(record["training_command"])[1:]
 
-    def own(overrides: list[str]) -> list[str]:  # less where it reads and writes
-        return sorted(o for o in overrides if not o.startswith(("hydra.", "resume=", "algo.init_actor=")))
+    def own(overrides: list[str]) -> list[str]:  # less where it reads and writes, and the searched seed
+        return sorted(o for o in overrides if not o.startswith(("hydra.", "resume=", "algo.init_actor=", "seed=")))
 
-    assert own(steps["velocity"]) == own(shipped)
+    assert own(steps["velocity"]) == own(shipped) and "seed=0" in shipped  # the search's first seed
     assert "algo.init_actor=driving_herd_robust" in shipped
     cfg = compose("train", [o.replace("$out/robust/policy.pt", "driving_herd_robust") for o in steps["velocity"]
-                            if not o.startswith(("hydra.", "resume="))])
+                            if not o.startswith(("hydra.", "resume="))] + ["seed=0"])
     assert cfg.algo.features == "relative_velocity" == record["arch"]["features"]
     assert cfg.seed == record["seed"] and record["frames"] <= cfg.algo.total_frames
     text = (repo_root / "benchmarks" / "default_pipeline.sh").read_text()
