@@ -37,6 +37,7 @@ from shepherd.config import ConfigError
 from shepherd.controllers import P2PController, p2p_targets
 from shepherd.models.driving import (VELOCITY_FEATURES, DrivingFeatures, DrivingPolicy, GaussianDrivingActor,
                                      widen_to_velocity)
+from shepherd.models.mlp import hidden_sizes
 from shepherd.physics.dynamics import EnvPhysics, dynamics_step
 from shepherd.physics.goal import StaticGoal
 from shepherd.physics.initial import uniform_disk
@@ -93,16 +94,15 @@ class APG(GradientLearner):
                                       f"driving_herd_goal, a ppo .pt or null)")
             self.actor_net = policy.net.to(self.device).train()
             if cfg.features in VELOCITY_FEATURES and not self.actor_net.features.reads_velocity:
-                if self.actor_net.features.mode != "relative":
-                    raise ConfigError(f"algo.features={cfg.features!r} widens a driver with features='relative' "
-                                      f"(it adds V to [T, T - H]); algo.init_actor={cfg.init_actor!r} has features="
-                                      f"{self.actor_net.features.mode!r}: allowed a relative driver (driving_herd_bc, "
-                                      f"driving_herd_robust), a relative_velocity one, or algo.features=relative")
                 # the same driver with the chased target's velocity as two more inputs (zero weights at first)
-                self.actor_net = widen_to_velocity(self.actor_net).train()
+                try:
+                    self.actor_net = widen_to_velocity(self.actor_net).train()
+                except ValueError as err:  # not a relative driver: the message says what is allowed
+                    raise ConfigError(f"algo.features={cfg.features!r} over algo.init_actor={cfg.init_actor!r}: "
+                                      f"{err}") from None
             self.actor_net.features.goal_radius = scenario.goal_radius  # a goal-aware driver is tuned at this goal
             cfg.features = self.actor_net.features.mode
-            cfg.hidden = [m.out_features for m in self.actor_net.net.modules() if isinstance(m, torch.nn.Linear)][:-1]
+            cfg.hidden = hidden_sizes(self.actor_net.net)
         else:  # from scratch: a fresh actor drawn from torch's (seeded) global RNG, as PPO's
             self.actor_net = GaussianDrivingActor(cfg.hidden, scenario.physics.v_h,
                                                   DrivingFeatures(cfg.features, scenario.start_radius,
@@ -180,7 +180,7 @@ class APG(GradientLearner):
             excess = (r - rg).clamp_min(0.0).sum(-1).mean()
             depth = r.sum(-1).mean()
             effort = u.norm(dim=-1).sum(-1).mean()
-            chase = (h - t.gather(1, self.selected.unsqueeze(-1).expand(b, self.n, 2))).norm(dim=-1).sum(-1).mean()
+            chase = (h - t.gather(1, index)).norm(dim=-1).sum(-1).mean()  # the choices held over this step
             cost = cost + excess + cfg.k_depth * depth + cfg.k_u * effort + cfg.k_chase * chase
             totals["excess"] += float(excess.detach())
             totals["depth"] += float(depth.detach())

@@ -23,7 +23,7 @@ from torchrl.objectives.value import GAE
 from shepherd.algorithms.base import (GROUP, ClipPPOConfig, CollectorLearner, check_observed_features, expand_done,
                                      register_algorithm)
 from shepherd.models.driving import DrivingFeatures, DrivingPolicy, GaussianDrivingActor
-from shepherd.models.mlp import mlp
+from shepherd.models.mlp import hidden_sizes, mlp
 from shepherd.policy_io import PolicyFileError, driving_arch, load_driving_policy, resolve_policy
 
 
@@ -165,7 +165,7 @@ class PPO(ClipPPOLearner):
                 raise PolicyFileError(f"algo.init_actor={cfg.init_actor!r} holds a {init.kind} policy: PPO fine-tunes "
                                       f"a ppo driver (allowed: driving_ppo, driving_herd, driving_herd_bc, "
                                       f"driving_herd_goal or a ppo .pt)")
-            cfg.hidden = [m.out_features for m in init.net.modules() if isinstance(m, nn.Linear)][:-1]
+            cfg.hidden = hidden_sizes(init.net)
             cfg.features = init.net.features.mode  # and its inputs (a goal-aware driver has two more)
         check_observed_features(cfg.features, "ppo", cfg.init_actor)
         rg = scenario.goal_radius  # read only by a goal-aware feature mode

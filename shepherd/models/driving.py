@@ -23,7 +23,7 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor, nn
 
-from shepherd.models.mlp import mlp
+from shepherd.models.mlp import hidden_sizes, mlp
 from shepherd.physics.vectors import scalar
 
 FEATURES = ("relative", "absolute", "relative_goal", "relative_velocity")
@@ -69,12 +69,11 @@ class DrivingFeatures(nn.Module):
         h, t = obs[..., :2], obs[..., 2:4]
         if self.mode == "absolute":
             return torch.cat([t, h], dim=-1) / self.scale
-        if self.reads_velocity:
-            v = obs[..., 4:6]
-            return torch.cat([t / scalar(self.scale, t), (t - h) / scalar(self.scale, t),
-                              v / scalar(VELOCITY_SCALE, v)], dim=-1)
         if not self.goal_aware:
-            return torch.cat([t, t - h], dim=-1) / scalar(self.scale, t)
+            relative = torch.cat([t, t - h], dim=-1) / scalar(self.scale, t)
+            if not self.reads_velocity:
+                return relative
+            return torch.cat([relative, obs[..., 4:6] / scalar(VELOCITY_SCALE, t)], dim=-1)
         rg = self.goal_radius if goal_radius is None else goal_radius
         if rg is None:
             raise ValueError(f"features={self.mode!r} reads the goal radius, and none was given: pass "
@@ -165,7 +164,8 @@ class DrivingPolicy(nn.Module):
         else:
             obs = torch.cat([herder, target], dim=-1)
         lead = obs.shape[:-1]
-        obs = obs.reshape(-1, obs.shape[-1])  # one 2-D matmul per layer (what F.linear does with N-D input, minus its reshapes)
+        # one 2-D matmul per layer (what F.linear does with N-D input, minus its reshapes)
+        obs = obs.reshape(-1, self.net.features.obs_dim)
         if self.kind == "ppo":
             return self.net.mean(obs, goal_radius).reshape(*lead, 2)
         return self.net.grid[self.net(obs, goal_radius).argmax(dim=-1)].reshape(*lead, 2)
@@ -177,12 +177,11 @@ def widen_to_velocity(actor: GaussianDrivingActor) -> GaussianDrivingActor:
     mode = actor.features.mode
     if mode != "relative":
         raise ValueError(f"features='relative_velocity' widens a driver with features='relative' (it adds V to "
-                         f"[T, T - H]); this one has features={mode!r}: allowed a relative driver, or the same "
-                         f"features as it has")
+                         f"[T, T - H]); this one has features={mode!r}: allowed a relative driver (driving_herd_bc, "
+                         f"driving_herd_robust), or the same features as it has")
     first = next(m for m in actor.net.modules() if isinstance(m, nn.Linear))
-    hidden = [m.out_features for m in actor.net.modules() if isinstance(m, nn.Linear)][:-1]
-    wide = GaussianDrivingActor(hidden, actor.v_h, DrivingFeatures("relative_velocity", actor.features.scale,
-                                                                    actor.features.goal_radius))
+    features = DrivingFeatures("relative_velocity", actor.features.scale, actor.features.goal_radius)
+    wide = GaussianDrivingActor(hidden_sizes(actor.net), actor.v_h, features)
     state = {k: v.clone() for k, v in actor.state_dict().items()}
     key = next(k for k, v in actor.named_parameters() if v is first.weight)
     state[key] = torch.cat([first.weight.detach(), first.weight.new_zeros(first.out_features, 2)], dim=1)

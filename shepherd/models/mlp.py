@@ -19,3 +19,9 @@ def mlp(in_dim: int, out_dim: int, hidden: Sequence[int], activation: str = "rel
         layers += [nn.Linear(a, b), ACTIVATIONS[activation]()]
     layers.append(nn.Linear(dims[-1], out_dim))
     return nn.Sequential(*layers)
+
+
+def hidden_sizes(net: nn.Module) -> list[int]:
+    """The hidden widths of an :func:`mlp` (or any module whose Linear layers run in order): every
+    Linear layer's output width but the last's."""
+    return [m.out_features for m in net.modules() if isinstance(m, nn.Linear)][:-1]

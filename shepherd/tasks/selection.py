@@ -34,16 +34,13 @@ def drive_selected(driver: DrivingPolicy, herders: Tensor, targets: Tensor, sele
 
     One call of ``driver`` for all herders and environments (the driver is batched over leading dims).
     ``goal_radius`` (m) is the scenario's, read by a goal-aware driver only; ``velocities`` ``[B, M, 2]``
-    (m/s, every target's) are read by a velocity-aware driver only, which then needs them.
+    (m/s, every target's) are read by a velocity-aware driver only, which refuses a call without them.
     """
     b, n, _ = herders.shape
     index = selected.long().unsqueeze(-1).expand(b, n, 2)
     chosen = targets.gather(1, index)
-    if not driver.reads_velocity:
+    if not driver.reads_velocity or velocities is None:
         return driver(herders, chosen, goal_radius)
-    if velocities is None:
-        raise ValueError("this driver reads the chased target's velocity (features='relative_velocity'), and the "
-                         "caller passed no target velocities: allowed a caller with the env's target_vel")
     return driver(herders, chosen, goal_radius, velocities.gather(1, index))
 
 

@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from shepherd.models.driving import DrivingFeatures, DrivingPolicy, GaussianDrivingActor, widen_to_velocity
+from shepherd.models.mlp import hidden_sizes
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.policy_io import load_driving_policy, save_driving_policy, shipped_policy_path
 from shepherd.tasks import drive_selected
@@ -49,13 +50,15 @@ def test_only_a_relative_driver_widens() -> None:
     goal = GaussianDrivingActor([8], 8.0, DrivingFeatures("relative_goal", 25.0))
     with pytest.raises(ValueError, match=r"features='relative_goal'.*allowed a relative driver"):
         widen_to_velocity(goal)
+    relative = GaussianDrivingActor([8, 4], 8.0, DrivingFeatures("relative", 25.0))
+    assert hidden_sizes(widen_to_velocity(relative).net) == [8, 4]
 
 
 def test_a_velocity_driver_without_a_velocity_is_refused() -> None:
     pol = _velocity_policy()
     with pytest.raises(ValueError, match=r"reads the chased target's velocity.*pass velocity \(m/s"):
         pol(torch.zeros(3, 2), torch.ones(3, 2))
-    with pytest.raises(ValueError, match=r"passed no target velocities: allowed a caller with the env's target_vel"):
+    with pytest.raises(ValueError, match=r"chased target's velocity.*pass velocity \(m/s, the env's target_vel"):
         drive_selected(pol, torch.zeros(1, 2, 2), torch.ones(1, 3, 2), torch.zeros(1, 2, dtype=torch.long))
 
 
