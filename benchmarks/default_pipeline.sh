@@ -28,8 +28,8 @@
 #
 # VARIANT=heuristic_free: nothing of P2P runs in any step. Step 3 (sel_free, algo=mappo_scratch) has no warm
 # start and commits to its choices (without commitment the set selector does not learn from scratch),
-# step 5 starts from step 2's driver under random committed choices (robust_free), steps 4 and 6
-# do not run and the pair (pair_free) deploys with scaling_driver=null.
+# steps 5 and 6 run under random committed choices (robust_free from step 2's driver, velocity_free
+# from that), steps 4 and 7 do not run and the pair (pair_free) deploys with scaling_driver=null.
 #
 #   OMP_NUM_THREADS=1 bash benchmarks/default_pipeline.sh [out dir]        # default outputs/train/default_pipeline
 #   OMP_NUM_THREADS=1 VARIANT=heuristic_free bash benchmarks/default_pipeline.sh [out dir]
@@ -118,9 +118,12 @@ else
         seed=1 validation.every_frames=1000000 validation.episodes=200
     # shellcheck disable=SC2086
     robust_search robust_free algo=apg_scratch algo.init_actor="$out/herd/policy.pt" $robust_args
+    robust_search velocity_free level=herd_driving algo=apg_scratch env=training_herd env.perturbation.scale=0.3 \
+        env@eval_env=robust algo.init_actor="$out/robust_free/policy.pt" algo.features=relative_velocity \
+        algo.lr=2e-5 algo.k_u=0.02 algo.episode_time=60 algo.total_frames=6144000 validation.every_frames=1500000
     mkdir -p "$out/pair_free"
     step pair_free "$out/pair_free/selection_mappo.json" python -m shepherd.experiment.pair \
-        --selector "$out/sel_free/policy.pt" --driver "$out/robust_free/policy.pt" \
+        --selector "$out/sel_free/policy.pt" --driver "$out/velocity_free/policy.pt" \
         --out "$out/pair_free/selection_mappo.pt"
 fi
 awk -F'\t' -v v="$variant" '$1 == v { s += $3; print "  " $2 ": " $3 " s" } END { printf "%s: %d s (%.1f min) over the steps in steps.tsv (a resumed step counts each part)\n", v, s, s / 60 }' "$out/steps.tsv"

@@ -1,6 +1,7 @@
-# The heuristic-free hierarchy: the default's recipe with no warm start, no distilled driver, no heuristic labels
-# anywhere in training and no velocity step (VARIANT=heuristic_free bash benchmarks/default_pipeline.sh trains it end to end): the set
-# selector with commitment over the APG driver tuned under per-episode physics at +-20%.
+# The heuristic-free hierarchy: the default's recipe with no warm start, no distilled driver and no heuristic labels
+# anywhere in training (VARIANT=heuristic_free bash benchmarks/default_pipeline.sh trains it end to end): the set
+# selector with commitment over driving_herd_velocity_free, the APG driver that reads the chased target's velocity,
+# tuned under per-episode physics at +-30% and random committed choices.
 defaults:
   - /controller_schema/hierarchy@_here_
   - _self_

@@ -102,13 +102,18 @@ def pair(selector: str, driver: str, out: Path, episodes: int = 1000, seed: int 
     else:
         training = {k: v for k, v in source.items() if k in ("frames", "wall_time_s", "seed", "warm_start", "driver")}
     meta = {k: v for k, v in source.items() if k in ("algo", "preset", "arch")}
+    selector_name = sel_path.stem if sel_path.parent.name == "pretrained" else str(sel_path)
+    made_by = source.get("made_by") or []
+    if "selector_training" in source:  # re-paired: name the selector it holds, and not the pair that replaced
+        selector_name = source.get("selector", selector_name)  # the driver this one replaces again
+        made_by = [c for c in made_by if not c.startswith("python -m shepherd.experiment.pair ")]
     meta.update({
         "driver": drv_path.stem if drv_path.parent.name == "pretrained" else str(drv_path),
-        "selector": sel_path.stem if sel_path.parent.name == "pretrained" else str(sel_path),
+        "selector": selector_name,
         "selector_training": training,
         # heuristic-free only if no heuristic went into either part
         "heuristic_free": source.get("heuristic_free") is True and driver_record.get("heuristic_free") is True,
-        "made_by": [*(source.get("made_by") or []), command],
+        "made_by": [*made_by, command],
         "driver_made_by": driver_record.get("made_by") or [],  # how the driver file itself was trained
         "git_commit": info["git_commit"], "started_utc": info["started_utc"], "versions": info["versions"],
         **validations,

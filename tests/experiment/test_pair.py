@@ -30,7 +30,12 @@ def test_pair_writes_the_selector_over_the_other_driver_and_records_both(tmp_pat
     assert _same(load_torch(out)["driver"]["state_dict"], load_torch(shipped_policy_path("driving_herd_robust"))["state_dict"])
     assert selector.commit  # the selector's own arch travels with it
     meta = json.loads(out.with_suffix(".json").read_text())
-    assert (meta["selector"], meta["driver"]) == ("selection_mappo_scratch", "driving_herd_robust")
+    # a re-paired file names the selector it holds (not itself) and its training, not the pair it replaces
+    source = json.loads(shipped_policy_path("selection_mappo_scratch").with_suffix(".json").read_text())
+    assert (meta["selector"], meta["driver"]) == (source["selector"], "driving_herd_robust")
+    assert meta["selector"].endswith("sel_free/policy.pt")
+    assert meta["made_by"][:-1] == [c for c in source["made_by"] if "shepherd.experiment.pair" not in c]
+    assert meta["made_by"][0].startswith("python train.py level=selection algo=mappo_scratch")
     assert meta["selector_training"]["driver"] == "driving_herd_scratch"
     assert meta["validation"]["episodes"] == meta["validation_robust"]["episodes"] == 2
     assert meta["validation_robust"]["perturbation"]  # the robust validation drew per-episode physics

@@ -169,20 +169,23 @@ def test_the_heuristic_free_pipeline_pins_the_shipped_runs_seeds_and_frames(repo
     layers: each training step composes with the previous step's output in place of its shipped
     file, names the shipped run's seed, preset and frame count, and is heuristic-free by its config."""
     steps = _pipeline_trains(repo_root / "benchmarks" / "default_pipeline.sh", "heuristic_free")
-    assert list(steps) == ["drv", "herd", "sel_free", "robust_free"]
+    assert list(steps) == ["drv", "herd", "sel_free", "robust_free", "velocity_free"]
     assert "algo.init_actor=$out/drv/policy.pt" in steps["herd"]  # each step trains on the one before
     assert "algo.driver=$out/herd/policy.pt" in steps["sel_free"]
     assert "algo.init_actor=$out/herd/policy.pt" in steps["robust_free"]
+    assert "algo.init_actor=$out/robust_free/policy.pt" in steps["velocity_free"]
     shipped = {"drv": "driving_ppo_paper", "herd": "driving_herd_scratch", "sel_free": "selection_mappo_scratch"}
     text = (repo_root / "benchmarks" / "default_pipeline.sh").read_text()
-    # the pair deploys sel_free's selector over robust_free's driver
-    assert '--selector "$out/sel_free/policy.pt" --driver "$out/robust_free/policy.pt"' in text
-    inputs = {"$out/drv/policy.pt": "driving_ppo_paper", "$out/herd/policy.pt": "driving_herd_scratch"}
+    # the pair deploys sel_free's selector over velocity_free's driver
+    assert '--selector "$out/sel_free/policy.pt" --driver "$out/velocity_free/policy.pt"' in text
+    inputs = {"$out/drv/policy.pt": "driving_ppo_paper", "$out/herd/policy.pt": "driving_herd_scratch",
+              "$out/robust_free/policy.pt": "driving_herd_robust_free"}
     for name, overrides in steps.items():
         overrides = [f"{k}={inputs.get(v, v)}" for k, v in (o.split("=", 1) for o in overrides)]
         cfg = compose("train", [o for o in overrides if not o.startswith(("hydra.", "resume="))])
-        if name == "robust_free":  # it searches seeds from 0 (the shipped driver is the one it kept)
-            record = json.loads((repo_root / "shepherd" / "pretrained" / "driving_herd_robust_free.json").read_text())
+        if name in ("robust_free", "velocity_free"):  # they search seeds from 0 (the shipped driver is the one kept)
+            kept = {"robust_free": "driving_herd_robust_free", "velocity_free": "driving_herd_velocity_free"}[name]
+            record = json.loads((repo_root / "shepherd" / "pretrained" / f"{kept}.json").read_text())
             assert cfg.algo.scratch and cfg.algo.chooser == "random" and record["heuristic_free"] is True
             assert record["frames"] == cfg.algo.total_frames and record["preset"] == cfg.algo.preset
             assert 0 <= record["seed"] < 5
@@ -218,6 +221,22 @@ def test_the_pipelines_velocity_step_is_the_shipped_velocity_drivers_command(rep
     assert cfg.seed == record["seed"] and record["frames"] <= cfg.algo.total_frames
     text = (repo_root / "benchmarks" / "default_pipeline.sh").read_text()
     assert '--selector "$out/sel/policy.pt" \\\n        --driver "$out/velocity/policy.pt"' in text
+
+
+def test_the_heuristic_free_velocity_step_is_the_shipped_drivers_command(repo_root: Path) -> None:
+    """VARIANT=heuristic_free's velocity step runs the command recorded in driving_herd_velocity_free.json
+    (over the pipeline's own robust_free driver instead of the shipped one), and that record is
+    heuristic-free: the shipped heuristic-free driver is the pipeline's, not a hand-tuned run."""
+    steps = _pipeline_trains(repo_root / "benchmarks" / "default_pipeline.sh", "heuristic_free")
+    record = json.loads((repo_root / "shepherd" / "pretrained" / "driving_herd_velocity_free.json").read_text())
+    shipped = shlex.split(record["training_command"])[1:]
+
+    def own(overrides: list[str]) -> list[str]:  # less where it reads and writes, and the searched seed
+        return sorted(o for o in overrides if not o.startswith(("hydra.", "resume=", "algo.init_actor=", "seed=")))
+
+    assert own(steps["velocity_free"]) == own(shipped) and "seed=0" in shipped
+    assert "algo.init_actor=driving_herd_robust_free" in shipped
+    assert record["heuristic_free"] is True and record["arch"]["features"] == "relative_velocity"
 
 
 @pytest.mark.parametrize("env, message", [

@@ -56,6 +56,8 @@ CASES: dict[str, tuple[str, dict, int, int]] = {
     "driving_herd_scratch": ("herd_driving", {"name": "random_commit", "checkpoint": "driving_herd_scratch"}, 1000, 10),
     "driving_herd_robust_free": ("herd_driving", {"name": "random_commit", "checkpoint": "driving_herd_robust_free"},
                                  1000, 10),
+    "driving_herd_velocity_free": ("herd_driving", {"name": "random_commit", "checkpoint": "driving_herd_velocity_free"},
+                                   1000, 20),
     "selection_mappo": ("selection", {"name": "mappo"}, 1000, 10),
     "selection_dqn_ps": ("selection", {"name": "dqn_ps"}, 1000, 10),
     "selection_mappo_scratch": ("selection", {"name": "mappo_scratch"}, 1000, 10),

@@ -50,7 +50,7 @@ def test_every_preset_has_a_row_naming_its_policies() -> None:
     # stored driving_herd_velocity and its scaling_driver), and so does the driver a rule-free chooser loads
     assert rows["mappo"].endswith("| `selection_mappo`, `driving_herd_velocity`, `driving_herd_goal` | no |")
     assert rows["random_commit"].endswith("| `driving_herd` | no |")
-    assert rows["mappo_scratch"].endswith("| `selection_mappo_scratch`, `driving_herd_robust_free` | yes |")
+    assert rows["mappo_scratch"].endswith("| `selection_mappo_scratch`, `driving_herd_velocity_free` | yes |")
 
 
 def test_a_recorded_recipe_is_in_the_row_and_names_a_committed_script() -> None:
