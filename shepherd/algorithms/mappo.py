@@ -69,7 +69,9 @@ class MAPPOConfig(SelectionOptions, ClipPPOConfig):
     set_velocities: bool = False
     # more herd sizes for MAPPO itself, each [N, M, rho_0 (m), rho_G (m)] (arch=set only): the
     # iterations cycle through the level's size and these, each size its own envs (num_envs of
-    # them, twice the level's horizon, as warm_start_sizes); validation stays at the level's size
+    # them, twice the level's horizon, as warm_start_sizes), its own goal radius in the actor's and
+    # critic's features and its reward per target at the level's scale (k_t x M_level / M, so one
+    # critic's returns keep one scale); validation stays at the level's size
     train_sizes: list = field(default_factory=list)
     # the frozen driver at the train_sizes entries (shipped name or .pt), as the deployed preset's
     # controller.scaling_driver runs at the large-herd levels; null = algo.driver at every size
@@ -141,6 +143,13 @@ class MAPPO(ClipPPOLearner):
             raise PolicyFileError(f"algo.init_actor={name!r}: its selector's layers do not match this run's "
                                   f"algo.arch/hidden/features and level sizes (allowed: a hierarchy trained "
                                   f"with the same)") from None
+
+    def set_goal_radius(self, radius: float) -> None:
+        """The goal radius (m) the set actor and critic measure a target's distance outside the goal
+        against: over ``algo.train_sizes`` the runner sets each batch's own, as a deployed set
+        selector is told the radius of the level it runs at (an MLP reads no radius)."""
+        if self.cfg.arch == "set":
+            self.actor_net.goal_radius = self.critic_net.goal_radius = float(radius)
 
     def _batch_stats(self, batch) -> dict[str, float]:
         """Besides the explained variance: how often a herder's choice changes from one decision to

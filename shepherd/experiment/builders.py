@@ -266,8 +266,12 @@ def build_training(cfg: DictConfig) -> TrainingSetup:
         other = options
         if getattr(a, "scaling_driver", None):
             other = dict(options, driver=resolve_driver(a.scaling_driver, "algo.scaling_driver")[0])
-        # the level's size first, then one per algo.train_sizes entry (its own seed: other starts)
-        envs = [_training_env(level.train_task(sc, reward, other if i else options), sc, a.num_envs, goal,
+        # the level's size first, then one per algo.train_sizes entry (its own seed: other starts),
+        # each with its reward per target at the level's scale: the selection reward sums over the
+        # M targets, and a critic that pools over targets cannot tell M, so unscaled returns at
+        # M = 50 (about 50 x those at M = 5) would leave it no value to fit for both
+        envs = [_training_env(level.train_task(sc, _per_target(reward, scenario, sc) if i else reward,
+                                               other if i else options), sc, a.num_envs, goal,
                               seed + 1000 * i, device, bool(cfg.env.compile))
                 for i, sc in enumerate(warm_start_scenarios(scenario, sizes) if sizes else [scenario])]
         env, extra_envs = envs[0], tuple(envs[1:])
@@ -275,6 +279,13 @@ def build_training(cfg: DictConfig) -> TrainingSetup:
         extra_envs = ()
     learner = cls(a, scenario, device=device, generator=generator, goal=goal)
     return TrainingSetup(a, learner, env, scenario, val_scenario, driver, driver_path, generator, extra_envs)
+
+
+def _per_target(reward: RewardParams, level: ScenarioParams, size: ScenarioParams) -> RewardParams:
+    """``reward`` at another herd ``size``: the selection term's ``k_t`` times ``M_level / M``."""
+    if reward.objective != "selection":
+        return reward
+    return dataclasses.replace(reward, k_t=reward.k_t * level.n_targets / size.n_targets)
 
 
 def _training_env(task, scenario: ScenarioParams, num_envs: int, goal, seed: int, device: torch.device,

@@ -46,7 +46,8 @@ class CollectorRunner:
     With ``extra_envs`` (``algo.train_sizes``: the same task at other herd sizes) there is one
     collector per env and iteration ``k`` (counted from ``first_iteration``, which a resumed run
     sets to the iterations it has done) takes its batch from env ``k mod (1 + len(extra_envs))``:
-    the level's size, then each other size in turn."""
+    the level's size, then each other size in turn, each at its own goal radius
+    (:meth:`~shepherd.algorithms.mappo.MAPPO.set_goal_radius`)."""
 
     def __init__(self, env, learner: CollectorLearner, frames_per_batch: int, containment_time: float,
                  extra_envs: tuple = (), first_iteration: int = 0):
@@ -57,18 +58,27 @@ class CollectorRunner:
                                      auto_register_policy_transforms=False) for e in (env, *extra_envs)]
         self.iteration = int(first_iteration)
         self._closed_carriers: list | None = None
+        # over several sizes a set network reads each target's distance outside the goal's edge:
+        # it collects and learns at each size with that size's goal radius (m), then returns to the
+        # level's, which validation, checkpoints and the exported policy's arch read
+        self.goal_radii = [float(e.base_env.sim.scenario.goal_radius) for e in (env, *extra_envs)] \
+            if extra_envs else []
 
     def __iter__(self) -> Iterator[Iteration]:
         streams = [iter(c) for c in self.collectors]
         t_last = time.perf_counter()
         while True:
             which = self.iteration % len(streams)
+            if self.goal_radii:
+                self.learner.set_goal_radius(self.goal_radii[which])
             batch = next(streams[which])
             t_collect = time.perf_counter() - t_last
             episodes = episode_stats(batch, self.containment_time)
             t0 = time.perf_counter()
             stats = self.learner.update(batch)
             t_update = time.perf_counter() - t0
+            if self.goal_radii:
+                self.learner.set_goal_radius(self.goal_radii[0])
             if len(streams) > 1:  # which size this iteration trained on: 0 the level's, i the i-th of algo.train_sizes
                 stats["train_size"] = float(which)
             self.iteration += 1

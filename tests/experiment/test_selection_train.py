@@ -499,3 +499,35 @@ def test_mappo_over_herd_sizes_builds_an_env_per_size(tmp_path: Path, train_cfg)
     with pytest.raises(ConfigError, match=r"algo\.train_sizes gives the sizes .*\[4, 20, 30\.0, 9\.0\]\] and the "
                                           r"checkpoint was trained at .*\[4, 20, 30\.0, 8\.0\]\]: allowed"):
         check_sizes(saved, other.extra_envs)
+
+
+def test_mappo_over_herd_sizes_collects_and_learns_at_each_sizes_goal_radius_and_reward_scale(train_cfg) -> None:
+    """Over algo.train_sizes each batch is collected and learned from with its own size's goal
+    radius in the set networks' features (the loss's copies of the networks included), as the
+    deployed selector is told the radius of the level it runs at; between batches the networks
+    hold the level's radius, which validation and the exported arch read. The other size's
+    selection reward is per target at the level's scale: k_t x 5 / 12."""
+    from shepherd.experiment.builders import build_training
+    from shepherd.experiment.runners import CollectorRunner
+
+    setup = build_training(train_cfg("mappo", *MIXED_SIZES))
+    level, other = setup.env.base_env.task.reward_params, setup.extra_envs[0].base_env.task.reward_params
+    assert other.k_t == pytest.approx(level.k_t * 5 / 12, rel=1e-12) and other.k_u == level.k_u
+    a = setup.algo_cfg
+    runner = CollectorRunner(setup.env, setup.learner, a.num_envs * a.rollout_steps,
+                             setup.scenario.containment_time, setup.extra_envs)
+    seen: list[tuple[int, float]] = []  # (iteration, goal radius) at every forward pass
+    nets = {id(m): m for m in (setup.learner.actor_net, setup.learner.critic_net, *setup.learner.loss.modules())
+            if hasattr(m, "goal_radius")}
+    assert len(nets) >= 2  # the actor and the critic
+    hooks = [m.register_forward_pre_hook(lambda mod, args: seen.append((runner.iteration, mod.goal_radius)))
+             for m in nets.values()]
+    try:
+        for k, _ in zip(range(2), runner):
+            assert setup.learner.actor_net.goal_radius == setup.learner.critic_net.goal_radius == 5.0
+    finally:
+        for h in hooks:
+            h.remove()
+        runner.close()
+    by_iteration = {k: {r for i, r in seen if i == k} for k in (0, 1)}
+    assert by_iteration == {0: {5.0}, 1: {6.0}}
