@@ -64,6 +64,11 @@ class ClipPPOConfig(LearnerConfig):
     normalize_advantage: bool = True
     max_grad_norm: Optional[float] = None
     critic_warmup_iterations: int = 0  # critic-only updates first, so that a warm-started actor meets sane advantages
+    # the critic's network predicts standardised values: its output is loc + scale x net, with loc
+    # and scale the mean and std of the first batch's value targets (kept in the checkpoint), and
+    # its loss is taken in those units (critic_coeff / scale^2). A critic from scratch otherwise
+    # starts at 0 against returns of tens to hundreds, which a fine-tune's lr does not reach
+    value_norm: bool = False
 
 
 @dataclass

@@ -50,6 +50,28 @@ class PPOConfig(ClipPPOConfig):
     chooser: str = "p2p"
 
 
+class ValueScale(nn.Module):
+    """``loc + scale * net(...)``: a critic whose ``net`` predicts standardised values. ``loc`` and
+    ``scale`` (buffers, in the return's units) start at 0 and 1 and are set once, by :meth:`fit`."""
+
+    def __init__(self, net: nn.Module):
+        super().__init__()
+        self.net = net
+        self.register_buffer("loc", torch.zeros(()))
+        self.register_buffer("scale", torch.ones(()))
+        self.register_buffer("fitted", torch.zeros((), dtype=torch.bool))
+
+    def forward(self, *args: torch.Tensor) -> torch.Tensor:
+        return self.loc + self.scale * self.net(*args)
+
+    def fit(self, targets: torch.Tensor) -> None:
+        """Standardise by ``targets``' mean and std (a std of 0 keeps the scale at 1)."""
+        std = targets.std()
+        self.loc.copy_(targets.mean())
+        self.scale.copy_(std if float(std) > 0 else torch.ones_like(std))
+        self.fitted.fill_(True)
+
+
 class ClipPPOLearner(CollectorLearner):
     """What PPO (driving) and MAPPO (selection) share: ``ClipPPOLoss`` and ``GAE`` on the
     ``herders`` group keys, and the minibatch update with optional critic-only warm-up iterations.
@@ -63,6 +85,10 @@ class ClipPPOLearner(CollectorLearner):
         # the herders together (the team, as the shared actor of MAPPO is trained on every herder's
         # samples): only the trailing value dimension, of size 1, is excluded, which states the
         # reduction explicitly and leaves the numbers as a reduction over every dimension gives.
+        self.value_scale = None
+        if cfg.value_norm:  # the loss and GAE call the same module, so both see loc and scale
+            self.value_scale = ValueScale(self.critic.module).to(self.device)
+            self.critic.module = self.value_scale
         self.loss = ClipPPOLoss(self.actor, self.critic, clip_epsilon=cfg.clip_epsilon,
                                 entropy_coeff=cfg.entropy_coeff, critic_coeff=cfg.critic_coeff,
                                 normalize_advantage=cfg.normalize_advantage,
@@ -90,6 +116,10 @@ class ClipPPOLearner(CollectorLearner):
         expand_done(batch)
         with torch.no_grad():
             self.gae(batch)
+            if self.value_scale is not None and not bool(self.value_scale.fitted):
+                self.value_scale.fit(batch.get("value_target"))
+                self._scale_critic_loss()
+                self.gae(batch)  # the advantages under the standardised critic
             diagnostics = self._batch_stats(batch)
         flat = batch.select(*self.loss_keys).reshape(-1)
         n = flat.shape[0]
@@ -127,18 +157,30 @@ class ClipPPOLearner(CollectorLearner):
         ev = 1.0 - (target - value).var() / var if var > 0 else torch.tensor(float("nan"))
         return {"explained_variance": float(ev)}
 
+    def _scale_critic_loss(self) -> None:
+        """The critic's loss in standardised units: ``critic_coeff / scale^2`` times the squared error."""
+        self.loss.critic_coeff.fill_(self.cfg.critic_coeff / float(self.value_scale.scale) ** 2)
+
     def _extra_stats(self) -> dict[str, float]:
         return {}
 
     def state_dict(self) -> dict:
-        return {"actor": self.actor_net.state_dict(), "critic": self.critic_net.state_dict(),
-                "optimizer": self.optimizer.state_dict(), "updates": self.updates}
+        state = {"actor": self.actor_net.state_dict(), "critic": self.critic_net.state_dict(),
+                 "optimizer": self.optimizer.state_dict(), "updates": self.updates}
+        if self.value_scale is not None:
+            state["value_scale"] = {k: v for k, v in self.value_scale.state_dict().items() if not k.startswith("net.")}
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         self.actor_net.load_state_dict(state["actor"])
         self.critic_net.load_state_dict(state["critic"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.updates = int(state.get("updates", 0))
+        if self.value_scale is not None and "value_scale" in state:
+            for k, v in state["value_scale"].items():
+                getattr(self.value_scale, k).copy_(v)
+            if bool(self.value_scale.fitted):
+                self._scale_critic_loss()
 
 
 class _Critic(nn.Module):
