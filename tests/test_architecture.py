@@ -223,11 +223,14 @@ def _check_pair_command(args, meta_path: Path, meta: dict, commands: list[str], 
     assert args.out == Path("shepherd/pretrained") / here.name and args.overwrite_shipped, command
     assert args.episodes >= 1, command
     trained = [c for c in commands[:-1] if c.startswith("python train.py")]
-    if trained and args.selector == f"{trained[-1].split('hydra.run.dir=')[1].split()[0]}/policy.pt":
+    run_policy = f"{trained[-1].split('hydra.run.dir=')[1].split()[0]}/policy.pt" if trained else None
+    # re-paired in place (--selector names this very file): the record names the selector it held
+    repaired = args.selector == here.stem and meta["selector"] == run_policy
+    if trained and (args.selector == run_policy or repaired):
         # a recipe that pairs the selector its own training run wrote (not a shipped file): that run's
         # command comes right before the pair, and the file holds the shipped driver it names
         assert commands.index(command) == len(commands) - 1 and commands[-2] == trained[-1], command
-        assert meta["selector"] == args.selector and meta["driver"] == args.driver, command
+        assert meta["selector"] == run_policy and meta["driver"] == args.driver, command
         driver = load_driving_policy(resolve_policy(args.driver, key="--driver", prefix="driving_")).state_dict()
         paired_driver = load_hierarchy(here)[1].state_dict()
         assert all(torch.equal(paired_driver[k], v) for k, v in driver.items()), command
