@@ -104,8 +104,9 @@ def pair(selector: str, driver: str, out: Path, episodes: int = 1000, seed: int 
     meta = {k: v for k, v in source.items() if k in ("algo", "preset", "arch")}
     selector_name = sel_path.stem if sel_path.parent.name == "pretrained" else str(sel_path)
     made_by = source.get("made_by") or []
-    if "selector_training" in source:  # re-paired: name the selector it holds, and not the pair that replaced
-        selector_name = source.get("selector", selector_name)  # the driver this one replaces again
+    if "selector_training" in source:  # a paired file re-paired: name the selector it holds (not the
+        # file itself), and drop the pair command this one replaces from its recipe
+        selector_name = source.get("selector", selector_name)
         made_by = [c for c in made_by if not c.startswith("python -m shepherd.experiment.pair ")]
     meta.update({
         "driver": drv_path.stem if drv_path.parent.name == "pretrained" else str(drv_path),
