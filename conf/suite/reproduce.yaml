@@ -12,7 +12,7 @@ defaults:
 
 tier: quick            # quick: fewer episodes, the same experiments; paper: the paper's protocol
 controller: null       # null: each experiment's own controllers; a name or a policy .pt: it against P2P everywhere
-rerun: false           # true: run an experiment again even when its result for this config exists
+rerun: false           # true: evaluate every controller again; false: a finished experiment is skipped, and only the controllers whose preset or policy files changed are evaluated again
 workers: 1             # evaluate.py workers per run (1: the launcher runs experiments side by side); null: one per core
 results_dir: null      # null: results/paper (tier=paper), else outputs/reproduce/<tier>[-<controller>]
 

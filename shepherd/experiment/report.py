@@ -12,7 +12,15 @@ import numpy as np
 import torch
 
 from shepherd.experiment.evaluation import EvaluationResult
-from shepherd.metrics import DIAGNOSTIC_NAMES, METRIC_NAMES, SCALING_NAMES, TRACKING_NAMES, summarize, summarize_scaling
+from shepherd.metrics import (
+    DIAGNOSTIC_NAMES,
+    METRIC_NAMES,
+    SCALING_NAMES,
+    TRACKING_NAMES,
+    summarize,
+    summarize_scaling,
+    summarize_tracking,
+)
 from shepherd.policy_io import write_json  # noqa: F401  (the project's one atomic writer, re-exported)
 
 LABELS = {
@@ -69,9 +77,9 @@ BOOLEAN_COLUMNS = ("success", "tracked", "chi_reached_one", "criterion")
 def read_episode_table(path: Path, name: str | None = None) -> EvaluationResult:
     """The twin of :func:`write_episode_table`: an ``episodes.csv`` (or the evaluation directory
     holding it) back as an :class:`EvaluationResult` with its summary recomputed, so it prints with
-    :func:`format_table`. The tracking summary needs which episodes gathered, which the table does
-    not keep, so it is left out; the wall time is metrics.json's beside it (NaN without one).
-    ``name``: the directory's name by default."""
+    :func:`format_table`. Which episodes gathered (the tracking metrics' denominator) is read back
+    from ``chi_after_gathering``, which is empty exactly where an episode never gathered; the wall
+    time is metrics.json's beside it (NaN without one). ``name``: the directory's name by default."""
     path = Path(path)
     if path.is_dir():
         path = path / "episodes.csv"
@@ -88,6 +96,9 @@ def read_episode_table(path: Path, name: str | None = None) -> EvaluationResult:
         if k in per_episode:
             per_episode[k] = per_episode[k] > 0.5
     summary = summarize(per_episode)
+    if all(k in per_episode for k in (*TRACKING_NAMES, "tracked")):
+        per_episode["gathered"] = ~torch.isnan(per_episode["chi_after_gathering"])
+        summary["tracking"] = summarize_tracking(per_episode)
     if all(k in per_episode for k in (*SCALING_NAMES, "chi_reached_one", "criterion")):
         summary["scaling"] = summarize_scaling(per_episode)
     metrics = path.parent / "metrics.json"

@@ -64,7 +64,8 @@ def command(cfg: DictConfig, name: str) -> str:
 
 
 def run(cfg: DictConfig, out_dir: Path) -> None:
-    """One experiment: skipped when its optional extra is missing, not rerun when its result exists."""
+    """One experiment: skipped when its optional extra is missing, not rerun when its result exists;
+    where only some controllers changed, only those are evaluated again (``rerun=true``: all)."""
     check(cfg)
     name = HydraConfig.get().runtime.choices["experiment"]
     spec = parse(name, cfg.experiment)
@@ -85,7 +86,7 @@ def run(cfg: DictConfig, out_dir: Path) -> None:
     work = Path(out_dir) / "runs"
     try:
         data = run_experiment(spec, cfg.tier, work, result, controller=cfg.controller, workers=cfg.workers,
-                              command=command(cfg, name), progress=say)
+                              command=command(cfg, name), progress=say, reuse=not cfg.rerun)
     except RuntimeError as err:  # one failed program: recorded for the report, and the sweep goes on
         say(f"FAILED after {time.perf_counter() - start:.0f} s: {err}")
         write_failure(spec, cfg.tier, result, cfg.controller, str(err), command(cfg, name))

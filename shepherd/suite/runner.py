@@ -4,7 +4,8 @@ Every run is a subprocess of the program a user would type (``evaluate.py``, ``p
 shepherd.robotarium``, ``benchmarks/headline.py``), so the suite measures exactly what the docs
 tell a user to run. The JSON holds the experiment's config, the commit, the seeds and episodes,
 the machine, every metric's median and mean with 95% intervals, the Mann-Whitney p of every pair
-of controllers, and the verdicts against the paper.
+of controllers, and the verdicts against the paper. Each controller's episodes are kept beside it
+(:func:`episodes_store`), so that a run after one controller changed evaluates that one alone.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import numpy as np
 import torch
 
 from shepherd.config import ConfigError
-from shepherd.policy_io import DRIVING_FORMAT, SELECTION_FORMAT, load_torch, resolve_policy, write_json
+from shepherd.policy_io import DRIVING_FORMAT, SELECTION_FORMAT, load_torch, resolve_policy, write_json, write_text
 from shepherd.suite.spec import HIGHER_IS_BETTER, Experiment
 from shepherd.suite.stats import describe, success_interval, verdict
 
@@ -102,10 +103,13 @@ def _call(argv: list[str], log: Path) -> None:
 
 
 def _evaluate_argv(exp: Experiment, tier: str, seed: int, run_dir: Path, extra: list[str],
-                   workers: int | None) -> list[str]:
+                   workers: int | None, names: list[str]) -> list[str]:
+    """evaluate.py's command line for the controllers ``names`` of ``exp`` (each one's episodes
+    are the same whichever others run beside it: the seed alone draws them)."""
     episodes = exp.episodes[tier]
     # compare= takes the composed controller where the name is the same, so its checkpoint applies
-    pick = [f"compare=[{','.join(exp.controllers)}]"] + ([f"controller={exp.controllers[0]}", *extra] if extra else [])
+    mine = extra if extra and names[0] == exp.controllers[0] else []
+    pick = [f"compare=[{','.join(names)}]"] + ([f"controller={exp.controllers[0]}", *mine] if mine else [])
     argv = [sys.executable, "evaluate.py", *exp.overrides_for(tier), *pick, f"episodes={episodes}", f"seed={seed}",
             "video=false", "plots=false", "progress=false", f"hydra.run.dir={run_dir}"]
     return argv + ([f"workers={workers}"] if workers else [])
@@ -130,21 +134,72 @@ def _controller_result(rows: list[dict[str, str]], metrics: tuple[str, ...], see
     return out
 
 
+def episodes_store(result: Path) -> Path:
+    """Where an experiment's per-episode tables live beside its JSON:
+    ``<results dir>/episodes/<experiment>/seed_<s>/<controller>.csv`` (evaluate.py's ``episodes.csv``)."""
+    return result.parent / "episodes" / result.stem
+
+
+def reusable(previous: dict[str, Any] | None, inputs: dict[str, Any], store: Path, seed: int,
+             episodes: int) -> set[str]:
+    """The controllers whose episodes at ``seed`` need not be evaluated again: ``previous`` (the
+    experiment's last result, of the same config) measured each with the same inputs (preset
+    values and policy files), and its table of ``episodes`` rows is in ``store``."""
+    if not previous or previous.get("status") == "failed":
+        return set()
+    run = previous.get("runs", {}).get(f"seed_{seed}", {}).get("controllers", {})
+    keep = set()
+    for name, made_of in inputs.items():
+        table = store / f"seed_{seed}" / f"{name}.csv"
+        if name in run and previous.get("inputs", {}).get(name) == made_of and table.is_file():
+            with open(table, newline="") as f:
+                if sum(1 for _ in csv.DictReader(f)) == episodes:
+                    keep.add(name)
+    return keep
+
+
+def _measured_at(previous: dict[str, Any], seed: int, name: str) -> dict[str, Any]:
+    """The commit a reused controller's episodes were evaluated at (a result written before this
+    record was kept holds one commit for all)."""
+    entry = previous["runs"][f"seed_{seed}"]["controllers"][name]
+    return entry.get("measured_at") or {"commit": previous.get("commit"),
+                                         "uncommitted_changes": previous.get("uncommitted_changes")}
+
+
 def run_evaluate(exp: Experiment, tier: str, work: Path, extra: list[str], workers: int | None,
-                 progress) -> dict[str, Any]:
+                 progress, store: Path, inputs: dict[str, Any], previous: dict[str, Any] | None = None,
+                 measured_at: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Every seed of ``exp``: the controllers that :func:`reusable` does not keep from ``previous``
+    are evaluated (one evaluate.py run) and their episodes written to ``store``; every metric and
+    every pair's Mann-Whitney p is then computed from the stored tables, so a result is the same
+    whichever of its controllers were evaluated this time."""
+    from shepherd.experiment.report import read_episode_table
+    from shepherd.experiment.statistics import mann_whitney
+
     runs = {}
+    names = list(exp.controllers)
     for seed in exp.seeds:
         run_dir = work / f"seed_{seed}"
         start = time.perf_counter()
-        _call(_evaluate_argv(exp, tier, seed, run_dir, extra, workers), run_dir / "suite.log")
-        names = list(exp.controllers)
-        single = len(names) == 1
-        ctrl = {n: _controller_result(_read_episodes(run_dir / ("" if single else n) / "episodes.csv"),
-                                      exp.metrics, seed) for n in names}
-        p = {} if single else json.loads((run_dir / "comparison.json").read_text())["mann_whitney_p"]
+        keep = reusable(previous, inputs, store, seed, exp.episodes[tier])
+        fresh = [n for n in names if n not in keep]
+        if fresh:
+            _call(_evaluate_argv(exp, tier, seed, run_dir, extra, workers, fresh), run_dir / "suite.log")
+            for n in fresh:
+                table = run_dir / ("" if len(fresh) == 1 else n) / "episodes.csv"
+                write_text(store / f"seed_{seed}" / f"{n}.csv", table.read_text())
+        tables = {n: store / f"seed_{seed}" / f"{n}.csv" for n in names}
+        ctrl = {n: _controller_result(_read_episodes(tables[n]), exp.metrics, seed) for n in names}
+        for n in names:
+            ctrl[n]["measured_at"] = _measured_at(previous, seed, n) if n in keep else measured_at
+        per_episode = {n: read_episode_table(tables[n]).per_episode for n in names}
+        p = {f"{a}_vs_{b}": mann_whitney(per_episode[a], per_episode[b])
+             for i, a in enumerate(names) for b in names[i + 1:]}
         runs[f"seed_{seed}"] = {"seed": seed, "controllers": ctrl, "mann_whitney_p": p,
+                                "reused": [n for n in names if n in keep],
                                 "wall_time_s": round(time.perf_counter() - start, 1)}
-        progress(f"seed {seed}: {runs[f'seed_{seed}']['wall_time_s']:.0f} s")
+        again = f" ({', '.join(sorted(keep))} kept from the last result)" if keep else ""
+        progress(f"seed {seed}: {runs[f'seed_{seed}']['wall_time_s']:.0f} s{again}")
     return runs
 
 
@@ -254,16 +309,33 @@ def status(paper: list[dict[str, Any]], claims: list[dict[str, Any]]) -> str:
     return "better" if "better" in verdicts else "reproduced"
 
 
+def previous_result(result: Path, exp: Experiment, tier: str, controller: str | None) -> dict[str, Any] | None:
+    """``result``'s JSON if it is a measurement of this very config (whatever its controllers'
+    inputs: :func:`reusable` checks those one controller at a time), else None."""
+    try:
+        data = json.loads(result.read_text())
+    except (OSError, ValueError):
+        return None
+    same = data.get("config") == json.loads(json.dumps(config_key(exp, tier, controller)))
+    return data if same and data.get("status") != "failed" else None
+
+
 def run_experiment(exp: Experiment, tier: str, work: Path, result: Path, *, controller: str | None = None,
-                   workers: int | None = None, command: str = "", progress=print) -> dict[str, Any]:
-    """Run ``exp`` at ``tier`` (its evaluations under ``work``) and write its JSON to ``result``."""
+                   workers: int | None = None, command: str = "", progress=print, reuse: bool = True) -> dict[str, Any]:
+    """Run ``exp`` at ``tier`` (its evaluations under ``work``) and write its JSON to ``result``.
+    ``reuse``: a controller whose inputs are those of ``result``'s last measurement keeps its
+    stored episodes (:func:`reusable`); False evaluates every one again."""
     extra: list[str] = []
+    inputs = controller_inputs(exp, controller)
+    previous = previous_result(result, exp, tier, controller) if reuse else None
     if controller is not None:
         name, extra = controller_overrides(controller)
         exp = exp.with_controller(name)
     start = time.perf_counter()
     if exp.kind == "evaluate":
-        runs = run_evaluate(exp, tier, work, extra, workers, progress)
+        commit, dirty = git_state()
+        runs = run_evaluate(exp, tier, work, extra, workers, progress, episodes_store(result), inputs, previous,
+                            {"commit": commit, "uncommitted_changes": dirty})
     elif exp.kind == "robotarium":
         runs = run_robotarium(exp, tier, work, extra, progress)
     else:
@@ -272,7 +344,7 @@ def run_experiment(exp: Experiment, tier: str, work: Path, result: Path, *, cont
     commit, dirty = git_state()
     data = {"experiment": exp.name, "title": exp.title, "tier": tier, "command": command,
             "commit": commit, "uncommitted_changes": dirty, "machine": machine(),
-            "config": config_key(exp, tier, controller), "inputs": controller_inputs(exp, controller),
+            "config": config_key(exp, tier, controller), "inputs": inputs,
             "paper_ref": exp.paper_ref,
             "runs": runs, "paper_verdicts": paper, "claim_verdicts": claims, "status": status(paper, claims),
             "wall_time_s": round(time.perf_counter() - start, 1)}
