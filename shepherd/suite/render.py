@@ -72,9 +72,37 @@ def _p(p: float | None) -> str:
     return "–" if p is None else f"{p:.1e}"
 
 
-def experiment_table(data: dict[str, Any]) -> str:
+STALE = "(stale)"
+STALE_NOTE = (f"{STALE}: measured with other preset values or policy files than the controller has now; "
+              "`python reproduce.py tier=paper experiment={name}` measures it again.")
+
+
+def stale_controllers(results: dict[str, dict[str, Any]], specs: dict[str, Experiment]) -> dict[str, set[str]]:
+    """``{experiment: controllers}`` whose recorded ``inputs`` (preset values, policy digests) are
+    not what the controller is made of now: a shipped policy or a preset changed after the
+    measurement. A result without that record is not judged."""
+    from shepherd.suite.runner import controller_inputs
+
+    out: dict[str, set[str]] = {}
+    for name, data in results.items():
+        recorded = data.get("inputs")
+        if not recorded or name not in specs or data.get("status") == "failed":
+            continue
+        now = controller_inputs(specs[name], None)
+        changed = {c for c, made_of in recorded.items() if now.get(c) != made_of}
+        if changed:
+            out[name] = changed
+    return out
+
+
+def _named(name: str, stale: set[str]) -> str:
+    return f"{name} {STALE}" if name in stale else name
+
+
+def experiment_table(data: dict[str, Any], stale: set[str] = frozenset()) -> str:
     """One experiment's full table: each seed and controller, each metric's median with its 95%
-    interval (success rates with Clopper-Pearson), the Mann-Whitney p against the first controller."""
+    interval (success rates with Clopper-Pearson), the Mann-Whitney p against the first controller;
+    a controller in ``stale`` is marked, with a note under the table."""
     runs = list(data["runs"].values())
     first = next(iter(runs[0]["controllers"].values())) if runs else {}
     if "metrics" not in first:
@@ -91,7 +119,9 @@ def experiment_table(data: dict[str, Any]) -> str:
                 p = run["mann_whitney_p"].get(f"{names[0]}_vs_{name}", {}).get(m)
                 cells.append(cell + (f" (p {_p(p)})" if p is not None and "rate" not in
                                      run["controllers"][name]["metrics"].get(m, {}) else ""))
-            lines.append(f"| {run['seed']} | {name} | " + " | ".join(cells) + " |")
+            lines.append(f"| {run['seed']} | {_named(name, stale)} | " + " | ".join(cells) + " |")
+    if stale:
+        lines += ["", STALE_NOTE.format(name=data["experiment"])]
     return "\n".join(lines)
 
 
@@ -154,9 +184,11 @@ def _headline(data: dict[str, Any]) -> str:
     return "; ".join(parts)
 
 
-def summary_table(results: dict[str, dict[str, Any]], specs: dict[str, Experiment], controller: str | None = None
-                  ) -> str:
-    """One row per experiment: what it is, ours and the baseline at the first seed, the status."""
+def summary_table(results: dict[str, dict[str, Any]], specs: dict[str, Experiment], controller: str | None = None,
+                  stale: dict[str, set[str]] | None = None) -> str:
+    """One row per experiment: what it is, ours and the baseline at the first seed, the status
+    (and the controllers ``stale`` names for it)."""
+    stale = stale or {}
     lines = ["| experiment | result (first seed; median [95% interval]) | against the paper | tier, episodes |",
              "|---|---|---|---|"]
     for name, spec in specs.items():
@@ -171,7 +203,8 @@ def summary_table(results: dict[str, dict[str, Any]], specs: dict[str, Experimen
         if data["status"] == "failed":
             lines.append(f"| {data['title']} | failed: {data['error'][-200:]} | | {data['tier']} |")
             continue
-        lines.append(f"| {data['title']} | {_headline(data)} | {data['status']} | "
+        status = data["status"] + (f"; stale: {', '.join(sorted(stale[name]))}" if name in stale else "")
+        lines.append(f"| {data['title']} | {_headline(data)} | {status} | "
                      f"{data['tier']}, {data['config']['episodes']} x {len(data['config']['seeds'])} seed(s) |")
     return "\n".join(lines)
 
@@ -179,11 +212,14 @@ def summary_table(results: dict[str, dict[str, Any]], specs: dict[str, Experimen
 DEFAULT, HEURISTIC_FREE, BASELINE = "mappo", "mappo_scratch", "p2p"
 
 
-def heuristic_free_table(results: dict[str, dict[str, Any]], specs: dict[str, Experiment]) -> str:
+def heuristic_free_table(results: dict[str, dict[str, Any]], specs: dict[str, Experiment],
+                         stale: dict[str, set[str]] | None = None) -> str:
     """The heuristic-free hierarchy against the default on every experiment that runs both: per seed,
     the experiment's first rate, its first other metric and its final path length (where it lists
     one) for the default, the heuristic-free one and P2P, the heuristic-free one's value over the
-    default's, and its Mann-Whitney p against P2P."""
+    default's, and its Mann-Whitney p against P2P. An experiment with a stale controller
+    (:func:`stale_controllers`) is marked."""
+    stale = stale or {}
     lines = ["| experiment | seed | metric | default (`mappo`) | heuristic-free (`mappo_scratch`) | P2P "
              "| heuristic-free / default | p, heuristic-free vs P2P |", "|---|---|---|---|---|---|---|---|"]
     for name in specs:
@@ -210,8 +246,12 @@ def heuristic_free_table(results: dict[str, dict[str, Any]], specs: dict[str, Ex
                          else "–")
                 cells = [format_metric(ctrl[c]["metrics"].get(metric), _stat(metric)) if c in ctrl else "–"
                          for c in (DEFAULT, HEURISTIC_FREE, BASELINE)]
-                lines.append(f"| {data['title']} | {run['seed']} | {LABELS.get(metric, metric)} | "
+                title = data["title"] + (f" {STALE}: {', '.join(sorted(stale[name]))}" if name in stale else "")
+                lines.append(f"| {title} | {run['seed']} | {LABELS.get(metric, metric)} | "
                              f"{' | '.join(cells)} | {ratio} | {'' if stat == 'rate' else _p(p.get(metric))} |")
+    if any(name in stale for name in specs if name in results):
+        lines += ["", f"{STALE}: measured with other preset values or policy files than the named controllers have "
+                  "now; `python reproduce.py tier=paper` measures them again."]
     return "\n".join(lines)
 
 
@@ -226,14 +266,16 @@ def report(results: dict[str, dict[str, Any]], specs: dict[str, Experiment], tie
     if tier == "quick":
         out += ["This is the quick tier: fewer episodes than the paper's protocol, the same experiments. "
                 "Its intervals are wide; `python reproduce.py tier=paper` runs the paper's protocol.", ""]
-    out += [summary_table(results, specs, controller), "", f"Machine: {', '.join(machines) or '–'}.", ""]
+    # a user's controller= results are judged by their own run; the project's by today's presets and files
+    stale = stale_controllers(results, specs) if controller is None else {}
+    out += [summary_table(results, specs, controller, stale), "", f"Machine: {', '.join(machines) or '–'}.", ""]
     for name in specs:
         data = results.get(name)
         if data is None or data["status"] == "failed":
             continue
         out += [f"## {data['title']}", "", f"`{data['command']}` (commit {data['commit'][:10]}"
                 f"{', uncommitted changes' if data['uncommitted_changes'] else ''}; {data['wall_time_s']:.0f} s)", "",
-                experiment_table(data), ""]
+                experiment_table(data, stale.get(name, set())), ""]
         verdicts = verdict_table(data)
         if verdicts:
             out += [verdicts, ""]
@@ -254,12 +296,13 @@ def doc_blocks(results: dict[str, dict[str, Any]], specs: dict[str, Experiment])
     (``controllers``, ``policies``: :mod:`shepherd.suite.zoo`)."""
     from shepherd.suite.zoo import controller_table, policy_table
 
-    blocks = {"summary": summary_table(results, specs), "controllers": controller_table(), "policies": policy_table(),
-              "heuristic_free": heuristic_free_table(results, specs)}
+    stale = stale_controllers(results, specs)
+    blocks = {"summary": summary_table(results, specs, stale=stale), "controllers": controller_table(),
+              "policies": policy_table(), "heuristic_free": heuristic_free_table(results, specs, stale)}
     for name, data in results.items():
         if data["status"] == "failed":
             continue
-        body = [f"`{data['command']}`", "", experiment_table(data)]
+        body = [f"`{data['command']}`", "", experiment_table(data, stale.get(name, set()))]
         verdicts = verdict_table(data)
         if verdicts:
             body += ["", verdicts]

@@ -127,3 +127,32 @@ def test_a_tracking_table_reads_back_which_episodes_gathered(tmp_path: Path) -> 
     tracking = res.summary["tracking"]
     assert tracking["gathered_rate"] == pytest.approx(2 / 3) and tracking["tracked_rate"] == pytest.approx(1 / 3)
     assert tracking["centroid_distance_mean"]["mean"] == pytest.approx(0.6)
+
+
+def test_a_controller_measured_with_another_policy_file_is_marked_stale_in_the_tables() -> None:
+    """The docs say which numbers predate a controller's current preset or policy files: the
+    summary's status, the experiment's table (with the command that measures it again) and the
+    heuristic-free table name it; a controller made as it was is not marked."""
+    from shepherd.suite import render
+    from shepherd.suite.job import load_specs
+
+    specs = load_specs(["hierarchy"])
+    inputs = runner.controller_inputs(specs["hierarchy"], None)
+    metrics = {"success_rate": {"rate": 1.0, "successes": 10, "ci95": [0.7, 1.0]},
+               "settling_time": {"n": 10, "median": 10.0, "median_ci95": [9.0, 11.0], "mean": 10.0,
+                                 "mean_ci95": [9.0, 11.0], "std": 1.0}}
+    data = {"experiment": "hierarchy", "title": "Hierarchy", "status": "reproduced", "tier": "paper",
+            "config": {"episodes": 10, "seeds": [0], "metrics": ["success_rate", "settling_time"]},
+            "inputs": inputs, "runs": {"seed_0": {"seed": 0, "mann_whitney_p": {}, "controllers": {
+                n: {"episodes": 10, "metrics": metrics} for n in inputs}}}}
+    assert render.stale_controllers({"hierarchy": data}, specs) == {}
+    changed = json.loads(json.dumps(inputs))
+    changed["mappo_scratch"]["policies"]["selection_mappo_scratch"] = "0" * 64
+    data["inputs"] = changed
+    stale = render.stale_controllers({"hierarchy": data}, specs)
+    assert stale == {"hierarchy": {"mappo_scratch"}}
+    table = render.experiment_table(data, stale["hierarchy"])
+    assert "| 0 | mappo_scratch (stale) |" in table and "| 0 | mappo |" in table
+    assert "`python reproduce.py tier=paper experiment=hierarchy` measures it again" in table
+    assert "| reproduced; stale: mappo_scratch |" in render.summary_table({"hierarchy": data}, specs, stale=stale)
+    assert "Hierarchy (stale): mappo_scratch" in render.heuristic_free_table({"hierarchy": data}, specs, stale)
