@@ -156,3 +156,14 @@ def test_a_controller_measured_with_another_policy_file_is_marked_stale_in_the_t
     assert "`python reproduce.py tier=paper experiment=hierarchy` measures it again" in table
     assert "| reproduced; stale: mappo_scratch |" in render.summary_table({"hierarchy": data}, specs, stale=stale)
     assert "Hierarchy (stale): mappo_scratch" in render.heuristic_free_table({"hierarchy": data}, specs, stale)
+
+
+def test_a_users_policy_file_goes_with_its_controller_only(tmp_path: Path) -> None:
+    """``controller=<policy.pt>``: the file's override is passed when its controller is evaluated,
+    and not when only the baseline is (compare=[p2p] alone would otherwise load it for nothing)."""
+    exp = EXP.with_controller("mappo")
+    extra = ["controller.checkpoint=/x/policy.pt"]
+    both = runner._evaluate_argv(exp, "quick", 0, tmp_path, extra, None, ["mappo", "p2p"])
+    assert "compare=[mappo,p2p]" in both and "controller=mappo" in both and extra[0] in both
+    alone = runner._evaluate_argv(exp, "quick", 0, tmp_path, extra, None, ["p2p"])
+    assert "compare=[p2p]" in alone and extra[0] not in alone and "controller=mappo" not in alone
