@@ -74,7 +74,7 @@ def _p(p: float | None) -> str:
 
 STALE = "(stale)"
 STALE_NOTE = (f"{STALE}: measured with other preset values or policy files than the controller has now; "
-              "`python reproduce.py tier=paper experiment={name}` measures it again.")
+              "`python reproduce.py tier=paper{experiment}` measures it again.")
 
 
 def stale_controllers(results: dict[str, dict[str, Any]], specs: dict[str, Experiment]) -> dict[str, set[str]]:
@@ -121,7 +121,7 @@ def experiment_table(data: dict[str, Any], stale: set[str] = frozenset()) -> str
                                      run["controllers"][name]["metrics"].get(m, {}) else ""))
             lines.append(f"| {run['seed']} | {_named(name, stale)} | " + " | ".join(cells) + " |")
     if stale:
-        lines += ["", STALE_NOTE.format(name=data["experiment"])]
+        lines += ["", STALE_NOTE.format(experiment=f" experiment={data['experiment']}")]
     return "\n".join(lines)
 
 
@@ -250,8 +250,7 @@ def heuristic_free_table(results: dict[str, dict[str, Any]], specs: dict[str, Ex
                 lines.append(f"| {title} | {run['seed']} | {LABELS.get(metric, metric)} | "
                              f"{' | '.join(cells)} | {ratio} | {'' if stat == 'rate' else _p(p.get(metric))} |")
     if any(name in stale for name in specs if name in results):
-        lines += ["", f"{STALE}: measured with other preset values or policy files than the named controllers have "
-                  "now; `python reproduce.py tier=paper` measures them again."]
+        lines += ["", STALE_NOTE.format(experiment="")]
     return "\n".join(lines)
 
 

@@ -145,7 +145,7 @@ def reusable(previous: dict[str, Any] | None, inputs: dict[str, Any], store: Pat
     """The controllers whose episodes at ``seed`` need not be evaluated again: ``previous`` (the
     experiment's last result, of the same config) measured each with the same inputs (preset
     values and policy files), and its table of ``episodes`` rows is in ``store``."""
-    if not previous or previous.get("status") == "failed":
+    if not previous:
         return set()
     run = previous.get("runs", {}).get(f"seed_{seed}", {}).get("controllers", {})
     keep = set()
@@ -396,13 +396,5 @@ def finished(result: Path, exp: Experiment, tier: str, controller: str | None) -
     """Whether ``result`` holds this very measurement already: the same experiment config, and
     controllers made of the same presets and policy files (its ``inputs``; a result written
     without that record is judged on its config alone)."""
-    if not result.is_file():
-        return False
-    try:
-        data = json.loads(result.read_text())
-    except (OSError, ValueError):
-        return False
-    return (data.get("status") != "failed"
-            and data.get("config") == json.loads(json.dumps(config_key(exp, tier, controller)))
-            and data.get("inputs", None) in (None, controller_inputs(exp, controller)))
-
+    data = previous_result(result, exp, tier, controller)
+    return data is not None and data.get("inputs", None) in (None, controller_inputs(exp, controller))
