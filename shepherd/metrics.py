@@ -194,9 +194,10 @@ def tracking_metrics(chi_t: Tensor, centroid_distance: Tensor, lengths: Tensor, 
 SCALING_NAMES = ("chi_after_first_minute",)
 # evaluate.py diagnostics=true (counted by the evaluator, per episode): jumps by what the herder had
 # within r_c before the step (another herder, of which: one pursuing the same target; else a target;
-# else neither), and targets leaving the goal disk
+# else neither), targets leaving the goal disk, and targets flung (sped up past a herder's jump speed in
+# one step) with another target within r_c before the step, and without (the herders' pushes)
 DIAGNOSTIC_NAMES = ("jumps_herder_contact", "jumps_same_target", "jumps_target_contact", "jumps_no_contact",
-                    "target_exits")
+                    "target_exits", "flings_target_contact", "flings_no_target_contact")
 
 
 def scaling_metrics(chi_t: Tensor, mean_distance: Tensor, lengths: Tensor, dt: float, goal_radius: float,

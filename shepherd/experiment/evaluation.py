@@ -190,7 +190,8 @@ class _BatchJob:
                                             scenario.goal_radius))
         if self.diagnostics:
             metrics.update({name: v.double() for name, v in
-                            zip(DIAGNOSTIC_NAMES, (*rec["contact_jumps"].unbind(-1), rec["target_exits"]))})
+                            zip(DIAGNOSTIC_NAMES, (*rec["contact_jumps"].unbind(-1), rec["target_exits"],
+                                                   *rec["flings"].unbind(-1)))})
         if self.scaling:
             metrics.update(scaling_metrics(rec["chi"], rec["mean_distance"], rec["lengths"], scenario.physics.dt,
                                            scenario.goal_radius))
@@ -318,9 +319,11 @@ class _Batch:
         self.direct = isinstance(controller, Controller) and type(controller).__call__ is Controller.__call__
         # diagnostics: after each advance, ``contact_jumps [B, 4]`` counts the step's jumps by what the
         # herder had within r_c before the step: another herder (and, of those, one that pursued the
-        # same target); else a target; else neither
+        # same target); else a target; else neither. ``flings [B, 2]`` counts the targets flung
+        # (:func:`_flings`): with another target within r_c before the step, and without
         self.diagnostics = diagnostics
         self.contact_jumps: Tensor | None = None
+        self.flings: Tensor | None = None
 
     def advance(self) -> tuple[Tensor, Tensor, Tensor]:
         """Step every environment once; returns ``(selected [B, N] or None, herder path increment
@@ -336,8 +339,9 @@ class _Batch:
         else:  # any callable on the env's TensorDict
             td = self.controller(_as_tensordict(sim, obs))
             u, selected = td.get(("herders", "action")), td.get(("herders", "selected"), None)
-        before = sim.herders
-        contacts = _contacts(before, sim.targets, sim.scenario.physics.r_c, selected) if self.diagnostics else None
+        before, targets_before, velocities_before = sim.herders, sim.targets, sim.velocities
+        r_c = sim.scenario.physics.r_c
+        contacts = _contacts(before, targets_before, r_c, selected) if self.diagnostics else None
         self.task.advance(sim, u, selected)
         step = torch.linalg.vector_norm(sim.herders - before, dim=-1)  # [B, N] (m)
         jumped = step > scalar(self.jump_threshold, step)
@@ -348,6 +352,8 @@ class _Batch:
             self.contact_jumps = torch.stack([jumped & near_herder, jumped & same_target,
                                               jumped & ~near_herder & near_target,
                                               jumped & ~near_herder & ~near_target], dim=-1).sum(dim=-2)
+            self.flings = _flings(targets_before, velocities_before, sim.velocities, r_c,
+                                  self.jump_threshold, sim.scenario.physics.dt)
         return selected, mean_last(step), jumped.sum(dim=-1)
 
     def keep(self, index: Tensor) -> None:
@@ -368,6 +374,25 @@ def _contacts(herders: Tensor, targets: Tensor, r_c: float, selected: Tensor | N
     same = torch.zeros_like(close) if selected is None else same_target_pairs(selected)
     ht = (herders.unsqueeze(-2) - targets.unsqueeze(-3)).square().sum(dim=-1)  # [B, N, M] (m^2)
     return close.any(dim=-1), (close & same).any(dim=-1), (ht <= r_c**2).any(dim=-1)
+
+
+def _flings(targets_before: Tensor, velocities_before: Tensor, velocities: Tensor, r_c: float,
+            threshold: float, dt: float) -> Tensor:
+    """``[B, 2]`` counts of the targets flung by one step: those that had another target within
+    ``r_c`` (m) at the state before it (``targets_before [B, M, 2]``, m), and the rest.
+
+    A target is flung when the step's forces raised its velocity (``velocities_before`` to
+    ``velocities``, ``[B, M, 2]``, m/s) from one that covers at most ``threshold`` (m, the
+    herders' jump threshold) in ``dt`` (s) to one that covers more: faster than any herder can go
+    under its control. So a fling counts once, at its onset, not at every step of the flight.
+    Targets push targets only within ``r_c`` (eq. 4), so the rest are the herders' pushes."""
+    limit = threshold / dt  # m/s
+    flung = (torch.linalg.vector_norm(velocities, dim=-1) > limit) & (
+        torch.linalg.vector_norm(velocities_before, dim=-1) <= limit)  # [B, M]
+    tt = (targets_before.unsqueeze(-2) - targets_before.unsqueeze(-3)).square().sum(dim=-1)  # [B, M, M] (m^2)
+    tt = tt + torch.diag(torch.full((targets_before.shape[-2],), float("inf"), device=tt.device))  # not itself
+    near_target = (tt <= r_c**2).any(dim=-1)
+    return torch.stack([flung & near_target, flung & ~near_target], dim=-1).sum(dim=-2)
 
 
 class _Observations:
@@ -442,8 +467,9 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
     inside[:, 0] = sim.chi_now >= chi_star
     series = {k: torch.zeros(b, k_max + 1, device=dev) for k in SERIES} if record_series else None
     diagnostics = batch.diagnostics
-    if diagnostics:  # jumps by contact kind [B, 4] and targets leaving the goal disk [B]
+    if diagnostics:  # jumps by contact kind [B, 4], target flings by contact kind [B, 2], targets leaving the goal [B]
         contact_jumps = torch.zeros(b, 4, dtype=torch.long, device=dev)
+        flings = torch.zeros(b, 2, dtype=torch.long, device=dev)
         exits = torch.zeros(b, dtype=torch.long, device=dev)
         was_inside = inside_goal(sim.targets, sim.center, s.goal_radius)
     if series:
@@ -468,7 +494,8 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
             window.add(**dict(zip(SERIES, _series_values(sim))))
         if diagnostics:
             now_inside = inside_goal(sim.targets, sim.center, s.goal_radius)
-            window.add(contact_jumps=batch.contact_jumps, exits=(was_inside[rows] & ~now_inside).sum(dim=-1))
+            window.add(contact_jumps=batch.contact_jumps, flings=batch.flings,
+                       exits=(was_inside[rows] & ~now_inside).sum(dim=-1))
             was_inside[rows] = now_inside
         if keep_positions == "all":
             for key, value in (("herders", sim.herders), ("targets", sim.targets), ("centers", sim.center)):
@@ -503,6 +530,7 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
                     series[key][rows, k0 + 1: k + 2] = w[key]
             if diagnostics:
                 contact_jumps[rows] += torch.where(counted.unsqueeze(-1), w["contact_jumps"], 0).sum(dim=-2)
+                flings[rows] += torch.where(counted.unsqueeze(-1), w["flings"], 0).sum(dim=-2)
                 exits[rows] += torch.where(counted, w["exits"], 0).sum(dim=-1)
         if sync:
             running = ~done[rows]
@@ -531,7 +559,7 @@ def _rollout(batch: _Batch, keep_positions: str | None, progress: bool, desc: st
         held = lengths[:e] if keep_positions == "all" else lengths[:1]
         rec.update({key: _held(torch.stack(v, dim=1)[:e], held, steps) for key, v in pos.items()})
     if diagnostics:
-        rec.update({"contact_jumps": contact_jumps[:e], "target_exits": exits[:e]})
+        rec.update({"contact_jumps": contact_jumps[:e], "flings": flings[:e], "target_exits": exits[:e]})
     if series:
         rec.update({key: v[:e, : steps + 1] for key, v in series.items()})
     return rec

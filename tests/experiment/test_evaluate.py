@@ -558,11 +558,66 @@ def test_diagnostics_recomputed_from_trajectories(tmp_path, run_job, columns, re
     assert list(cols["jumps"].astype(int)) == [sum(x) for x in zip(*(expected[k] for k in (
         "jumps_herder_contact", "jumps_target_contact", "jumps_no_contact")))]
     d = read_json(out / "metrics.json")["diagnostics"]
-    assert d == {k: pytest.approx(sum(v) / 8) for k, v in expected.items()}
-    # diagnostics only add columns
+    assert {k: d[k] for k in expected} == {k: pytest.approx(sum(v) / 8) for k, v in expected.items()}
+    # diagnostics only add columns (the flings are checked under no bound, below)
     plain_rows, diag_rows = read_csv(plain / "episodes.csv"), read_csv(out / "episodes.csv")
-    assert [k for k in header if k not in plain_rows[0]] == list(expected)
+    flings = ["flings_target_contact", "flings_no_target_contact"]
+    assert [k for k in header if k not in plain_rows[0]] == list(expected) + flings
     assert [{k: r[k] for k in plain_rows[0]} for r in diag_rows] == plain_rows
+
+
+def test_target_flings_recomputed_from_trajectories_under_no_bound(tmp_path, run_job, columns, read_json):
+    """``diagnostics=true`` counts flings: steps whose forces raised a target's speed from at most
+    the herders' jump speed (``sqrt(2) v_H``) to more, split by whether another target was within
+    r_c before the step. With no bound on the forces (``env.physics.force_cap=inf``) two targets
+    that meet are flung apart. Explicit Euler moves a target by its previous velocity, so
+    ``v_k = (T_{k+1} - T_k) / dt`` recovers every velocity but the last from the saved positions;
+    recompute the counts with plain numpy from those."""
+    common = ("level=selection", "controller=mappo", "env.physics.force_cap=inf", "level.horizon=20",
+              "episodes=8", "seed=11", *QUIET)
+    out = run_job(tmp_path / "diag", *common, "save_trajectories=true", "diagnostics=true")
+    traj = load_npz(out / "trajectories.npz")
+    _, cols = columns(out / "episodes.csv")
+    dt, v_h, r_c = float(traj["dt"]), 12.0, 0.1
+    limit = math.sqrt(2) * v_h * (1 + 1e-3)  # m/s
+    names = ("flings_target_contact", "flings_no_target_contact")
+    expected = {k: [] for k in names}
+    for i in range(8):
+        L = int(traj["lengths"][i])
+        t = traj["targets"][i, : L + 1].astype(np.float64)  # [L+1, M, 2]
+        speed = np.linalg.norm(t[1:] - t[:-1], axis=-1) / dt  # [L, M]: |v_k| for k < L
+        counts = [0, 0]
+        for k, j in zip(*np.nonzero((speed[:-1] <= limit) & (speed[1:] > limit))):  # the step k -> k+1
+            counts[0 if (np.linalg.norm(np.delete(t[k], j, axis=0) - t[k, j], axis=-1) <= r_c).any() else 1] += 1
+        for key, c in zip(names, counts):
+            expected[key].append(c)
+    # the last step's new velocity is in no saved position, so the evaluator may count up to M
+    # more per episode, from that step only
+    m = traj["targets"].shape[2]
+    extra = np.array([cols[k].astype(int) - np.array(v) for k, v in expected.items()])  # [2, episodes]
+    assert (extra >= 0).all() and (extra.sum(axis=0) <= m).all(), extra
+    assert extra.sum() <= 2, extra
+    assert sum(expected["flings_target_contact"]) >= 10, "few target-target flings: the count would compare zeros"
+    d = read_json(out / "metrics.json")["diagnostics"]
+    assert {k: d[k] for k in names} == {k: pytest.approx(float(cols[k].astype(int).mean())) for k in names}
+
+
+def test_flings_by_kind_on_a_hand_made_step():
+    """``_flings`` on one step (jump threshold 0.17 m at dt = 0.01 s: 17 m/s): targets 0 and 1 are
+    0.05 m apart and both sped up from 1 to 50 m/s (two flings with a target contact); target 2
+    sped up from 1 to 30 m/s and target 3 from 1 to 20 m/s, each far from every other target (two
+    without); target 4 was already at 40 m/s (a flight, not an onset); target 5, 0.09 m from
+    target 4, sped up to 16 m/s only."""
+    from shepherd.experiment.evaluation import _flings
+
+    targets = torch.tensor([[[0.0, 0.0], [0.05, 0.0], [10.0, 0.0], [20.0, 0.0], [30.0, 0.0], [30.09, 0.0]]])
+    before = torch.tensor([[[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [40.0, 0.0], [1.0, 0.0]]])
+    after = torch.tensor([[[50.0, 0.0], [-50.0, 0.0], [0.0, 30.0], [20.0, 0.0], [45.0, 0.0], [16.0, 0.0]]])
+    assert _flings(targets, before, after, 0.1, 0.17, 0.01).tolist() == [[2, 2]]
+    # at r_c = 0.04 m targets 0 and 1 are no longer in contact
+    assert _flings(targets, before, after, 0.04, 0.17, 0.01).tolist() == [[0, 4]]
+    # a target already flying faster is no onset, whatever its new speed
+    assert _flings(targets, after, after, 0.1, 0.17, 0.01).tolist() == [[0, 0]]
 
 
 def test_contacts_by_kind_on_a_hand_made_state():

@@ -1,6 +1,6 @@
 # The hierarchy experiment with no bound on any force (env.physics.force_cap=inf): the paper's
-# equations (3)-(4) as printed, on the same episodes as `hierarchy`. Closer than 0.2 m an unbounded
-# beta / r^2 flings a target; `jumps` counts those events (docs/model.md "Contact laws").
+# equations (3)-(4) as printed, on the same episodes as `hierarchy`. Within r_c an unbounded
+# alpha / r^2 between two targets flings them apart; `diagnostics=true` counts those events (docs/model.md "Contact laws").
 order: 32
 title: "No bound on the forces: hierarchy vs P2P (N=2, M=5)"
 paper_ref: "Sec. 5.1: both policies achieve 100% success; the learned one beats P2P on completion time and efficiency (p < 0.001)"
