@@ -33,9 +33,10 @@ LABELS = {"success_rate": "success", "criterion_rate": "paper's criterion", "tra
           "path_length_final": "d_f (m)", "path_length_gathering": "d_g (m)", "cooperation_final": "Psi_f",
           "cooperation_gathering": "Psi_g", "chi_after_first_minute": "mean chi after 60 s",
           "centroid_distance_mean": "centroid to c(t) (m)", "chi_after_gathering": "chi after t_g",
-          "jumps": "jumps per episode (mean)"}
+          "jumps": "jumps per episode (mean)", "flings_target_contact": "flings, target contact (mean)",
+          "flings_no_target_contact": "flings, other (mean)"}
 # counts of rare events, whose median is 0 almost always: their tables give the mean instead
-MEAN_METRICS = {"jumps"}
+MEAN_METRICS = {"jumps", "flings_target_contact", "flings_no_target_contact"}
 
 
 def _stat(metric: str) -> str:
