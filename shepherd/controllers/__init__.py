@@ -30,6 +30,7 @@ from shepherd.controllers.lookahead import check_lookahead
 from shepherd.controllers.pierson_schwager import PiersonSchwagerController, PiersonSchwagerParams
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.policy_io import PolicyFileError, load_driving_policy, load_hierarchy, resolve_policy
+from shepherd.tasks.commitment import COMMIT_SENSING
 
 
 @dataclasses.dataclass(frozen=True)
@@ -177,6 +178,11 @@ def learned_hierarchy(shipped: str, kind: str, name: str | None = None) -> Calla
                               f"{own.get(asked[0])!r}")
         if set_based:  # a set-based selector: any N, M, its own sensing
             sensing_override(selector.net, params)
+            k = selector.net.sensing.targets
+            if selector.commit and 0 < k < scenario.n_targets:
+                raise ConfigError(f"controller.sensed_targets={k} is out of range for controller.checkpoint="
+                                  f"{str(path)!r}, a selector trained with commitment, at M={scenario.n_targets}: "
+                                  f"allowed 0 (every target) or >= {scenario.n_targets}; {COMMIT_SENSING}")
             return SetHierarchicalController(scenario, selector, driver, **common)
         try:
             return HierarchicalController(scenario, selector, driver, sensed_targets=scenario.sensed_targets or None,

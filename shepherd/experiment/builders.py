@@ -30,7 +30,7 @@ from shepherd.models.set_selection import TARGET_KEYS, SetCritic
 from shepherd.physics.simulator import ScenarioParams
 from shepherd.policy_io import PolicyFileError, load_driving_policy, resolve_policy
 from shepherd.tasks import RewardParams
-from shepherd.tasks.commitment import CHOOSERS
+from shepherd.tasks.commitment import CHOOSERS, COMMIT_SENSING
 from shepherd.tasks.separation import check_separation
 
 SELECTION_REWARD_KEYS = ("k_t", "k_u", "k_dup")  # the gains of the selection reward (tasks/rewards.py)
@@ -153,6 +153,12 @@ def _check_warm_start_sizes(a: Any) -> None:
         raise ConfigError(f"algo.train_sizes={[list(x) for x in train]} needs algo.arch=set (a fixed-size network "
                           f"reads one size): allowed [] otherwise")
     _check_sizes("train_sizes", train)
+    k = int(getattr(a, "sensed_targets", 0) or 0)
+    beyond = [list(e) for e in train if getattr(a, "commit", False) and 0 < k < e[1]]
+    if beyond:
+        raise ConfigError(f"algo.sensed_targets={k} with algo.commit=true at algo.train_sizes entry {beyond[0]} "
+                          f"(M={beyond[0][1]} > {k}) is out of range: allowed 0 (every target) or >= {beyond[0][1]}; "
+                          f"{COMMIT_SENSING}")
 
 
 def _check_set_arch(a: Any) -> None:
