@@ -156,9 +156,10 @@ def _check_warm_start_sizes(a: Any) -> None:
     k = int(getattr(a, "sensed_targets", 0) or 0)
     beyond = [list(e) for e in train if getattr(a, "commit", False) and 0 < k < e[1]]
     if beyond:
-        raise ConfigError(f"algo.sensed_targets={k} with algo.commit=true at algo.train_sizes entry {beyond[0]} "
-                          f"(M={beyond[0][1]} > {k}) is out of range: allowed 0 (every target) or >= {beyond[0][1]}; "
-                          f"{COMMIT_SENSING}")
+        raise ConfigError(f"algo.sensed_targets={k} with algo.commit=true senses fewer than the M={beyond[0][1]} "
+                          f"targets of algo.train_sizes entry {beyond[0]} ({COMMIT_SENSING}), so it is out of range: "
+                          f"allowed 0 (every target), or the M of every algo.train_sizes entry or more, "
+                          f"with algo.commit=true")
 
 
 def _check_set_arch(a: Any) -> None:

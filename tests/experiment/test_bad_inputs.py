@@ -189,7 +189,7 @@ CASES: dict[str, Case] = {
     "train-commit-with-nearest-targets": T("algo=mappo_set", "algo.warm_start=null", "algo.warm_start_sizes=[]",
                                            "algo.commit=true", "algo.train_sizes=[[5,50,25,10]]",
                                            "algo.sensed_targets=10", selection=True,
-                                           needles=("algo.sensed_targets=10", "[5, 50, 25, 10]", "or >= 50")),
+                                           needles=("algo.sensed_targets=10", "[5, 50, 25, 10]", "M=50", "0 (every target)")),
     "train-driver-is-selection": T("algo.driver=selection_mappo", selection=True,
                                    needles=("algo.driver", "selection_mappo.pt", "shepherd.driving.v1")),
     "train-driver-text": T("algo.driver={text}", selection=True, needles=("algo.driver", "text.pt")),
