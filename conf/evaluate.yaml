@@ -21,7 +21,8 @@ workers: null           # processes (one thread each) the batches run in; null =
 compare: null           # e.g. [mappo,dqn_ps,p2p]: overrides controller/baseline; box plots + Mann-Whitney U
 save_trajectories: false
 diagnostics: false      # true: episodes.csv and the table also count jumps by contact kind (herder-herder or
-                        # herder-target) and the targets' exits from the goal disk (docs/model.md, "Metrics")
+                        # herder-target), the targets' exits from the goal disk and the kicks that fling a
+                        # target, with and without a target contact (docs/model.md, "Metrics")
 video: true             # GIF of episode 0
 plots: true
 progress: true

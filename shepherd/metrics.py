@@ -194,8 +194,8 @@ def tracking_metrics(chi_t: Tensor, centroid_distance: Tensor, lengths: Tensor, 
 SCALING_NAMES = ("chi_after_first_minute",)
 # evaluate.py diagnostics=true (counted by the evaluator, per episode): jumps by what the herder had
 # within r_c before the step (another herder, of which: one pursuing the same target; else a target;
-# else neither), targets leaving the goal disk, and targets flung (sped up past a herder's jump speed in
-# one step) with another target within r_c before the step, and without (the herders' pushes)
+# else neither), targets leaving the goal disk, and targets flung (a step changed the velocity by more than a
+# herder's top speed) with another target within r_c before the step, and without
 DIAGNOSTIC_NAMES = ("jumps_herder_contact", "jumps_same_target", "jumps_target_contact", "jumps_no_contact",
                     "target_exits", "flings_target_contact", "flings_no_target_contact")
 
@@ -272,6 +272,7 @@ def summarize(per_episode: dict[str, Tensor]) -> dict[str, object]:
         summary["jumps"] = {"total": int(j.sum()), "per_episode_mean": float(j.mean()) if j.numel() else 0.0,
                             "episodes_with_jumps": int((j > 0).sum())}
     if "target_exits" in per_episode:  # evaluate.py diagnostics=true: per-episode means over every episode
+        # a table written before a count existed lacks its column: left out, not an error
         summary["diagnostics"] = {k: float(per_episode[k].double().mean()) if per_episode[k].numel() else 0.0
-                                  for k in DIAGNOSTIC_NAMES}
+                                  for k in DIAGNOSTIC_NAMES if k in per_episode}
     return summary

@@ -13,6 +13,6 @@ scaling_driver: null    # the driver at the scaling levels (those that set level
 driver_aim: null        # in (0, 1]: the fraction of rho_G a goal-aware driver (driving_herd_goal) parks at; null = by the goal's crowding
 herder_separation: 1.0  # m, >= 0: no herder moves towards another nearer than this (tasks/separation.py); 0 = off, as the paper | here 1.0: as the default
 lookahead: 0.0          # s, in [0, 2]: once gathered, the selector sees every target shifted by this much of its velocity; 0 = off, as the paper
-sensed_targets: null    # integer >= 0: a set-based selector's k nearest targets (0: all); null = as it trained. An MLP selector reads what the level observes and takes null or the preset's value | here null: every target, as it trained; at 5x50 the 10 nearest (the default's value) held chi after 60 s at 0.69 over 8 episodes (seed 5), every target at 1.00
+sensed_targets: null    # integer >= 0: a set-based selector's k nearest targets (0: all); null = as it trained. An MLP selector reads what the level observes and takes null or the preset's value | here null: every target, as it trained; a selector trained with commitment refuses fewer than M (docs/selection.md)
 sensed_herders: null    # integer >= 0: a set-based selector's k nearest other herders (0: all); null = as it trained
 sensing_radius: null    # m, >= 0: a set-based selector senses only entities this near (0: no limit); null = as it trained

@@ -180,7 +180,8 @@ def learned_hierarchy(shipped: str, kind: str, name: str | None = None) -> Calla
             sensing_override(selector.net, params)
             k = selector.net.sensing.targets
             if selector.commit and 0 < k < scenario.n_targets:
-                raise ConfigError(f"controller.sensed_targets={k} is out of range for controller.checkpoint="
+                value = k if params.sensed_targets is not None else f"null (the policy's trained {k})"
+                raise ConfigError(f"controller.sensed_targets={value} is out of range for controller.checkpoint="
                                   f"{str(path)!r}, a selector trained with commitment, at M={scenario.n_targets}: "
                                   f"allowed 0 (every target) or >= {scenario.n_targets}; {COMMIT_SENSING}")
             return SetHierarchicalController(scenario, selector, driver, **common)

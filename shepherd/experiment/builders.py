@@ -74,7 +74,7 @@ def algo_config(cfg: DictConfig) -> tuple[type[Learner], Any]:
             raise ConfigError(str(err)) from None
         if a.warm_start not in (None, "p2p"):
             raise ConfigError(f"algo.warm_start={a.warm_start!r} is unknown: allowed 'p2p' or null")
-        _check_warm_start_sizes(a)
+        _check_warm_start_sizes(a, int(cfg.level.get("n_targets", 0) or 0))
         if a.commit and name != "mappo":
             raise ConfigError(f"algo.commit=true is implemented for mappo only (algo.name={name!r}): allowed false")
     if hasattr(a, "arch"):  # MAPPO's network: the fixed-size MLPs or the set-based ones
@@ -137,9 +137,11 @@ def _check_sizes(key: str, sizes: list) -> None:
                               f"integers N, M >= 1 and 0 < rho_G < rho_0 (m)")
 
 
-def _check_warm_start_sizes(a: Any) -> None:
+def _check_warm_start_sizes(a: Any, level_targets: int = 0) -> None:
     """``algo.warm_start_sizes``: a list of ``[N, M, rho_0, rho_G]``, for a set-based P2P warm start only;
-    ``algo.train_sizes`` (MAPPO): the same, for a set-based network."""
+    ``algo.train_sizes`` (MAPPO): the same, for a set-based network. With ``algo.commit``, the k nearest
+    targets (``algo.sensed_targets``) must be all of them at the level (``level_targets`` = its M) and at
+    every ``algo.train_sizes`` entry."""
     sizes = list(a.warm_start_sizes or [])
     if sizes and (a.warm_start != "p2p" or getattr(a, "arch", "mlp") != "set"):
         raise ConfigError(f"algo.warm_start_sizes={[list(x) for x in sizes]} needs algo.warm_start=p2p and "
@@ -154,12 +156,13 @@ def _check_warm_start_sizes(a: Any) -> None:
                           f"reads one size): allowed [] otherwise")
     _check_sizes("train_sizes", train)
     k = int(getattr(a, "sensed_targets", 0) or 0)
-    beyond = [list(e) for e in train if getattr(a, "commit", False) and 0 < k < e[1]]
+    sizes = [("level.n_targets", level_targets)] + [(f"algo.train_sizes entry {list(e)}", e[1]) for e in train]
+    beyond = [(where, m) for where, m in sizes if getattr(a, "commit", False) and 0 < k < m]
     if beyond:
-        raise ConfigError(f"algo.sensed_targets={k} with algo.commit=true senses fewer than the M={beyond[0][1]} "
-                          f"targets of algo.train_sizes entry {beyond[0]} ({COMMIT_SENSING}), so it is out of range: "
-                          f"allowed 0 (every target), or the M of every algo.train_sizes entry or more, "
-                          f"with algo.commit=true")
+        where, m = beyond[0]
+        raise ConfigError(f"algo.sensed_targets={k} with algo.commit=true senses fewer than the M={m} targets of "
+                          f"{where} ({COMMIT_SENSING}), so it is out of range: allowed 0 (every target), or the "
+                          f"level's M and that of every algo.train_sizes entry or more, with algo.commit=true")
 
 
 def _check_set_arch(a: Any) -> None:

@@ -319,7 +319,7 @@ class _Batch:
         self.direct = isinstance(controller, Controller) and type(controller).__call__ is Controller.__call__
         # diagnostics: after each advance, ``contact_jumps [B, 4]`` counts the step's jumps by what the
         # herder had within r_c before the step: another herder (and, of those, one that pursued the
-        # same target); else a target; else neither. ``flings [B, 2]`` counts the targets flung
+        # same target); else a target; else neither. ``flings [B, 2]`` counts the targets kicked
         # (:func:`_flings`): with another target within r_c before the step, and without
         self.diagnostics = diagnostics
         self.contact_jumps: Tensor | None = None
@@ -381,14 +381,12 @@ def _flings(targets_before: Tensor, velocities_before: Tensor, velocities: Tenso
     """``[B, 2]`` counts of the targets flung by one step: those that had another target within
     ``r_c`` (m) at the state before it (``targets_before [B, M, 2]``, m), and the rest.
 
-    A target is flung when the step's forces raised its velocity (``velocities_before`` to
-    ``velocities``, ``[B, M, 2]``, m/s) from one that covers at most ``threshold`` (m, the
-    herders' jump threshold) in ``dt`` (s) to one that covers more: faster than any herder can go
-    under its control. So a fling counts once, at its onset, not at every step of the flight.
-    Targets push targets only within ``r_c`` (eq. 4), so the rest are the herders' pushes."""
-    limit = threshold / dt  # m/s
-    flung = (torch.linalg.vector_norm(velocities, dim=-1) > limit) & (
-        torch.linalg.vector_norm(velocities_before, dim=-1) <= limit)  # [B, M]
+    A target is flung when the step changed its velocity (``velocities_before`` to ``velocities``,
+    ``[B, M, 2]``, m/s) by more than ``threshold / dt`` (m/s; the herders' jump threshold: a
+    herder's top speed): a kick no bounded contact gives (one pair under ``force_cap`` changes it
+    by at most ``force_cap * dt``, 10 m/s at the defaults), which an unbounded ``1 / r^2`` term
+    gives at every close approach."""
+    flung = torch.linalg.vector_norm(velocities - velocities_before, dim=-1) > threshold / dt  # [B, M]
     tt = (targets_before.unsqueeze(-2) - targets_before.unsqueeze(-3)).square().sum(dim=-1)  # [B, M, M] (m^2)
     tt = tt + torch.diag(torch.full((targets_before.shape[-2],), float("inf"), device=tt.device))  # not itself
     near_target = (tt <= r_c**2).any(dim=-1)

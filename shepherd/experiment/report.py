@@ -161,8 +161,10 @@ def format_table(results: list[EvaluationResult], p_values: dict[str, float | No
                     + ([""] if p_values is not None else []))
         rows.append(["target exits, per ep."] + [f"{x['target_exits']:.2f}" for x in d]
                     + ([""] if p_values is not None else []))
-        rows.append(["flings: target / other"] + [f"{x['flings_target_contact']:.2f} / {x['flings_no_target_contact']:.2f}"
-                                                  for x in d] + ([""] if p_values is not None else []))
+        if all("flings_target_contact" in x for x in d):  # absent from tables written before the count
+            rows.append(["flings: target / other"]
+                        + [f"{x['flings_target_contact']:.2f} / {x['flings_no_target_contact']:.2f}" for x in d]
+                        + ([""] if p_values is not None else []))
     rows.append(["wall time (s)"] + [f"{r.wall_time_s:.1f}" for r in results] + ([""] if p_values is not None else []))
     widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
     line = lambda cells: "  ".join(str(c).ljust(w) for c, w in zip(cells, widths))  # noqa: E731

@@ -567,56 +567,91 @@ def test_diagnostics_recomputed_from_trajectories(tmp_path, run_job, columns, re
 
 
 def test_target_flings_recomputed_from_trajectories_under_no_bound(tmp_path, run_job, columns, read_json):
-    """``diagnostics=true`` counts flings: steps whose forces raised a target's speed from at most
-    the herders' jump speed (``sqrt(2) v_H``) to more, split by whether another target was within
-    r_c before the step. With no bound on the forces (``env.physics.force_cap=inf``) two targets
-    that meet are flung apart. Explicit Euler moves a target by its previous velocity, so
+    """``diagnostics=true`` counts flings: steps that changed a target's velocity by more than a
+    herder's top speed (the jump threshold over dt), split by whether another target was within r_c
+    before the step. Explicit Euler moves a target by its previous velocity, so
     ``v_k = (T_{k+1} - T_k) / dt`` recovers every velocity but the last from the saved positions;
-    recompute the counts with plain numpy from those."""
-    common = ("level=selection", "controller=mappo", "env.physics.force_cap=inf", "level.horizon=20",
-              "episodes=8", "seed=11", *QUIET)
-    out = run_job(tmp_path / "diag", *common, "save_trajectories=true", "diagnostics=true")
+    recompute the counts with plain numpy from those, with a band of 0.5 m/s for float32 positions.
+    40 episodes in one worker, so the batch shrinks under the counts. Under the default bound no
+    step gives such a kick; with none (``env.physics.force_cap=inf``) two targets that meet get one."""
+    from shepherd.metrics import jump_threshold
+    from shepherd.physics.dynamics import PhysicsParams
+
+    p = PhysicsParams()
+    limit = jump_threshold(p) / p.dt  # m/s
+    names = ("flings_target_contact", "flings_no_target_contact")
+    common = ("level=selection", "controller=mappo", "level.horizon=20", "episodes=40", "workers=1", "seed=11",
+              *QUIET)
+    bounded = run_job(tmp_path / "bounded", *common, "diagnostics=true")
+    _, cols = columns(bounded / "episodes.csv")
+    assert sum(int(cols[k].astype(int).sum()) for k in names) == 0, "a bounded contact gave a fling"
+    out = run_job(tmp_path / "diag", *common, "env.physics.force_cap=inf", "save_trajectories=true",
+                  "diagnostics=true")
     traj = load_npz(out / "trajectories.npz")
     _, cols = columns(out / "episodes.csv")
-    dt, v_h, r_c = float(traj["dt"]), 12.0, 0.1
-    limit = math.sqrt(2) * v_h * (1 + 1e-3)  # m/s
-    names = ("flings_target_contact", "flings_no_target_contact")
-    expected = {k: [] for k in names}
-    for i in range(8):
+    sure, maybe = np.zeros((2, 40), dtype=int), np.zeros((2, 40), dtype=int)
+    for i in range(40):
         L = int(traj["lengths"][i])
         t = traj["targets"][i, : L + 1].astype(np.float64)  # [L+1, M, 2]
-        speed = np.linalg.norm(t[1:] - t[:-1], axis=-1) / dt  # [L, M]: |v_k| for k < L
-        counts = [0, 0]
-        for k, j in zip(*np.nonzero((speed[:-1] <= limit) & (speed[1:] > limit))):  # the step k -> k+1
-            counts[0 if (np.linalg.norm(np.delete(t[k], j, axis=0) - t[k, j], axis=-1) <= r_c).any() else 1] += 1
-        for key, c in zip(names, counts):
-            expected[key].append(c)
-    # the last step's new velocity is in no saved position, so the evaluator may count up to M
-    # more per episode, from that step only
+        v = (t[1:] - t[:-1]) / p.dt  # [L, M, 2]: v_k for k < L
+        kick = np.linalg.norm(v[1:] - v[:-1], axis=-1)  # [L-1, M]: the step k -> k+1
+        for band, into in ((0.5, sure), (-0.5, maybe)):
+            for k, j in zip(*np.nonzero(kick > limit + band)):
+                near = (np.linalg.norm(np.delete(t[k], j, axis=0) - t[k, j], axis=-1) <= p.r_c).any()
+                into[0 if near else 1, i] += 1
+    got = np.array([cols[k].astype(int) for k in names])  # [2, episodes]
     m = traj["targets"].shape[2]
-    extra = np.array([cols[k].astype(int) - np.array(v) for k, v in expected.items()])  # [2, episodes]
-    assert (extra >= 0).all() and (extra.sum(axis=0) <= m).all(), extra
-    assert extra.sum() <= 2, extra
-    assert sum(expected["flings_target_contact"]) >= 10, "few target-target flings: the count would compare zeros"
+    # the last step's kick is in no saved position: up to M more per episode, from that step only
+    assert (got >= sure).all() and (got.sum(axis=0) <= maybe.sum(axis=0) + m).all(), (got, sure, maybe)
+    assert (got - maybe).clip(min=0).sum() <= 2, (got, maybe)
+    # a kick at a target contact is far above the threshold (a pair within r_c), so none is borderline
+    assert (maybe[0] == sure[0]).all() and (got[0] - sure[0]).sum() <= 2, (got[0], sure[0], maybe[0])
+    assert sure[0].sum() >= 10, "few target-target flings: the count would compare zeros"
     d = read_json(out / "metrics.json")["diagnostics"]
-    assert {k: d[k] for k in names} == {k: pytest.approx(float(cols[k].astype(int).mean())) for k in names}
+    assert {k: d[k] for k in names} == {k: pytest.approx(float(g.mean())) for k, g in zip(names, got)}
+
+
+def test_a_diagnostics_table_written_before_the_flings_reads_back(tmp_path, run_job):
+    """An ``episodes.csv`` of ``diagnostics=true`` without the fling columns (written before they
+    existed) reads back and prints: its diagnostics are the columns it has, with no fling row."""
+    import csv
+
+    from shepherd.experiment.report import format_table, read_episode_table
+
+    out = run_job(tmp_path / "diag", "level=selection", "controller=p2p", "level.horizon=5", "episodes=4",
+                  "diagnostics=true", *QUIET)
+    with open(out / "episodes.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    old = tmp_path / "old" / "episodes.csv"
+    old.parent.mkdir()
+    keep = [k for k in rows[0] if not k.startswith("flings_")]
+    with open(old, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=keep, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    result = read_episode_table(old)
+    assert set(result.summary["diagnostics"]) == {"jumps_herder_contact", "jumps_same_target", "jumps_target_contact",
+                                                  "jumps_no_contact", "target_exits"}
+    table = format_table([result])
+    assert "target exits" in table and "flings" not in table
+    assert "flings: target / other" in format_table([read_episode_table(out)])
 
 
 def test_flings_by_kind_on_a_hand_made_step():
-    """``_flings`` on one step (jump threshold 0.17 m at dt = 0.01 s: 17 m/s): targets 0 and 1 are
-    0.05 m apart and both sped up from 1 to 50 m/s (two flings with a target contact); target 2
-    sped up from 1 to 30 m/s and target 3 from 1 to 20 m/s, each far from every other target (two
-    without); target 4 was already at 40 m/s (a flight, not an onset); target 5, 0.09 m from
-    target 4, sped up to 16 m/s only."""
+    """``_flings`` on one step (threshold 0.17 m at dt = 0.01 s: a kick of more than 17 m/s):
+    targets 0 and 1 are 0.05 m apart and each kicked by 49 m/s (two with a target contact);
+    target 2 kicked by 29 m/s and target 3 by 18 m/s, each far from every other target (two
+    without); target 4 already at 40 m/s changed by 5 m/s only, target 5 (0.09 m from target 4) by
+    15 m/s: neither counts. The contact is read at the state before the step."""
     from shepherd.experiment.evaluation import _flings
 
     targets = torch.tensor([[[0.0, 0.0], [0.05, 0.0], [10.0, 0.0], [20.0, 0.0], [30.0, 0.0], [30.09, 0.0]]])
     before = torch.tensor([[[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [40.0, 0.0], [1.0, 0.0]]])
-    after = torch.tensor([[[50.0, 0.0], [-50.0, 0.0], [0.0, 30.0], [20.0, 0.0], [45.0, 0.0], [16.0, 0.0]]])
+    after = torch.tensor([[[50.0, 0.0], [-50.0, 0.0], [0.0, 30.0], [19.0, 0.0], [45.0, 0.0], [16.0, 0.0]]])
     assert _flings(targets, before, after, 0.1, 0.17, 0.01).tolist() == [[2, 2]]
     # at r_c = 0.04 m targets 0 and 1 are no longer in contact
     assert _flings(targets, before, after, 0.04, 0.17, 0.01).tolist() == [[0, 4]]
-    # a target already flying faster is no onset, whatever its new speed
+    # no change, no kick, however fast the targets fly
     assert _flings(targets, after, after, 0.1, 0.17, 0.01).tolist() == [[0, 0]]
 
 
