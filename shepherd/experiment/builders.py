@@ -137,7 +137,7 @@ def _check_sizes(key: str, sizes: list) -> None:
                               f"integers N, M >= 1 and 0 < rho_G < rho_0 (m)")
 
 
-def _check_warm_start_sizes(a: Any, level_targets: int = 0) -> None:
+def _check_warm_start_sizes(a: Any, level_targets: int) -> None:
     """``algo.warm_start_sizes``: a list of ``[N, M, rho_0, rho_G]``, for a set-based P2P warm start only;
     ``algo.train_sizes`` (MAPPO): the same, for a set-based network. With ``algo.commit``, the k nearest
     targets (``algo.sensed_targets``) must be all of them at the level (``level_targets`` = its M) and at
@@ -156,8 +156,10 @@ def _check_warm_start_sizes(a: Any, level_targets: int = 0) -> None:
                           f"reads one size): allowed [] otherwise")
     _check_sizes("train_sizes", train)
     k = int(getattr(a, "sensed_targets", 0) or 0)
+    if not (getattr(a, "commit", False) and k):
+        return
     sizes = [("level.n_targets", level_targets)] + [(f"algo.train_sizes entry {list(e)}", e[1]) for e in train]
-    beyond = [(where, m) for where, m in sizes if getattr(a, "commit", False) and 0 < k < m]
+    beyond = [(where, m) for where, m in sizes if k < m]
     if beyond:
         where, m = beyond[0]
         raise ConfigError(f"algo.sensed_targets={k} with algo.commit=true senses fewer than the M={m} targets of "

@@ -353,7 +353,7 @@ class _Batch:
                                               jumped & ~near_herder & near_target,
                                               jumped & ~near_herder & ~near_target], dim=-1).sum(dim=-2)
             self.flings = _flings(targets_before, velocities_before, sim.velocities, r_c,
-                                  self.jump_threshold, sim.scenario.physics.dt)
+                                  self.jump_threshold / sim.scenario.physics.dt)
         return selected, mean_last(step), jumped.sum(dim=-1)
 
     def keep(self, index: Tensor) -> None:
@@ -377,16 +377,16 @@ def _contacts(herders: Tensor, targets: Tensor, r_c: float, selected: Tensor | N
 
 
 def _flings(targets_before: Tensor, velocities_before: Tensor, velocities: Tensor, r_c: float,
-            threshold: float, dt: float) -> Tensor:
+            kick: float) -> Tensor:
     """``[B, 2]`` counts of the targets flung by one step: those that had another target within
     ``r_c`` (m) at the state before it (``targets_before [B, M, 2]``, m), and the rest.
 
     A target is flung when the step changed its velocity (``velocities_before`` to ``velocities``,
-    ``[B, M, 2]``, m/s) by more than ``threshold / dt`` (m/s; the herders' jump threshold: a
-    herder's top speed): a kick no bounded contact gives (one pair under ``force_cap`` changes it
-    by at most ``force_cap * dt``, 10 m/s at the defaults), which an unbounded ``1 / r^2`` term
-    gives at every close approach."""
-    flung = torch.linalg.vector_norm(velocities - velocities_before, dim=-1) > threshold / dt  # [B, M]
+    ``[B, M, 2]``, m/s) by more than ``kick`` (m/s; the evaluator passes the herders' jump
+    threshold over dt, a herder's top speed): a kick no bounded contact gives (one pair under
+    ``force_cap`` changes it by at most ``force_cap * dt``, 10 m/s at the defaults), which an
+    unbounded ``1 / r^2`` term gives at every close approach."""
+    flung = torch.linalg.vector_norm(velocities - velocities_before, dim=-1) > kick  # [B, M]
     tt = (targets_before.unsqueeze(-2) - targets_before.unsqueeze(-3)).square().sum(dim=-1)  # [B, M, M] (m^2)
     tt = tt + torch.diag(torch.full((targets_before.shape[-2],), float("inf"), device=tt.device))  # not itself
     near_target = (tt <= r_c**2).any(dim=-1)

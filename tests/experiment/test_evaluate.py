@@ -638,7 +638,7 @@ def test_a_diagnostics_table_written_before_the_flings_reads_back(tmp_path, run_
 
 
 def test_flings_by_kind_on_a_hand_made_step():
-    """``_flings`` on one step (threshold 0.17 m at dt = 0.01 s: a kick of more than 17 m/s):
+    """``_flings`` on one step (a kick of more than 17 m/s, a herder's top speed at the defaults):
     targets 0 and 1 are 0.05 m apart and each kicked by 49 m/s (two with a target contact);
     target 2 kicked by 29 m/s and target 3 by 18 m/s, each far from every other target (two
     without); target 4 already at 40 m/s changed by 5 m/s only, target 5 (0.09 m from target 4) by
@@ -648,11 +648,11 @@ def test_flings_by_kind_on_a_hand_made_step():
     targets = torch.tensor([[[0.0, 0.0], [0.05, 0.0], [10.0, 0.0], [20.0, 0.0], [30.0, 0.0], [30.09, 0.0]]])
     before = torch.tensor([[[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [40.0, 0.0], [1.0, 0.0]]])
     after = torch.tensor([[[50.0, 0.0], [-50.0, 0.0], [0.0, 30.0], [19.0, 0.0], [45.0, 0.0], [16.0, 0.0]]])
-    assert _flings(targets, before, after, 0.1, 0.17, 0.01).tolist() == [[2, 2]]
+    assert _flings(targets, before, after, 0.1, 17.0).tolist() == [[2, 2]]
     # at r_c = 0.04 m targets 0 and 1 are no longer in contact
-    assert _flings(targets, before, after, 0.04, 0.17, 0.01).tolist() == [[0, 4]]
+    assert _flings(targets, before, after, 0.04, 17.0).tolist() == [[0, 4]]
     # no change, no kick, however fast the targets fly
-    assert _flings(targets, after, after, 0.1, 0.17, 0.01).tolist() == [[0, 0]]
+    assert _flings(targets, after, after, 0.1, 17.0).tolist() == [[0, 0]]
 
 
 def test_contacts_by_kind_on_a_hand_made_state():
