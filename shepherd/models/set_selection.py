@@ -194,14 +194,17 @@ class EntityEncoder(nn.Module):
                 velocity: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor]:
         """Tokens of self ``[..., 1, d]``, of ``others [..., K, 2]`` and of ``targets [..., K', 2]`` (m);
         ``velocity [..., K', 2]`` (m/s) of the targets when the encoder reads velocities (None: at rest)."""
-        t_feat = entity_features(own, targets, scale, goal_radius)
+        # one feature call for every entity (each entity's features are its own: the values are
+        # those of one call per kind, at a third of the tensor ops, most of a small batch's cost)
+        k_h = others.shape[-2]
+        feat = entity_features(own, torch.cat([own.unsqueeze(-2), others, targets], dim=-2), scale, goal_radius)
+        own_feat, h_feat = feat[..., :1, :].contiguous(), feat[..., 1:1 + k_h, :].contiguous()
+        t_feat = feat[..., 1 + k_h:, :].contiguous()
         if self.velocities:
             v = velocity_features(own, targets, velocity) if velocity is not None else \
                 t_feat.new_zeros(*t_feat.shape[:-1], VELOCITY_FEATURES)
             t_feat = torch.cat([t_feat, v], dim=-1)
-        return (self.own(entity_features(own, own.unsqueeze(-2), scale, goal_radius)),
-                self.herder(entity_features(own, others, scale, goal_radius)),
-                self.target(t_feat))
+        return self.own(own_feat), self.herder(h_feat), self.target(t_feat)
 
 
 def row_velocities(velocity: Tensor | None, obs: Tensor) -> Tensor | None:
@@ -239,7 +242,8 @@ class MaskedAttention(nn.Module):
         self.q, self.kv, self.out = nn.Linear(dim, dim), nn.Linear(dim, 2 * dim), nn.Linear(dim, dim)
         self.ff = mlp(dim, dim, [2 * dim])
 
-    def forward(self, queries: Tensor, keys: Tensor, mask: Tensor) -> Tensor:
+    def forward(self, queries: Tensor, keys: Tensor, mask: Tensor | None) -> Tensor:
+        """``mask`` None: every key is real (the same values as an all-True mask, two ops fewer)."""
         split = lambda x: x.unflatten(-1, (self.heads, -1)).transpose(-2, -3)  # noqa: E731  [L, heads, len, d/heads]
         k, v = self.kv(self.norm_k(keys)).chunk(2, dim=-1)
         # by hand rather than F.scaled_dot_product_attention: TorchRL's GAE runs the critic under
@@ -247,14 +251,19 @@ class MaskedAttention(nn.Module):
         q = split(self.q(self.norm_q(queries)))
         w = q @ split(k).transpose(-1, -2)
         w = w / scalar(math.sqrt(q.shape[-1]), w)  # [L, heads, Q, K]
-        w = w.masked_fill(~mask[..., None, None, :], float("-inf")).softmax(dim=-1)  # every row has self: no NaN
+        if mask is not None:
+            w = w.masked_fill(~mask[..., None, None, :], float("-inf"))
+        w = w.softmax(dim=-1)  # every row has self: no NaN
         a = w @ split(v)
         x = queries + self.out(a.transpose(-2, -3).flatten(-2))
         return x + self.ff(self.norm_ff(x))
 
 
-def masked_mean(tok: Tensor, ok: Tensor) -> Tensor:
-    """Mean of the tokens ``tok [..., K, d]`` where ``ok [..., K]``; zero where there is none (N = 1)."""
+def masked_mean(tok: Tensor, ok: Tensor | None) -> Tensor:
+    """Mean of the tokens ``tok [..., K, d]`` where ``ok [..., K]`` (None: all of them, K > 0; the
+    same values: a weight of 1 changes no bit); zero where there is none (N = 1)."""
+    if ok is None:
+        return tok.sum(dim=-2) / scalar(float(tok.shape[-2]), tok)
     w = ok.unsqueeze(-1).to(tok.dtype)
     return (tok * w).sum(dim=-2) / w.sum(dim=-2).clamp_min(1.0)
 
@@ -299,14 +308,15 @@ class SetSelectionActor(nn.Module):
         own, others, targets = split_observation(obs)
         t_valid, h_valid = _row_masks(obs, target_mask, herder_mask)
         sense = self.sensing
-        d_t = (targets - own.unsqueeze(-2)).norm(dim=-1)
-        d_h = (others - own.unsqueeze(-2)).norm(dim=-1)
         m, n_o = targets.shape[-2], others.shape[-2]
+        # distances only where a k-nearest gather or the radius reads them
+        d_t = (targets - own.unsqueeze(-2)).norm(dim=-1) if 0 < sense.targets < m or sense.radius > 0 else None
+        d_h = (others - own.unsqueeze(-2)).norm(dim=-1) if 0 < sense.herders < n_o or sense.radius > 0 else None
         if 0 < sense.targets < m:
             t_idx, t_ok = k_nearest(d_t, t_valid, sense.targets)
             targets, d_t = _gather(targets, t_idx), d_t.gather(-1, t_idx)
         else:
-            t_idx = torch.arange(m, device=obs.device).expand_as(d_t)
+            t_idx = torch.arange(m, device=obs.device).expand(t_valid.shape)
             t_ok = t_valid
         if 0 < sense.herders < n_o:
             h_idx, h_ok = k_nearest(d_h, h_valid, sense.herders)
@@ -336,19 +346,27 @@ class SetSelectionActor(nn.Module):
         own_tok, h_tok, t_tok = self.encoder(flat(own), flat(others), flat(targets), self.scale, self.goal_radius,
                                              None if vel is None else flat(vel))
         h_ok, t_ok = flat(h_ok), flat(t_ok)
-        always = torch.ones_like(t_ok[..., :1])
+        # no mask, no radius: every sensed entity is real, and the masks below change nothing (skipped)
+        dense = target_mask is None and herder_mask is None and self.sensing.radius == 0
+        always = None if dense else torch.ones_like(t_ok[..., :1])
         for block in self.blocks:
             # each target attends to self, the sensed herders and the sensed targets (as they are this
             # round), or, with target_keys="mean", their masked mean as one key: O(k) per herder, not O(k^2)
             if self.target_keys == "all":
-                ctx, ok = torch.cat([own_tok, h_tok, t_tok], dim=-2), torch.cat([always, h_ok, t_ok], dim=-1)
+                ctx = torch.cat([own_tok, h_tok, t_tok], dim=-2)
+                ok = None if dense else torch.cat([always, h_ok, t_ok], dim=-1)
             else:
-                pooled = masked_mean(t_tok, t_ok).unsqueeze(-2)
-                ctx, ok = torch.cat([own_tok, h_tok, pooled], dim=-2), torch.cat([always, h_ok, always], dim=-1)
+                pooled = masked_mean(t_tok, None if dense else t_ok).unsqueeze(-2)
+                ctx = torch.cat([own_tok, h_tok, pooled], dim=-2)
+                ok = None if dense else torch.cat([always, h_ok, always], dim=-1)
             t_tok = block(t_tok, ctx, ok)
         scores = self.score(torch.cat([t_tok, own_tok.expand_as(t_tok)], dim=-1)).squeeze(-1)
-        scores = masked_logits(scores, t_ok).reshape(*lead, -1)
-        # sensed slot -> global target index (an identity map when every target is sensed)
+        if not dense:
+            scores = masked_logits(scores, t_ok)
+        scores = scores.reshape(*lead, -1)
+        if scores.shape[-1] == t_valid.shape[-1]:  # every target sensed, in order: slot = global index
+            return scores
+        # sensed slot -> global target index
         out = torch.full((*lead, t_valid.shape[-1]), MASKED_LOGIT, dtype=scores.dtype,
                          device=scores.device)
         return out.scatter(-1, t_idx, scores)

@@ -87,6 +87,38 @@ def test_padded_targets_and_herders_change_nothing(name: str, keys: str) -> None
         assert (policy(_obs(h_pad, t_pad), target_mask, herder_mask)[:, :3] < 6).all()
 
 
+@pytest.mark.parametrize("keys", TARGET_KEYS)
+@pytest.mark.parametrize("name", ["all", "k-nearest"])
+def test_no_masks_give_the_bits_of_all_true_masks(name: str, keys: str) -> None:
+    """Without masks (and without a radius) the actor skips every mask op; the logits are those of
+    the masked path with every target and herder real, to the bit, in float32 as deployed."""
+    actor = _actor(SENSINGS[name], keys=keys, dtype=torch.float32)
+    h, t = _state(64, 3, 7, dtype=torch.float32)
+    with torch.no_grad():
+        dense = actor(_obs(h, t))
+        masked = actor(_obs(h, t), torch.ones(64, 7, dtype=torch.bool), torch.ones(64, 3, dtype=torch.bool))
+    assert torch.equal(dense, masked)
+
+
+@pytest.mark.parametrize("activation", ["relu", "tanh"])
+def test_mlp_layers_as_functions_give_the_bits_and_gradients_of_module_calls(activation: str) -> None:
+    """:class:`shepherd.models.mlp.MLP` applies its layers as functions: the output and every
+    weight's gradient are those of calling the layers one by one (``nn.Sequential``), to the bit."""
+    from torch import nn
+
+    from shepherd.models.mlp import mlp
+
+    torch.manual_seed(0)
+    net = mlp(6, 2, [32, 32], activation=activation)
+    net.append(nn.ELU())  # a layer it has no function for: called as a module
+    plain = nn.Sequential(*net)  # the same layer objects, called one by one
+    x = torch.randn(100, 6)
+    out_fn, out_mod = net(x), plain(x)
+    assert torch.equal(out_fn, out_mod)
+    grads = [torch.autograd.grad(o.square().sum(), list(net.parameters())) for o in (out_fn, out_mod)]
+    assert all(torch.equal(a, b) for a, b in zip(*grads))
+
+
 def test_the_goal_edge_feature_is_the_signed_distance_outside_the_goal() -> None:
     own = torch.tensor([[10.0, 0.0]], dtype=torch.float64)
     pts = torch.tensor([[[3.0, 4.0], [0.0, -9.0], [0.0, 0.0]]], dtype=torch.float64)  # radii 5, 9, 0 m
