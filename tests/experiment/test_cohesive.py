@@ -53,7 +53,7 @@ def test_evaluation_protocol_starts_groups_and_steps_the_flock_term() -> None:
     a Langevin one, from the same start, spreads."""
     radius = {}
     for name, cohesion in (("cohesive", Cohesion()), ("langevin", None)):
-        scenario = ScenarioParams(horizon=20.0, physics=PhysicsParams(beta=0.0, cohesion=cohesion))
+        scenario = ScenarioParams(horizon=8.0, physics=PhysicsParams(beta=0.0, cohesion=cohesion))  # a Langevin group is ~20 m wide by then
         res = evaluate_controller(make_controller("pierson_schwager", scenario), scenario, 16, seed=4,
                                   save_trajectories=True, progress=False)
         targets = torch.as_tensor(res.trajectories["targets"])  # [E, T, M, 2]

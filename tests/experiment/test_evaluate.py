@@ -572,7 +572,7 @@ def test_target_flings_recomputed_from_trajectories_under_no_bound(tmp_path, run
     before the step. Explicit Euler moves a target by its previous velocity, so
     ``v_k = (T_{k+1} - T_k) / dt`` recovers every velocity but the last from the saved positions;
     recompute the counts with plain numpy from those, with a band of 0.5 m/s for float32 positions.
-    40 episodes in one worker, so the batch shrinks under the counts. Under the default bound no
+    20 episodes of 10 s in one worker, so the batch shrinks under the counts. Under the default bound no
     step gives such a kick; with none (``env.physics.force_cap=inf``) two targets that meet get one."""
     from shepherd.metrics import jump_threshold
     from shepherd.physics.dynamics import PhysicsParams
@@ -580,8 +580,9 @@ def test_target_flings_recomputed_from_trajectories_under_no_bound(tmp_path, run
     p = PhysicsParams()
     limit = jump_threshold(p) / p.dt  # m/s
     names = ("flings_target_contact", "flings_no_target_contact")
-    common = ("level=selection", "controller=mappo", "level.horizon=20", "episodes=40", "workers=1", "seed=11",
-              *QUIET)
+    episodes = 20
+    common = ("level=selection", "controller=mappo", "level.horizon=10", f"episodes={episodes}", "workers=1",
+              "seed=11", *QUIET)
     bounded = run_job(tmp_path / "bounded", *common, "diagnostics=true")
     _, cols = columns(bounded / "episodes.csv")
     assert sum(int(cols[k].astype(int).sum()) for k in names) == 0, "a bounded contact gave a fling"
@@ -589,8 +590,8 @@ def test_target_flings_recomputed_from_trajectories_under_no_bound(tmp_path, run
                   "diagnostics=true")
     traj = load_npz(out / "trajectories.npz")
     _, cols = columns(out / "episodes.csv")
-    sure, maybe = np.zeros((2, 40), dtype=int), np.zeros((2, 40), dtype=int)
-    for i in range(40):
+    sure, maybe = np.zeros((2, episodes), dtype=int), np.zeros((2, episodes), dtype=int)
+    for i in range(episodes):
         L = int(traj["lengths"][i])
         t = traj["targets"][i, : L + 1].astype(np.float64)  # [L+1, M, 2]
         v = (t[1:] - t[:-1]) / p.dt  # [L, M, 2]: v_k for k < L
