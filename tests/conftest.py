@@ -118,6 +118,13 @@ def cli(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> Calla
     in this process (``runpy``), so Hydra's parsing, ``run_job`` and the job run as from a shell."""
     import runpy
 
+    from hydra._internal.hydra import Hydra
+
+    # A launch composes the config twice: once only to read hydra.mode, which no config here sets
+    # (None: the launch then appends hydra.mode=RUN, as it does when that lookup fails), and once to
+    # run. These single runs skip the lookup: the same run, one compose (0.2 s) fewer.
+    monkeypatch.setattr(Hydra, "get_mode", lambda self, config_name, overrides: None)
+
     def run(script: str, *args: str) -> tuple[int, str]:
         monkeypatch.setattr(sys, "argv", [str(ROOT / script), *args])
         capsys.readouterr()

@@ -108,8 +108,9 @@ def test_registered_and_its_parameters_reach_it() -> None:
 
 
 def test_drives_a_cohesive_herd_into_the_goal() -> None:
-    """Two herders bring a cohesive group from 15 m out into the goal and hold it there."""
-    scenario = ScenarioParams(physics=PhysicsParams(cohesion=Cohesion()), horizon=30.0)
+    """Two herders bring a cohesive group from 15 m out into the goal and hold it there (all four
+    groups are inside by 12.8 s; the last 7 s check that they stay)."""
+    scenario = ScenarioParams(physics=PhysicsParams(cohesion=Cohesion()), horizon=20.0)
     b = 4
     sim = ShepherdSim(scenario, b, seed=2)
     ang = torch.arange(b) * (math.pi / 2)

@@ -22,26 +22,30 @@ SCENARIO = ScenarioParams(horizon=12.0, containment_time=3.0)  # both kinds of e
 
 # (batch_size, workers): one batch, batches of 12 and 5 in this process, then in 2 or 3 forked workers
 SPLITS = ((None, 1), (12, 1), (5, 1), (None, 2), (5, 3))
+# the hierarchy's fast form: 12 shorter episodes, 7 of which settle (seed 2)
+SHORT = ScenarioParams(horizon=9.0, containment_time=2.0)
 
 
-@pytest.mark.parametrize("name, splits", [
-    # the fast tier: batches of 12 in this process, of 5 in 3 workers (P2P); of 5 in 2 workers (the hierarchy)
-    ("p2p", ((None, 1), (12, 1), (5, 3))),
-    ("mappo", ((None, 1), (5, 2))),
-    pytest.param("p2p", SPLITS, marks=pytest.mark.slow),
-    pytest.param("mappo", SPLITS, marks=pytest.mark.slow),
-    pytest.param({"name": "mappo", "lookahead": 0.25}, SPLITS, marks=pytest.mark.slow),  # the lookahead's per-env state
-], ids=["p2p-three-splits", "mappo-two-splits", "p2p", "mappo", "mappo-lookahead"])
-def test_per_episode_metrics_do_not_depend_on_the_batch_size_or_the_workers(name, splits):
-    """Batches of 20, 12 and 5 episodes, in this process or in 2 or 3 forked workers, give every
-    episode the same metrics, and the same saved trajectories."""
+@pytest.mark.parametrize("name, splits, scenario, episodes", [
+    # the fast tier: batches of 5 in 3 workers, each of which runs two in turn (P2P); of 5 in 2 workers
+    # (the hierarchy)
+    ("p2p", ((None, 1), (5, 3)), SCENARIO, 20),
+    ("mappo", ((None, 1), (5, 2)), SHORT, 12),
+    pytest.param("p2p", SPLITS, SCENARIO, 20, marks=pytest.mark.slow),
+    pytest.param("mappo", SPLITS, SCENARIO, 20, marks=pytest.mark.slow),
+    # the lookahead's per-env state
+    pytest.param({"name": "mappo", "lookahead": 0.25}, SPLITS, SCENARIO, 20, marks=pytest.mark.slow),
+], ids=["p2p-two-splits", "mappo-two-splits", "p2p", "mappo", "mappo-lookahead"])
+def test_per_episode_metrics_do_not_depend_on_the_batch_size_or_the_workers(name, splits, scenario, episodes):
+    """Batches of all the episodes, of 12 and of 5, in this process or in 2 or 3 forked workers, give
+    every episode the same metrics, and the same saved trajectories."""
     results = {}
     for batch_size, workers in splits:
-        ctrl = make_controller(controller_config(name, "controller"), SCENARIO, "controller")
-        results[batch_size, workers] = evaluate_controller(ctrl, SCENARIO, 20, seed=2, batch_size=batch_size,
+        ctrl = make_controller(controller_config(name, "controller"), scenario, "controller")
+        results[batch_size, workers] = evaluate_controller(ctrl, scenario, episodes, seed=2, batch_size=batch_size,
                                                            workers=workers, save_trajectories=True, progress=False)
     ref = results[None, 1]
-    assert 0 < int(ref.per_episode["success"].sum()) < 20  # both kinds of episode end are exercised
+    assert 0 < int(ref.per_episode["success"].sum()) < episodes  # both kinds of episode end are exercised
     for (batch_size, workers), res in results.items():
         for key, value in res.per_episode.items():
             assert torch.allclose(value.double(), ref.per_episode[key].double(), atol=1e-5, rtol=0, equal_nan=True), \
