@@ -43,15 +43,30 @@ def scalar(value: float, like: Tensor) -> Tensor | float:
     as it is. ``value / t`` is ``t.reciprocal() * value`` in torch, not a division: write it that
     way with this helper to keep its bits.
     """
+    if torch.compiler.is_compiling():
+        return value
+    # the common case in one dict lookup (the checks below cost more than the copy they save): a
+    # nonzero float or int already built for this dtype on CPU. Zero takes the long way, which tells
+    # -0.0 from 0.0 (equal as dict keys)
+    kind = type(value)
+    if (kind is float or kind is int) and value:
+        out = _BUILT.get((value, like.dtype, like.is_cpu))
+        if out is not None:
+            return out
     if (not isinstance(value, (float, int)) or like.device.type != "cpu" or like.dtype not in _EXACT
-            or not math.isfinite(value) or torch.compiler.is_compiling()):
+            or not math.isfinite(value)):
         return value
     # float.hex tells -0.0 from 0.0 (equal as dict keys): an op's sign of zero is kept too
     key = ("scalar", float(value).hex(), like.dtype)
     out = _CACHE.get(key)
     if out is None:
         out = cached(key, lambda: torch.tensor(value, dtype=like.dtype))
+    if (kind is float or kind is int) and value:
+        _BUILT[value, like.dtype, True] = out
     return out
+
+
+_BUILT: dict[tuple, Tensor] = {}  # (nonzero finite number, dtype, on CPU) -> scalar()'s 0-dim tensor
 
 
 _EXACT = (torch.float32, torch.float64)  # dtypes whose ops take a Python number at their own precision
