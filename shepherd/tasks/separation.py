@@ -16,7 +16,7 @@ import math
 import torch
 from torch import Tensor
 
-from shepherd.physics.vectors import saturate, scalar
+from shepherd.physics.vectors import cached, saturate, scalar
 
 
 def check_separation(distance: float, key: str = "separation") -> float:
@@ -38,7 +38,8 @@ def separate(herders: Tensor, u: Tensor, distance: float, v_max: float) -> Tenso
     diff = herders.unsqueeze(-2) - herders.unsqueeze(-3)  # [B, N, N, 2]: from j to i
     dist = diff.norm(dim=-1)
     n = herders.shape[-2]
-    near = (dist < scalar(distance, dist)) & ~torch.eye(n, dtype=torch.bool, device=herders.device)
+    others = cached(("not-self", n, herders.device), lambda: ~torch.eye(n, dtype=torch.bool, device=herders.device))
+    near = (dist < scalar(distance, dist)) & others
     away = diff / dist.clamp_min(1e-9).unsqueeze(-1)  # unit vector from j to i
     closing = (u.unsqueeze(-2) * away).sum(-1).clamp_max(0.0) * near  # [B, N, N], <= 0
     out = u - (closing.unsqueeze(-1) * away).sum(-2)
