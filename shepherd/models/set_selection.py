@@ -309,16 +309,17 @@ class SetSelectionActor(nn.Module):
         t_valid, h_valid = _row_masks(obs, target_mask, herder_mask)
         sense = self.sensing
         m, n_o = targets.shape[-2], others.shape[-2]
-        # distances only where a k-nearest gather or the radius reads them
-        d_t = (targets - own.unsqueeze(-2)).norm(dim=-1) if 0 < sense.targets < m or sense.radius > 0 else None
-        d_h = (others - own.unsqueeze(-2)).norm(dim=-1) if 0 < sense.herders < n_o or sense.radius > 0 else None
-        if 0 < sense.targets < m:
+        nearest_t, nearest_h = 0 < sense.targets < m, 0 < sense.herders < n_o  # a k-nearest gather of that kind
+        # distances only where a gather or the radius reads them
+        d_t = (targets - own.unsqueeze(-2)).norm(dim=-1) if nearest_t or sense.radius > 0 else None
+        d_h = (others - own.unsqueeze(-2)).norm(dim=-1) if nearest_h or sense.radius > 0 else None
+        if nearest_t:
             t_idx, t_ok = k_nearest(d_t, t_valid, sense.targets)
             targets, d_t = _gather(targets, t_idx), d_t.gather(-1, t_idx)
         else:
             t_idx = torch.arange(m, device=obs.device).expand(t_valid.shape)
             t_ok = t_valid
-        if 0 < sense.herders < n_o:
+        if nearest_h:
             h_idx, h_ok = k_nearest(d_h, h_valid, sense.herders)
             others, d_h = _gather(others, h_idx), d_h.gather(-1, h_idx)
         else:

@@ -49,7 +49,8 @@ def scalar(value: float, like: Tensor) -> Tensor | float:
     # nonzero float or int already built for this dtype on CPU. Zero takes the long way, which tells
     # -0.0 from 0.0 (equal as dict keys)
     kind = type(value)
-    if (kind is float or kind is int) and value:
+    fast = (kind is float or kind is int) and value != 0
+    if fast:
         out = _BUILT.get((value, like.dtype, like.is_cpu))
         if out is not None:
             return out
@@ -61,7 +62,7 @@ def scalar(value: float, like: Tensor) -> Tensor | float:
     out = _CACHE.get(key)
     if out is None:
         out = cached(key, lambda: torch.tensor(value, dtype=like.dtype))
-    if (kind is float or kind is int) and value:
+    if fast:
         _BUILT[value, like.dtype, True] = out
     return out
 

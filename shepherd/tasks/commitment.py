@@ -14,8 +14,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-# why a committed selector needs every target sensed (the deployed controller and training refuse fewer):
-# measured at N=5, M=50, 0% success with the 10 nearest, 100% with all
+# why a committed selector needs every target sensed (the deployed controller and training refuse fewer)
 COMMIT_SENSING = ("with commitment, herders at the goal sense only the nearest targets, all inside, and never "
                   "fetch the others")
 
